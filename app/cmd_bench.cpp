@@ -1,0 +1,48 @@
+#include <spdlog/logger.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "siloflow/sim/bench.hpp"
+
+namespace siloflow::app {
+
+Command add_bench(CLI::App& app) {
+  auto b = std::make_shared<sim::BenchSpec>();
+  app.add_option("--dim", b->dim, "2 or 3")->check(CLI::IsMember({2, 3}))->capture_default_str();
+  app.add_option("--particles", b->particles, "number of grains N (3D, N = 20000: the reference silo)")
+      ->check(CLI::Range(100, 100000000))
+      ->capture_default_str();
+  app.add_option("--steps", b->steps, "timed steps")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--threads", b->threads, "OpenMP threads")->check(CLI::Range(1, 1024))->capture_default_str();
+  app.add_option("--warmup", b->warmup_time, "simulated seconds of discharge before timing")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--seed", b->seed, "fill seed")->capture_default_str();
+  const char* home = std::getenv("HOME");
+  b->cache_dir = std::string(home ? home : ".") + "/.cache/siloflow/bench";
+  app.add_option("--cache", b->cache_dir, "directory for prepared steady states ('' = none)")->capture_default_str();
+  return [b](spdlog::logger& log) {
+    const auto r = sim::run_bench(*b, log);
+    nlohmann::json j{{"particle_steps_per_second", r.particle_steps_per_second},
+                     {"particles", b->particles},
+                     {"steps", b->steps},
+                     {"threads", b->threads},
+                     {"dim", b->dim},
+                     {"seconds", r.seconds},
+                     {"dt", b->dt},
+                     {"H_d", r.H_d},
+                     {"R_d", r.R_d},
+                     {"grains_in_silo", r.grains_in_silo},
+                     {"flow_rate_grains_per_s", r.flow_rate_grains},
+                     {"list_builds", r.list_builds},
+                     {"neighbors_per_grain", r.neighbors_per_grain},
+                     {"contacts_per_grain", r.contacts_per_grain}};
+    std::printf("%s\n", j.dump().c_str());
+    return 0;
+  };
+}
+
+}  // namespace siloflow::app

@@ -1,0 +1,27 @@
+# Embed presets/*.toml into the library so `--preset NAME` works from anywhere.
+file(GLOB SILOFLOW_PRESET_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/presets/*.toml)
+set(SILOFLOW_PRESETS_HPP ${CMAKE_CURRENT_BINARY_DIR}/generated/siloflow_presets.hpp)
+add_custom_command(
+  OUTPUT ${SILOFLOW_PRESETS_HPP}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${SILOFLOW_PRESETS_HPP} -DDIR=${PROJECT_SOURCE_DIR}/presets
+          -P ${PROJECT_SOURCE_DIR}/cmake/embed_presets.cmake
+  DEPENDS ${SILOFLOW_PRESET_FILES} ${PROJECT_SOURCE_DIR}/cmake/embed_presets.cmake
+  COMMENT "Embedding presets")
+
+add_library(siloflow_sim
+  src/particles.cpp
+  src/damping.cpp
+  src/spec.cpp
+  src/neighbor_list.cpp
+  src/simulation.cpp
+  src/fill.cpp
+  src/driver.cpp
+  src/state_io.cpp
+  src/vtk.cpp
+  src/bench.cpp
+  ${SILOFLOW_PRESETS_HPP})
+target_include_directories(siloflow_sim PUBLIC include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(siloflow_sim
+  PUBLIC OpenMP::OpenMP_CXX spdlog::spdlog
+  PRIVATE tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
+target_include_directories(siloflow_sim PRIVATE ${HDF5_C_INCLUDE_DIRS})

@@ -1,0 +1,57 @@
+#pragma once
+// The run driver: fill the silo (aperture closed), let it settle, open it and
+// discharge with re-insertion until the configured time; write state, checkpoints
+// and VTK files at their intervals and progress lines to the injected logger.
+// A run restarted from a checkpoint continues exactly where the checkpoint was
+// written (same phase, same step, bit-identical state for the same threads).
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "siloflow/sim/simulation.hpp"
+#include "siloflow/sim/spec.hpp"
+
+namespace spdlog { class logger; }
+
+namespace siloflow::sim {
+
+enum class Phase : int { settle = 0, discharge = 1, done = 2 };
+
+struct DriverState {
+  Phase phase = Phase::settle;
+  double phase_start = 0.0;          // simulated time the phase began [s]
+  double open_time = 0.0;            // time the aperture opened [s]
+  std::int64_t open_crossed = 0;     // counters at opening (flow rate since)
+  double open_crossed_mass = 0.0;
+};
+
+struct Checkpoint {
+  Simulation::State sim;
+  DriverState driver;
+  std::string spec_toml;  // the spec of the run that wrote it (for the record)
+};
+
+// What a run reports as it goes and at the end.
+struct RunSummary {
+  std::int64_t steps = 0;
+  double time = 0.0;
+  double discharge_time = 0.0;       // simulated time with the aperture open
+  std::int64_t crossed = 0;          // net grains through z = 0 since opening
+  double flow_rate_mass = 0.0;       // kg/s since opening
+  double flow_rate_grains = 0.0;     // grains/s since opening
+  std::int64_t grains = 0;
+  double wall_seconds = 0.0;
+  double particle_steps_per_second = 0.0;
+};
+
+// Builds the initial grains: from io.restart_file, io.init_file, or the fill.
+// Runs to the end; `on_step`, when given, is called after every step (tests).
+RunSummary run(const SimSpec& spec, spdlog::logger& log,
+               const std::function<void(const Simulation&, const DriverState&)>& on_step = {});
+
+// The fill alone: grains on a jittered lattice filling the silo column from the
+// bottom, aperture closed, at rest but for small random velocities (fill.cpp).
+Particles fill_silo(const SimSpec& spec, std::mt19937_64& rng);
+
+}  // namespace siloflow::sim

@@ -1,0 +1,63 @@
+#pragma once
+// Verlet neighbour list built with a cell list, O(N).
+//
+// A pair (i, j), i < j (array index), is listed when |x_i - x_j| < r_i + r_j + skin.
+// The list is rebuilt when some grain has moved more than skin/2 since the last
+// build (then no pair can have come into contact unseen). Each entry carries the
+// tangential history xi of its contact; a rebuild carries every surviving pair's
+// history over (pairs matched by index, which re-insertion keeps), except for
+// grains flagged as re-inserted, whose history is cleared.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "siloflow/sim/particles.hpp"
+#include "siloflow/sim/vec3.hpp"
+
+namespace siloflow::sim {
+
+class NeighborList {
+ public:
+  explicit NeighborList(double skin = 0.0) : skin_(skin) {}
+
+  double skin() const { return skin_; }
+  // True when a grain moved more than skin/2 since the last build (or never built).
+  bool needs_rebuild(const Particles& p) const;
+  // Rebuilds; `fresh[i] != 0` drops the history of i's pairs (re-inserted grains).
+  void build(const Particles& p, std::span<const std::uint8_t> fresh = {});
+
+  // Drops grains with keep[i] == 0 (indices compacted in order), keeping the
+  // history of every remaining pair; the list stays valid without a rebuild.
+  void compact(const std::vector<std::uint8_t>& keep);
+
+  std::size_t owners() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
+  std::uint32_t begin(std::size_t i) const { return offsets_[i]; }
+  std::uint32_t end(std::size_t i) const { return offsets_[i + 1]; }
+  std::uint32_t partner(std::uint32_t k) const { return partner_[k]; }
+  Vec3& history(std::uint32_t k) { return xi_[k]; }
+  const Vec3& history(std::uint32_t k) const { return xi_[k]; }
+  std::size_t entries() const { return partner_.size(); }
+  std::int64_t builds() const { return builds_; }
+
+  // Raw state, for checkpoints (restart continues bit for bit).
+  struct State {
+    std::vector<std::uint32_t> offsets, partner;
+    std::vector<Vec3> xi;
+    std::vector<double> x0, y0, z0;
+    std::int64_t builds = 0;
+  };
+  State state() const;
+  void restore(State s);
+
+ private:
+  double skin_;
+  std::vector<std::uint32_t> offsets_;
+  std::vector<std::uint32_t> partner_;
+  std::vector<Vec3> xi_;
+  std::vector<double> x0_, y0_, z0_;  // positions at the last build
+  std::int64_t builds_ = 0;
+  // scratch reused between builds
+  std::vector<std::uint32_t> cell_of_, cell_start_, sorted_;
+};
+
+}  // namespace siloflow::sim

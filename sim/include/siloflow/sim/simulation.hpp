@@ -1,0 +1,115 @@
+#pragma once
+// Simulation: the running DEM system built from a validated SimSpec. It owns the
+// grains, the walls, the contact laws, the neighbour list and the counters, and
+// advances them by whole time steps. Phases (fill, settle, discharge), output and
+// progress are the driver's business (driver.hpp), not this object's.
+//
+// Integration: velocity Verlet (second order) for translation and rotation,
+//   v += dt/2 (F/m - g e_z), w += dt/2 T/I;  x += dt v;  forces(x, v, w);
+//   v += dt/2 (F/m - g e_z), w += dt/2 T/I.
+// Quasi-2D (geometry.dim = 2): y = vy = 0 and w = (0, wy, 0) exactly; the
+// y-force and the x, z torques are discarded.
+// Flow counting: every crossing of z = 0 downwards adds one (and the grain's
+// mass), upwards subtracts one. A grain below z = -exit_depth has left; with
+// re-insertion on it is put back at rest, without overlap, at a random place
+// just above the top of the packing (its id is kept, its contact history
+// cleared).
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "siloflow/sim/contact/hertz_mindlin.hpp"
+#include "siloflow/sim/forces.hpp"
+#include "siloflow/sim/neighbor_list.hpp"
+#include "siloflow/sim/particles.hpp"
+#include "siloflow/sim/spec.hpp"
+#include "siloflow/sim/walls.hpp"
+
+namespace siloflow::sim {
+
+struct FlowCounters {
+  std::int64_t crossed = 0;        // net grains crossing z = 0 downwards
+  double crossed_mass = 0.0;       // their net mass [kg]
+  std::int64_t left = 0;           // grains that left below the exit depth
+  std::int64_t reinserted = 0;
+  std::int64_t reinsert_failed = 0;  // re-insertions that found no free place (retried later)
+};
+
+class Simulation {
+ public:
+  Simulation(const SimSpec& spec, Particles grains);
+
+  void step();
+  void run_steps(std::int64_t n) { for (std::int64_t s = 0; s < n; ++s) step(); }
+
+  const SimSpec& spec() const { return spec_; }
+  Particles& particles() { return p_; }
+  const Particles& particles() const { return p_; }
+  const Walls& walls() const { return walls_; }
+  void set_aperture_open(bool open) { walls_.aperture_open = open; }
+  void set_reinsertion(bool on) { reinsert_ = on; }
+
+  double dt() const { return dt_; }
+  double time() const { return time_; }
+  std::int64_t steps() const { return step_; }
+  const FlowCounters& counters() const { return counters_; }
+  const NeighborList& neighbor_list() const { return list_; }
+  int threads() const { return threads_; }
+
+  // Energies [J]: translational + rotational kinetic, gravitational (m g z), and
+  // the elastic energy of the normal springs (grain pairs and walls).
+  double kinetic_energy() const;
+  double potential_energy() const;
+  double elastic_energy() const;
+  double max_speed() const;
+  std::int64_t grains_above_aperture() const;  // centres with z > 0
+
+  // Full state for checkpoints; restore() continues bit for bit.
+  struct State {
+    Particles grains;
+    std::vector<Vec3> wall_xi;
+    NeighborList::State list;
+    std::string rng;
+    double time = 0.0;
+    std::int64_t step = 0;
+    FlowCounters counters;
+    bool aperture_open = false;
+    bool reinsert = false;
+  };
+  State state() const;
+  void restore(State s);
+
+ private:
+  void compute_forces();
+  void exit_and_reinsert();
+  double top_of_packing() const;
+
+  SimSpec spec_;
+  Particles p_;
+  Walls walls_;
+  contact::HertzMindlin pair_law_, wall_law_;
+  NeighborList list_;
+  ForceBuffers buffers_;
+  std::vector<Vec3> wall_xi_;
+  std::vector<std::uint8_t> fresh_;
+  bool any_fresh_ = false;
+  std::mt19937_64 rng_;
+  double dt_;
+  double g_;
+  double time_ = 0.0;
+  std::int64_t step_ = 0;
+  int threads_;
+  bool quasi2d_;
+  bool reinsert_;
+  double z_exit_;
+  FlowCounters counters_;
+  std::vector<std::int64_t> cross_count_;  // per thread
+  std::vector<double> cross_mass_;
+};
+
+// Laws for the pair (grain-grain) and wall contacts of a spec.
+contact::HertzMindlin pair_law(const SimSpec& spec);
+contact::HertzMindlin wall_law(const SimSpec& spec);
+
+}  // namespace siloflow::sim

@@ -1,0 +1,115 @@
+#pragma once
+// SimSpec: the validated description of one DEM run. Built from TOML (a preset
+// or a file) plus `--set key=value` overrides, checked once by validate(); the
+// Simulation is built from it and never parses text. Every key, with its unit,
+// default and meaning, is in config_keys() (printed by `siloflow sim --list-keys`
+// and in docs/config.md).
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "siloflow/sim/contact/material.hpp"
+
+namespace siloflow::sim {
+
+enum class GeometryKind { silo, floor, none };
+
+struct GeometrySpec {
+  GeometryKind kind = GeometryKind::silo;
+  int dim = 3;                     // 2 (quasi-2D, centres in y = 0) or 3
+  double silo_radius_d = 10.0;     // H / d: cylinder radius (3D) or half-width (2D)
+  double aperture_radius_d = 3.0;  // R / d: hole radius (3D) or slot half-width (2D)
+};
+
+struct ParticleSpec {
+  std::int64_t count = 2000;
+  double diameter = 1e-3;       // d [m]: mean diameter
+  double polydispersity = 0.0;  // diameters uniform in d (1 +- p)
+};
+
+struct MaterialSpec {
+  contact::Material particle;          // E, nu, rho of the grains
+  contact::Material wall;              // E, nu of the walls (rho unused)
+  double shear_modulus = 0.0;          // G [Pa]: 0 = derived; else must equal E/(2(1+nu))
+  double restitution = 0.8;            // particle-particle e
+  double friction = 0.5;               // particle-particle mu
+  double wall_restitution = 0.8;       // particle-wall e
+  double wall_friction = 0.5;          // particle-wall mu
+  std::string damping = "restitution"; // damping sub-model (damping.hpp)
+};
+
+struct RunSpec {
+  double dt = 0.0;                 // [s]; 0 = derived from the material (safe_time_step)
+  double gravity = 9.81;           // g [m/s^2], along -z
+  double settle_time = 0.5;        // longest settling after the fill [s]
+  double settle_speed = 0.02;      // settled when the largest speed is below this [m/s]
+  double discharge_time = 0.5;     // simulated time with the aperture open [s]
+  bool open_aperture = true;       // false: keep the aperture closed (a closed box)
+  bool reinsert = true;            // re-insert particles that left through the aperture
+  double exit_depth_d = 3.0;       // particles below z = -exit_depth_d d have left
+  std::uint64_t seed = 1;
+  int threads = 0;                 // 0 = OpenMP default (all cores)
+  double skin_d = 0.2;             // Verlet skin / d
+};
+
+struct IoSpec {
+  std::string init_file;           // CSV or HDF5 initial state (skips the fill)
+  std::string restart_file;        // HDF5 checkpoint to continue from
+  std::string state_file;          // written at the end (and every state_every steps)
+  std::int64_t state_every = 0;
+  std::string checkpoint_file;     // HDF5 checkpoint written every checkpoint_every steps and at the end
+  std::int64_t checkpoint_every = 0;
+  std::string vtk_dir;             // VTK particle files, every vtk_every steps
+  std::int64_t vtk_every = 0;
+  double progress_seconds = 2.0;   // wall-clock seconds between progress lines; 0 = none
+};
+
+struct SimSpec {
+  GeometrySpec geometry;
+  ParticleSpec particles;
+  MaterialSpec material;
+  RunSpec run;
+  IoSpec io;
+
+  double d() const { return particles.diameter; }
+  double silo_radius() const { return geometry.silo_radius_d * particles.diameter; }
+  double aperture_radius() const { return geometry.aperture_radius_d * particles.diameter; }
+};
+
+// One configuration key: dotted name, unit, meaning, and its value in a spec.
+struct ConfigKey {
+  std::string name;
+  std::string unit;
+  std::string doc;
+  std::string type;  // "float", "integer", "bool", "string"
+  std::function<std::string(const SimSpec&)> show;  // value as TOML
+};
+
+// The table of every key, in documentation order.
+const std::vector<ConfigKey>& config_keys();
+
+// Applies a TOML document (text) on top of `spec`. Unknown keys and wrong types
+// throw std::invalid_argument naming the key; `origin` names the source in errors.
+void apply_toml(SimSpec& spec, std::string_view toml_text, std::string_view origin);
+// Applies one `key=value` override (value in TOML syntax; bare words are strings).
+void apply_override(SimSpec& spec, std::string_view assignment);
+// Throws std::invalid_argument "key = value: must be ..." for unphysical values.
+void validate(const SimSpec& spec);
+
+// Shipped presets (presets/*.toml, embedded at build time).
+std::vector<std::string> preset_names();
+std::string preset_text(std::string_view name);  // throws listing the known presets
+SimSpec spec_from_preset(std::string_view name);
+
+// Rayleigh time of a grain, pi r sqrt(rho/G) / (0.1631 nu + 0.8766) [s], and
+// the safe time step 0.2 t_R used when run.dt = 0 and as the warning threshold.
+double rayleigh_time(const SimSpec& spec);
+double safe_time_step(const SimSpec& spec);
+double time_step(const SimSpec& spec);  // run.dt, or the safe one if dt = 0
+
+// The whole spec as TOML (every key), for the record of a run.
+std::string to_toml(const SimSpec& spec);
+
+}  // namespace siloflow::sim

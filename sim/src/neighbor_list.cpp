@@ -1,0 +1,160 @@
+#include "siloflow/sim/neighbor_list.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace siloflow::sim {
+
+bool NeighborList::needs_rebuild(const Particles& p) const {
+  const std::size_t n = p.size();
+  if (x0_.size() != n || builds_ == 0) return true;
+  const double lim2 = 0.25 * skin_ * skin_;
+  const double* x = p.x.data();
+  const double* y = p.y.data();
+  const double* z = p.z.data();
+  bool moved = false;
+#pragma omp parallel for reduction(|| : moved) schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    const double dx = x[i] - x0_[i], dy = y[i] - y0_[i], dz = z[i] - z0_[i];
+    moved = moved || (dx * dx + dy * dy + dz * dz > lim2);
+  }
+  return moved;
+}
+
+void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh) {
+  const std::size_t n = p.size();
+  ++builds_;
+  // keep the old list to carry the history over
+  std::vector<std::uint32_t> old_offsets = std::move(offsets_);
+  std::vector<std::uint32_t> old_partner = std::move(partner_);
+  std::vector<Vec3> old_xi = std::move(xi_);
+  const bool carry = old_offsets.size() == n + 1;
+
+  offsets_.assign(n + 1, 0);
+  partner_.clear();
+  xi_.clear();
+  x0_ = p.x;
+  y0_ = p.y;
+  z0_ = p.z;
+  if (n == 0) return;
+
+  double lo[3] = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
+                  std::numeric_limits<double>::max()};
+  double hi[3] = {std::numeric_limits<double>::lowest(), std::numeric_limits<double>::lowest(),
+                  std::numeric_limits<double>::lowest()};
+  double r_max = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    lo[0] = std::min(lo[0], p.x[i]); hi[0] = std::max(hi[0], p.x[i]);
+    lo[1] = std::min(lo[1], p.y[i]); hi[1] = std::max(hi[1], p.y[i]);
+    lo[2] = std::min(lo[2], p.z[i]); hi[2] = std::max(hi[2], p.z[i]);
+    r_max = std::max(r_max, p.radius[i]);
+  }
+  double cell = 2.0 * r_max + skin_;
+  std::size_t dims[3];
+  auto set_dims = [&] {
+    for (int a = 0; a < 3; ++a)
+      dims[a] = std::max<std::size_t>(1, static_cast<std::size_t>((hi[a] - lo[a]) / cell) + 1);
+  };
+  set_dims();
+  // a grain far from the rest must not blow the grid up
+  while (static_cast<double>(dims[0]) * dims[1] * dims[2] > 8.0 * n + 1024) {
+    cell *= 1.5;
+    set_dims();
+  }
+  const std::size_t ncell = dims[0] * dims[1] * dims[2];
+  auto coord = [&](double v, int a) {
+    const auto c = static_cast<std::size_t>((v - lo[a]) / cell);
+    return std::min(c, dims[a] - 1);
+  };
+  cell_of_.resize(n);
+  cell_start_.assign(ncell + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t c = (coord(p.z[i], 2) * dims[1] + coord(p.y[i], 1)) * dims[0] + coord(p.x[i], 0);
+    cell_of_[i] = static_cast<std::uint32_t>(c);
+    ++cell_start_[c + 1];
+  }
+  for (std::size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
+  sorted_.resize(n);
+  {
+    std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) sorted_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
+  }
+
+  std::vector<std::uint32_t> found;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t c = cell_of_[i];
+    const std::size_t cx = c % dims[0], cy = (c / dims[0]) % dims[1], cz = c / (dims[0] * dims[1]);
+    found.clear();
+    for (std::size_t zz = cz > 0 ? cz - 1 : 0; zz <= std::min(cz + 1, dims[2] - 1); ++zz)
+      for (std::size_t yy = cy > 0 ? cy - 1 : 0; yy <= std::min(cy + 1, dims[1] - 1); ++yy)
+        for (std::size_t xx = cx > 0 ? cx - 1 : 0; xx <= std::min(cx + 1, dims[0] - 1); ++xx) {
+          const std::size_t cc = (zz * dims[1] + yy) * dims[0] + xx;
+          for (std::uint32_t s = cell_start_[cc]; s < cell_start_[cc + 1]; ++s) {
+            const std::uint32_t j = sorted_[s];
+            if (j <= i) continue;
+            const double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j];
+            const double cut = p.radius[i] + p.radius[j] + skin_;
+            if (dx * dx + dy * dy + dz * dz < cut * cut) found.push_back(j);
+          }
+        }
+    std::sort(found.begin(), found.end());
+    const bool drop_i = !fresh.empty() && fresh[i];
+    std::uint32_t k_old = carry ? old_offsets[i] : 0;
+    const std::uint32_t k_old_end = carry ? old_offsets[i + 1] : 0;
+    for (const std::uint32_t j : found) {
+      Vec3 xi{};
+      while (k_old < k_old_end && old_partner[k_old] < j) ++k_old;
+      if (k_old < k_old_end && old_partner[k_old] == j && !drop_i && !(!fresh.empty() && fresh[j]))
+        xi = old_xi[k_old];
+      partner_.push_back(j);
+      xi_.push_back(xi);
+    }
+    offsets_[i + 1] = static_cast<std::uint32_t>(partner_.size());
+  }
+}
+
+void NeighborList::compact(const std::vector<std::uint8_t>& keep) {
+  const std::size_t n = owners();
+  std::vector<std::uint32_t> new_index(n);
+  std::uint32_t w = 0;
+  for (std::size_t i = 0; i < n; ++i) new_index[i] = keep[i] ? w++ : 0;
+  std::vector<std::uint32_t> offsets(w + 1, 0);
+  std::size_t e = 0;
+  std::uint32_t o = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!keep[i]) continue;
+    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
+      if (!keep[partner_[k]]) continue;
+      partner_[e] = new_index[partner_[k]];
+      xi_[e] = xi_[k];
+      ++e;
+    }
+    x0_[o] = x0_[i];
+    y0_[o] = y0_[i];
+    z0_[o] = z0_[i];
+    offsets[++o] = static_cast<std::uint32_t>(e);
+  }
+  partner_.resize(e);
+  xi_.resize(e);
+  x0_.resize(w);
+  y0_.resize(w);
+  z0_.resize(w);
+  offsets_ = std::move(offsets);
+}
+
+NeighborList::State NeighborList::state() const {
+  return State{offsets_, partner_, xi_, x0_, y0_, z0_, builds_};
+}
+
+void NeighborList::restore(State s) {
+  offsets_ = std::move(s.offsets);
+  partner_ = std::move(s.partner);
+  xi_ = std::move(s.xi);
+  x0_ = std::move(s.x0);
+  y0_ = std::move(s.y0);
+  z0_ = std::move(s.z0);
+  builds_ = s.builds;
+}
+
+}  // namespace siloflow::sim

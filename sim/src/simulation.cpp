@@ -1,0 +1,304 @@
+#include "siloflow/sim/simulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+
+#include "siloflow/sim/contact/damping.hpp"
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace siloflow::sim {
+namespace {
+
+contact::HertzMindlin make_law(const SimSpec& s, const contact::Material& other, double e, double mu) {
+  const auto pm = contact::mix(s.material.particle, other, e, mu);
+  const double eta = contact::find_damping_model(s.material.damping).eta_from_restitution(e);
+  return contact::HertzMindlin{{pm.Y_eff, pm.G_eff, eta, eta, pm.friction}};
+}
+
+int resolve_threads(int requested) {
+#ifdef _OPENMP
+  return requested > 0 ? requested : omp_get_max_threads();
+#else
+  (void)requested;
+  return 1;
+#endif
+}
+
+}  // namespace
+
+contact::HertzMindlin pair_law(const SimSpec& s) {
+  return make_law(s, s.material.particle, s.material.restitution, s.material.friction);
+}
+contact::HertzMindlin wall_law(const SimSpec& s) {
+  return make_law(s, s.material.wall, s.material.wall_restitution, s.material.wall_friction);
+}
+
+Simulation::Simulation(const SimSpec& spec, Particles grains)
+    : spec_(spec),
+      p_(std::move(grains)),
+      pair_law_(pair_law(spec)),
+      wall_law_(wall_law(spec)),
+      list_(spec.run.skin_d * spec.particles.diameter),
+      rng_(spec.run.seed),
+      dt_(time_step(spec)),
+      g_(spec.run.gravity),
+      threads_(resolve_threads(spec.run.threads)),
+      quasi2d_(spec.geometry.dim == 2),
+      reinsert_(spec.run.reinsert),
+      z_exit_(-spec.run.exit_depth_d * spec.particles.diameter) {
+  walls_.kind = spec.geometry.kind;
+  walls_.dim = spec.geometry.dim;
+  walls_.H = spec.silo_radius();
+  walls_.R = spec.aperture_radius();
+  walls_.aperture_open = false;
+  if (p_.size() > std::numeric_limits<std::uint32_t>::max() / 2)
+    throw std::invalid_argument("particles.count: too many grains for 32-bit neighbour indices");
+  if (quasi2d_) {
+    for (std::size_t i = 0; i < p_.size(); ++i) {
+      if (p_.y[i] != 0.0 || p_.vy[i] != 0.0 || p_.wx[i] != 0.0 || p_.wz[i] != 0.0)
+        throw std::invalid_argument("geometry.dim = 2: grain " + std::to_string(p_.id[i]) +
+                                    " has y, vy, wx or wz != 0 (quasi-2D needs them all 0)");
+    }
+  }
+  wall_xi_.assign(Walls::kSlots * p_.size(), Vec3{});
+  fresh_.assign(p_.size(), 0);
+  cross_count_.assign(threads_, 0);
+  cross_mass_.assign(threads_, 0.0);
+  list_.build(p_);
+  compute_forces();
+}
+
+void Simulation::compute_forces() {
+  p_.zero_forces();
+  add_pair_forces(pair_law_, p_, list_, dt_, buffers_, threads_);
+  add_wall_forces(wall_law_, walls_, p_, wall_xi_, dt_, threads_);
+}
+
+void Simulation::step() {
+  const std::size_t n = p_.size();
+  const double h = 0.5 * dt_;
+  const double dt = dt_;
+  const double g = g_;
+  const bool q2 = quasi2d_;
+  std::fill(cross_count_.begin(), cross_count_.end(), 0);
+  std::fill(cross_mass_.begin(), cross_mass_.end(), 0.0);
+#pragma omp parallel num_threads(threads_)
+  {
+#ifdef _OPENMP
+    const int t = omp_get_thread_num();
+#else
+    const int t = 0;
+#endif
+    std::int64_t crossed = 0;
+    double crossed_mass = 0.0;
+#pragma omp for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) {
+      const double im = 1.0 / p_.mass[i];
+      const double iI = 1.0 / p_.inertia[i];
+      p_.vx[i] += h * p_.fx[i] * im;
+      p_.vz[i] += h * (p_.fz[i] * im - g);
+      p_.wy[i] += h * p_.ty[i] * iI;
+      if (!q2) {
+        p_.vy[i] += h * p_.fy[i] * im;
+        p_.wx[i] += h * p_.tx[i] * iI;
+        p_.wz[i] += h * p_.tz[i] * iI;
+        p_.y[i] += dt * p_.vy[i];
+      }
+      p_.x[i] += dt * p_.vx[i];
+      const double z_old = p_.z[i];
+      p_.z[i] += dt * p_.vz[i];
+      if (z_old >= 0.0 && p_.z[i] < 0.0) {
+        ++crossed;
+        crossed_mass += p_.mass[i];
+      } else if (z_old < 0.0 && p_.z[i] >= 0.0) {
+        --crossed;
+        crossed_mass -= p_.mass[i];
+      }
+    }
+    cross_count_[t] = crossed;
+    cross_mass_[t] = crossed_mass;
+  }
+  for (int t = 0; t < threads_; ++t) {
+    counters_.crossed += cross_count_[t];
+    counters_.crossed_mass += cross_mass_[t];
+  }
+  time_ += dt_;
+  ++step_;
+
+  if (walls_.kind == GeometryKind::silo) exit_and_reinsert();
+  if (any_fresh_ || list_.needs_rebuild(p_)) {
+    list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>());
+    if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
+    any_fresh_ = false;
+  }
+  compute_forces();
+
+#pragma omp parallel for schedule(static) num_threads(threads_)
+  for (std::size_t i = 0; i < n; ++i) {
+    const double im = 1.0 / p_.mass[i];
+    const double iI = 1.0 / p_.inertia[i];
+    p_.vx[i] += h * p_.fx[i] * im;
+    p_.vz[i] += h * (p_.fz[i] * im - g);
+    p_.wy[i] += h * p_.ty[i] * iI;
+    if (!q2) {
+      p_.vy[i] += h * p_.fy[i] * im;
+      p_.wx[i] += h * p_.tx[i] * iI;
+      p_.wz[i] += h * p_.tz[i] * iI;
+    }
+  }
+}
+
+double Simulation::top_of_packing() const {
+  double top = 0.0;
+  for (std::size_t i = 0; i < p_.size(); ++i)
+    if (p_.z[i] > top) top = p_.z[i];
+  return top;
+}
+
+void Simulation::exit_and_reinsert() {
+  const std::size_t n = p_.size();
+  bool any = false;
+  for (std::size_t i = 0; i < n; ++i)
+    if (p_.z[i] < z_exit_) { any = true; break; }
+  if (!any) return;
+  const double d = spec_.particles.diameter;
+  double r_max = 0.0;
+  for (double r : p_.radius) r_max = std::max(r_max, r);
+  double top = top_of_packing();
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  if (!reinsert_) {
+    // drained: remove the grains that left (arrays compacted, history kept)
+    std::vector<std::uint8_t> keep(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      keep[i] = p_.z[i] >= z_exit_;
+      counters_.left += !keep[i];
+    }
+    p_.compact(keep);
+    list_.compact(keep);
+    std::size_t w = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!keep[i]) continue;
+      for (int s = 0; s < Walls::kSlots; ++s) wall_xi_[Walls::kSlots * w + s] = wall_xi_[Walls::kSlots * i + s];
+      fresh_[w++] = fresh_[i];
+    }
+    wall_xi_.resize(Walls::kSlots * w);
+    fresh_.resize(w);
+    return;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (p_.z[i] >= z_exit_) continue;
+    ++counters_.left;
+    const double r = p_.radius[i];
+    const double span = walls_.H - r;
+    bool placed = false;
+    for (int attempt = 0; attempt < 400 && !placed; ++attempt) {
+      // rise by a diameter every 50 failed attempts
+      const double zc = top + r_max + d * (attempt / 50) + u01(rng_) * d;
+      double xc, yc = 0.0;
+      if (quasi2d_) {
+        xc = (2.0 * u01(rng_) - 1.0) * span;
+      } else {
+        const double rr = span * std::sqrt(u01(rng_));
+        const double ph = 2.0 * std::numbers::pi * u01(rng_);
+        xc = rr * std::cos(ph);
+        yc = rr * std::sin(ph);
+      }
+      bool free = true;
+      for (std::size_t j = 0; j < n && free; ++j) {
+        if (j == i || std::fabs(p_.z[j] - zc) > r + r_max) continue;
+        const double dx = p_.x[j] - xc, dy = p_.y[j] - yc, dz = p_.z[j] - zc;
+        const double c = r + p_.radius[j];
+        free = dx * dx + dy * dy + dz * dz >= c * c;
+      }
+      if (free) {
+        p_.x[i] = xc; p_.y[i] = yc; p_.z[i] = zc;
+        placed = true;
+      }
+    }
+    if (!placed) {
+      ++counters_.reinsert_failed;
+      continue;  // stays below the exit; tried again next step
+    }
+    p_.vx[i] = p_.vy[i] = p_.vz[i] = 0.0;
+    p_.wx[i] = p_.wy[i] = p_.wz[i] = 0.0;
+    for (int s = 0; s < Walls::kSlots; ++s) wall_xi_[Walls::kSlots * i + s] = Vec3{};
+    fresh_[i] = 1;
+    any_fresh_ = true;
+    ++counters_.reinserted;
+    top = std::max(top, p_.z[i]);
+  }
+}
+
+double Simulation::kinetic_energy() const {
+  double e = 0.0;
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    const Vec3 v = p_.velocity(i), w = p_.omega(i);
+    e += 0.5 * p_.mass[i] * dot(v, v) + 0.5 * p_.inertia[i] * dot(w, w);
+  }
+  return e;
+}
+
+double Simulation::potential_energy() const {
+  double e = 0.0;
+  for (std::size_t i = 0; i < p_.size(); ++i) e += p_.mass[i] * g_ * p_.z[i];
+  return e;
+}
+
+double Simulation::elastic_energy() const {
+  double e = 0.0;
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    for (std::uint32_t k = list_.begin(i); k < list_.end(i); ++k) {
+      const std::uint32_t j = list_.partner(k);
+      const double dist = norm(p_.position(i) - p_.position(j));
+      const double delta = p_.radius[i] + p_.radius[j] - dist;
+      if (delta > 0.0) e += pair_law_.elastic_energy(delta, p_.radius[i] * p_.radius[j] / (p_.radius[i] + p_.radius[j]));
+    }
+    walls_.for_each_contact(p_.position(i), p_.radius[i], [&](int, double delta, const Vec3&) {
+      e += wall_law_.elastic_energy(delta, p_.radius[i]);
+    });
+  }
+  return e;
+}
+
+double Simulation::max_speed() const {
+  double v2 = 0.0;
+  for (std::size_t i = 0; i < p_.size(); ++i) v2 = std::max(v2, dot(p_.velocity(i), p_.velocity(i)));
+  return std::sqrt(v2);
+}
+
+std::int64_t Simulation::grains_above_aperture() const {
+  std::int64_t c = 0;
+  for (double z : p_.z) c += z > 0.0;
+  return c;
+}
+
+Simulation::State Simulation::state() const {
+  std::ostringstream rng;
+  rng << rng_;
+  return State{p_, wall_xi_, list_.state(), rng.str(), time_, step_, counters_, walls_.aperture_open, reinsert_};
+}
+
+void Simulation::restore(State s) {
+  if (s.wall_xi.size() != Walls::kSlots * s.grains.size())
+    throw std::invalid_argument("checkpoint: wall history has the wrong size");
+  p_ = std::move(s.grains);
+  wall_xi_ = std::move(s.wall_xi);
+  list_.restore(std::move(s.list));
+  std::istringstream rng(s.rng);
+  rng >> rng_;
+  time_ = s.time;
+  step_ = s.step;
+  counters_ = s.counters;
+  walls_.aperture_open = s.aperture_open;
+  reinsert_ = s.reinsert;
+  fresh_.assign(p_.size(), 0);
+  any_fresh_ = false;
+}
+
+}  // namespace siloflow::sim

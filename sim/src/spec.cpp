@@ -1,0 +1,322 @@
+#include "siloflow/sim/spec.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+#include <toml++/toml.h>
+#include <type_traits>
+
+#include "siloflow/sim/contact/damping.hpp"
+#include "siloflow_presets.hpp"  // generated: kPresets {name, text}
+
+namespace siloflow::sim {
+namespace {
+
+[[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o.precision(12);
+  o << v;
+  std::string s = o.str();
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string kind_name(GeometryKind k) {
+  switch (k) {
+    case GeometryKind::silo: return "silo";
+    case GeometryKind::floor: return "floor";
+    case GeometryKind::none: return "none";
+  }
+  return "?";
+}
+
+// Type-checked readers; `key` names the key in the error.
+double as_float(const toml::node& n, const std::string& key) {
+  if (auto v = n.as_floating_point()) return v->get();
+  if (auto v = n.as_integer()) return static_cast<double>(v->get());
+  fail(key + ": expected a number");
+}
+std::int64_t as_int(const toml::node& n, const std::string& key) {
+  if (auto v = n.as_integer()) return v->get();
+  fail(key + ": expected an integer");
+}
+bool as_bool(const toml::node& n, const std::string& key) {
+  if (auto v = n.as_boolean()) return v->get();
+  fail(key + ": expected true or false");
+}
+std::string as_string(const toml::node& n, const std::string& key) {
+  if (auto v = n.as_string()) return v->get();
+  fail(key + ": expected a string");
+}
+
+template <class T> T read(const toml::node& n, const std::string& key);
+template <> double read<double>(const toml::node& n, const std::string& key) { return as_float(n, key); }
+template <> bool read<bool>(const toml::node& n, const std::string& key) { return as_bool(n, key); }
+template <> std::string read<std::string>(const toml::node& n, const std::string& key) { return as_string(n, key); }
+
+std::string show_value(double v) { return fmt(v); }
+std::string show_value(bool v) { return v ? "true" : "false"; }
+std::string show_value(const std::string& v) { return "\"" + v + "\""; }
+template <class I> requires std::is_integral_v<I> std::string show_value(I v) { return std::to_string(v); }
+
+template <class T> const char* type_name() {
+  if constexpr (std::is_same_v<T, double>) return "float";
+  else if constexpr (std::is_same_v<T, bool>) return "bool";
+  else if constexpr (std::is_same_v<T, std::string>) return "string";
+  else return "integer";
+}
+
+// One row of the key table: `get` returns a reference to the field.
+struct KeyRow {
+  ConfigKey info;
+  std::function<void(SimSpec&, const toml::node&)> set;
+};
+
+template <class Get>
+KeyRow key(const char* name, const char* unit, const char* doc, Get get) {
+  using T = std::remove_cvref_t<decltype(get(std::declval<SimSpec&>()))>;
+  KeyRow k;
+  k.info.name = name;
+  k.info.unit = unit;
+  k.info.doc = doc;
+  k.info.type = type_name<T>();
+  k.set = [get, name = std::string(name)](SimSpec& s, const toml::node& n) {
+    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) get(s) = static_cast<T>(as_int(n, name));
+    else get(s) = read<T>(n, name);
+  };
+  k.info.show = [get](const SimSpec& s) { return show_value(get(const_cast<SimSpec&>(s))); };
+  return k;
+}
+
+const std::vector<KeyRow>& key_rows() {
+  static const std::vector<KeyRow> keys{
+      KeyRow{{"geometry.kind", "-", "silo (flat bottom with aperture, walls), floor (plane z = 0), none (free space)",
+                "string", [](const SimSpec& s) { return "\"" + kind_name(s.geometry.kind) + "\""; }},
+                [](SimSpec& s, const toml::node& n) {
+                  const auto v = as_string(n, "geometry.kind");
+                  if (v == "silo") s.geometry.kind = GeometryKind::silo;
+                  else if (v == "floor") s.geometry.kind = GeometryKind::floor;
+                  else if (v == "none") s.geometry.kind = GeometryKind::none;
+                  else fail("geometry.kind = \"" + v + "\": must be one of silo, floor, none");
+                }},
+      key("geometry.dim", "-", "3, or 2 for quasi-2D (centres in y = 0, rotation about y only)", [](SimSpec& s) -> auto& { return s.geometry.dim; }),
+      key("geometry.silo_radius_d", "d", "H: cylinder radius (3D) or half-width, walls at x = +-H (2D)", [](SimSpec& s) -> auto& { return s.geometry.silo_radius_d; }),
+      key("geometry.aperture_radius_d", "d", "R: radius of the hole (3D) or half-width of the slot |x| < R (2D)", [](SimSpec& s) -> auto& { return s.geometry.aperture_radius_d; }),
+      key("particles.count", "-", "number of grains to fill (ignored with io.init_file / io.restart_file)", [](SimSpec& s) -> auto& { return s.particles.count; }),
+      key("particles.diameter", "m", "d: mean grain diameter", [](SimSpec& s) -> auto& { return s.particles.diameter; }),
+      key("particles.polydispersity", "-", "p: diameters uniform in d (1 - p, 1 + p), 0 <= p < 0.5", [](SimSpec& s) -> auto& { return s.particles.polydispersity; }),
+      key("material.youngs_modulus", "Pa", "E of the grains", [](SimSpec& s) -> auto& { return s.material.particle.youngs_modulus; }),
+      key("material.poisson", "-", "Poisson ratio of the grains", [](SimSpec& s) -> auto& { return s.material.particle.poisson; }),
+      key("material.shear_modulus", "Pa", "G of the grains: 0 = E/(2(1+nu)); otherwise checked against it", [](SimSpec& s) -> auto& { return s.material.shear_modulus; }),
+      key("material.density", "kg/m^3", "grain density rho", [](SimSpec& s) -> auto& { return s.material.particle.density; }),
+      key("material.restitution", "-", "particle-particle restitution e in (0, 1]", [](SimSpec& s) -> auto& { return s.material.restitution; }),
+      key("material.friction", "-", "particle-particle Coulomb friction mu >= 0", [](SimSpec& s) -> auto& { return s.material.friction; }),
+      key("material.damping", "-", "damping sub-model: restitution (measured e = configured e) or liggghts", [](SimSpec& s) -> auto& { return s.material.damping; }),
+      key("wall.youngs_modulus", "Pa", "E of the walls (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall.youngs_modulus; }),
+      key("wall.poisson", "-", "Poisson ratio of the walls (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall.poisson; }),
+      key("wall.restitution", "-", "particle-wall restitution in (0, 1] (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_restitution; }),
+      key("wall.friction", "-", "particle-wall friction >= 0 (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_friction; }),
+      key("run.dt", "s", "time step; 0 = the safe step derived from the material", [](SimSpec& s) -> auto& { return s.run.dt; }),
+      key("run.gravity", "m/s^2", "g, along -z", [](SimSpec& s) -> auto& { return s.run.gravity; }),
+      key("run.settle_time", "s", "longest settling after the fill, aperture closed", [](SimSpec& s) -> auto& { return s.run.settle_time; }),
+      key("run.settle_speed", "m/s", "settling ends when the largest grain speed is below this", [](SimSpec& s) -> auto& { return s.run.settle_speed; }),
+      key("run.discharge_time", "s", "simulated time with the aperture open", [](SimSpec& s) -> auto& { return s.run.discharge_time; }),
+      key("run.open_aperture", "-", "open the aperture after settling (false: closed box)", [](SimSpec& s) -> auto& { return s.run.open_aperture; }),
+      key("run.reinsert", "-", "re-insert grains that left through the aperture at the top of the packing", [](SimSpec& s) -> auto& { return s.run.reinsert; }),
+      key("run.exit_depth_d", "d", "a grain below z = -exit_depth_d d has left the silo", [](SimSpec& s) -> auto& { return s.run.exit_depth_d; }),
+      key("run.seed", "-", "random seed (fill, polydispersity, re-insertion)", [](SimSpec& s) -> auto& { return s.run.seed; }),
+      key("run.threads", "-", "OpenMP threads; 0 = all cores", [](SimSpec& s) -> auto& { return s.run.threads; }),
+      key("run.skin_d", "d", "Verlet-list skin; the list is rebuilt when a grain moved skin/2", [](SimSpec& s) -> auto& { return s.run.skin_d; }),
+      key("io.init_file", "-", "initial state, CSV or HDF5 (x y z vx vy vz wx wy wz d); skips fill and settle", [](SimSpec& s) -> auto& { return s.io.init_file; }),
+      key("io.restart_file", "-", "HDF5 checkpoint to continue from (bit-identical continuation)", [](SimSpec& s) -> auto& { return s.io.restart_file; }),
+      key("io.state_file", "-", "state written at the end, .csv or .h5 (same columns as io.init_file)", [](SimSpec& s) -> auto& { return s.io.state_file; }),
+      key("io.state_every", "steps", "also write the state every this many steps (0 = only at the end)", [](SimSpec& s) -> auto& { return s.io.state_every; }),
+      key("io.checkpoint_file", "-", "HDF5 checkpoint (with contact history), written at the end", [](SimSpec& s) -> auto& { return s.io.checkpoint_file; }),
+      key("io.checkpoint_every", "steps", "also checkpoint every this many steps (0 = only at the end)", [](SimSpec& s) -> auto& { return s.io.checkpoint_every; }),
+      key("io.vtk_dir", "-", "directory for VTK particle files (ParaView); empty = none", [](SimSpec& s) -> auto& { return s.io.vtk_dir; }),
+      key("io.vtk_every", "steps", "VTK output interval", [](SimSpec& s) -> auto& { return s.io.vtk_every; }),
+      key("io.progress_seconds", "s", "wall-clock seconds between progress lines; 0 = quiet", [](SimSpec& s) -> auto& { return s.io.progress_seconds; }),
+  };
+  return keys;
+}
+
+const KeyRow& find_key(const std::string& name) {
+  for (const auto& k : key_rows())
+    if (k.info.name == name) return k;
+  fail(name + ": unknown key (`siloflow sim --list-keys` lists them)");
+}
+
+void apply_table(SimSpec& spec, const toml::table& t, const std::string& prefix) {
+  for (const auto& [k, node] : t) {
+    const std::string name = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    if (const auto* sub = node.as_table()) {
+      apply_table(spec, *sub, name);
+      continue;
+    }
+    find_key(name).set(spec, node);
+  }
+}
+
+}  // namespace
+
+const std::vector<ConfigKey>& config_keys() {
+  static const std::vector<ConfigKey> keys = [] {
+    std::vector<ConfigKey> v;
+    for (const auto& r : key_rows()) v.push_back(r.info);
+    return v;
+  }();
+  return keys;
+}
+
+void apply_toml(SimSpec& spec, std::string_view text, std::string_view origin) {
+  toml::table t;
+  try {
+    t = toml::parse(text, origin);
+  } catch (const toml::parse_error& e) {
+    std::ostringstream o;
+    o << origin << ":" << e.source().begin.line << ": " << e.description();
+    fail(o.str());
+  }
+  // material values given without wall values carry over to the walls
+  const auto* mat = t["material"].as_table();
+  const auto* wall = t["wall"].as_table();
+  apply_table(spec, t, "");
+  if (mat && !(wall && wall->contains("youngs_modulus")) && mat->contains("youngs_modulus"))
+    spec.material.wall.youngs_modulus = spec.material.particle.youngs_modulus;
+  if (mat && !(wall && wall->contains("poisson")) && mat->contains("poisson"))
+    spec.material.wall.poisson = spec.material.particle.poisson;
+  if (mat && !(wall && wall->contains("restitution")) && mat->contains("restitution"))
+    spec.material.wall_restitution = spec.material.restitution;
+  if (mat && !(wall && wall->contains("friction")) && mat->contains("friction"))
+    spec.material.wall_friction = spec.material.friction;
+}
+
+void apply_override(SimSpec& spec, std::string_view assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string_view::npos || eq == 0)
+    fail("--set " + std::string(assignment) + ": expected key=value");
+  std::string key(assignment.substr(0, eq));
+  std::string value(assignment.substr(eq + 1));
+  while (!key.empty() && key.back() == ' ') key.pop_back();
+  const KeyRow& k = find_key(key);
+  toml::table t;
+  try {
+    t = toml::parse("v = " + value);
+  } catch (const toml::parse_error&) {
+    if (k.info.type != "string") fail(key + " = " + value + ": expected a " + k.info.type);
+    t = toml::table{{"v", value}};
+  }
+  if (k.info.type == "string" && !t["v"].is_string()) t = toml::table{{"v", value}};
+  k.set(spec, *t.get("v"));
+  // overriding a grain property does not silently leave the walls behind
+  if (key == "material.youngs_modulus") spec.material.wall.youngs_modulus = spec.material.particle.youngs_modulus;
+  if (key == "material.poisson") spec.material.wall.poisson = spec.material.particle.poisson;
+  if (key == "material.restitution") spec.material.wall_restitution = spec.material.restitution;
+  if (key == "material.friction") spec.material.wall_friction = spec.material.friction;
+}
+
+void validate(const SimSpec& s) {
+  auto need = [](bool ok, const std::string& key, const std::string& value, const std::string& rule) {
+    if (!ok) fail(key + " = " + value + ": " + rule);
+  };
+  const auto& g = s.geometry;
+  need(g.dim == 2 || g.dim == 3, "geometry.dim", std::to_string(g.dim), "must be 2 or 3");
+  if (g.kind == GeometryKind::silo) {
+    need(g.silo_radius_d > 1.0, "geometry.silo_radius_d", fmt(g.silo_radius_d), "must be > 1 (in diameters)");
+    need(g.aperture_radius_d > 0.5, "geometry.aperture_radius_d", fmt(g.aperture_radius_d),
+         "must be > 0.5 (R_r = R - d/2 > 0)");
+    need(g.aperture_radius_d < g.silo_radius_d, "geometry.aperture_radius_d", fmt(g.aperture_radius_d),
+         "must be smaller than geometry.silo_radius_d = " + fmt(g.silo_radius_d) + " (aperture wider than the silo)");
+  }
+  const auto& p = s.particles;
+  need(p.count >= 0, "particles.count", std::to_string(p.count), "must be >= 0");
+  need(p.diameter > 0.0 && std::isfinite(p.diameter), "particles.diameter", fmt(p.diameter), "must be > 0");
+  need(p.polydispersity >= 0.0 && p.polydispersity < 0.5, "particles.polydispersity", fmt(p.polydispersity),
+       "must be in [0, 0.5)");
+  auto check_material = [&](const contact::Material& m, const std::string& pre) {
+    need(m.youngs_modulus > 0.0 && std::isfinite(m.youngs_modulus), pre + ".youngs_modulus",
+         fmt(m.youngs_modulus), "must be > 0");
+    need(m.poisson > -1.0 && m.poisson <= 0.5, pre + ".poisson", fmt(m.poisson), "must be in (-1, 0.5]");
+  };
+  check_material(s.material.particle, "material");
+  check_material(s.material.wall, "wall");
+  need(s.material.particle.density > 0.0, "material.density", fmt(s.material.particle.density), "must be > 0");
+  if (s.material.shear_modulus != 0.0) {
+    const double G = s.material.particle.youngs_modulus / (2.0 * (1.0 + s.material.particle.poisson));
+    need(std::fabs(s.material.shear_modulus - G) <= 0.01 * G, "material.shear_modulus", fmt(s.material.shear_modulus),
+         "must equal E/(2(1+nu)) = " + fmt(G) + " within 1% (or 0 to derive it)");
+  }
+  need(s.material.restitution > 0.0 && s.material.restitution <= 1.0, "material.restitution",
+       fmt(s.material.restitution), "must be in (0, 1]");
+  need(s.material.wall_restitution > 0.0 && s.material.wall_restitution <= 1.0, "wall.restitution",
+       fmt(s.material.wall_restitution), "must be in (0, 1]");
+  need(s.material.friction >= 0.0, "material.friction", fmt(s.material.friction), "must be >= 0");
+  need(s.material.wall_friction >= 0.0, "wall.friction", fmt(s.material.wall_friction), "must be >= 0");
+  contact::find_damping_model(s.material.damping);
+  const auto& r = s.run;
+  need(r.dt >= 0.0 && std::isfinite(r.dt), "run.dt", fmt(r.dt), "must be >= 0 (0 = derived)");
+  need(r.gravity >= 0.0, "run.gravity", fmt(r.gravity), "must be >= 0");
+  need(r.settle_time >= 0.0, "run.settle_time", fmt(r.settle_time), "must be >= 0");
+  need(r.settle_speed > 0.0, "run.settle_speed", fmt(r.settle_speed), "must be > 0");
+  need(r.discharge_time >= 0.0, "run.discharge_time", fmt(r.discharge_time), "must be >= 0");
+  need(r.exit_depth_d > 0.5, "run.exit_depth_d", fmt(r.exit_depth_d), "must be > 0.5");
+  need(r.threads >= 0, "run.threads", std::to_string(r.threads), "must be >= 0 (0 = all cores)");
+  need(r.skin_d > 0.0 && r.skin_d <= 2.0, "run.skin_d", fmt(r.skin_d), "must be in (0, 2]");
+  need(s.io.state_every >= 0, "io.state_every", std::to_string(s.io.state_every), "must be >= 0");
+  need(s.io.checkpoint_every >= 0, "io.checkpoint_every", std::to_string(s.io.checkpoint_every), "must be >= 0");
+  need(s.io.vtk_every >= 0, "io.vtk_every", std::to_string(s.io.vtk_every), "must be >= 0");
+  need(s.io.vtk_dir.empty() || s.io.vtk_every > 0, "io.vtk_every", std::to_string(s.io.vtk_every),
+       "must be > 0 when io.vtk_dir is set");
+  need(s.io.progress_seconds >= 0.0, "io.progress_seconds", fmt(s.io.progress_seconds), "must be >= 0");
+}
+
+std::vector<std::string> preset_names() {
+  std::vector<std::string> names;
+  for (const auto& p : kPresets) names.emplace_back(p.name);
+  return names;
+}
+
+std::string preset_text(std::string_view name) {
+  std::string known;
+  for (const auto& p : kPresets) {
+    if (p.name == name) return std::string(p.text);
+    known += (known.empty() ? "" : ", ") + std::string(p.name);
+  }
+  fail("preset \"" + std::string(name) + "\": unknown (known: " + known + ")");
+}
+
+SimSpec spec_from_preset(std::string_view name) {
+  SimSpec s;
+  apply_toml(s, preset_text(name), "preset " + std::string(name));
+  return s;
+}
+
+double rayleigh_time(const SimSpec& s) {
+  const auto& m = s.material.particle;
+  const double G = m.youngs_modulus / (2.0 * (1.0 + m.poisson));
+  const double r_min = 0.5 * s.particles.diameter * (1.0 - s.particles.polydispersity);
+  return std::numbers::pi * r_min * std::sqrt(m.density / G) / (0.1631 * m.poisson + 0.8766);
+}
+
+double safe_time_step(const SimSpec& s) { return 0.2 * rayleigh_time(s); }
+
+double time_step(const SimSpec& s) { return s.run.dt > 0.0 ? s.run.dt : safe_time_step(s); }
+
+std::string to_toml(const SimSpec& s) {
+  std::string out, section;
+  for (const auto& k : config_keys()) {
+    const auto dot = k.name.find('.');
+    const std::string sec = k.name.substr(0, dot);
+    if (sec != section) {
+      out += (out.empty() ? "[" : "\n[") + sec + "]\n";
+      section = sec;
+    }
+    out += k.name.substr(dot + 1) + " = " + k.show(s) + "\n";
+  }
+  return out;
+}
+
+}  // namespace siloflow::sim
