@@ -2,6 +2,7 @@
 
 #include <spdlog/logger.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -20,11 +21,11 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
   if (b.dim == 3) {
     const double f = std::cbrt(static_cast<double>(b.particles) / 20000.0);
     s.geometry.silo_radius_d = 10.0 * f;
-    s.geometry.aperture_radius_d = 3.0 * f;
+    s.geometry.aperture_radius_d = 3.0;
   } else {
     const double f = std::sqrt(static_cast<double>(b.particles) / 10000.0);
     s.geometry.silo_radius_d = 50.0 * f;
-    s.geometry.aperture_radius_d = 5.0 * f;
+    s.geometry.aperture_radius_d = 5.0;
   }
   s.particles.count = b.particles;
   s.particles.diameter = 1e-3;
@@ -34,7 +35,8 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
   s.material.friction = s.material.wall_friction = 0.5;
   s.run.threads = b.threads;
   s.run.seed = b.seed;
-  s.run.dt = youngs_modulus >= 7.2e10 ? b.dt : 0.0;  // soft stages: the safe step of their modulus
+  // softer stages: their own safe step, never below the benchmark's
+  s.run.dt = std::max(b.dt, safe_time_step(s));
   s.io.progress_seconds = 0;
   return s;
 }
@@ -80,26 +82,29 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log) {
     sim = std::make_unique<Simulation>(soft, fill_silo(soft, rng));
     log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): settling at E/1000, dt = {:.3g} s",
              b.dim, b.particles, soft.geometry.silo_radius_d, soft.geometry.aperture_radius_d, sim->dt());
-    const double settle_max = 0.4;
+    const double settle_max = 0.3;
     while (sim->time() < settle_max) {
       sim->run_steps(200);
       if (sim->max_speed() < 0.02 && sim->time() > 0.02) break;
     }
-    log.info("bench: settled soft at t = {:.3f} s; raising E by decades", sim->time());
+    // open while soft, let the discharge develop, then stiffen by decades while it flows
+    sim->set_aperture_open(true);
+    {
+      const double until = sim->time() + 0.05;
+      while (sim->time() < until) sim->run_steps(100);
+    }
+    log.info("bench: settled and opened soft at t = {:.3f} s ({} grains through); raising E by decades",
+             sim->time(), sim->counters().crossed);
     for (double f : {100.0, 10.0, 1.0}) {
       SimSpec s = bench_spec(b, E / f);
       sim = continue_with(s, sim->state());
-      const double until = sim->time() + 0.005;
+      const double until = sim->time() + (f > 1.0 ? 0.003 : b.warmup_time);
       while (sim->time() < until) sim->run_steps(100);
-      log.info("bench: E = {:.3g} Pa relaxed, largest speed {:.3g} m/s", E / f, sim->max_speed());
+      log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, flowing, largest speed {:.3g} m/s", E / f, sim->dt(),
+               sim->max_speed());
     }
-    sim = continue_with(stiff, sim->state());
-    sim->set_aperture_open(true);
-    const double until = sim->time() + b.warmup_time;
-    while (sim->time() < until) sim->run_steps(100);
-    log.info("bench: discharged {:.3f} s at full stiffness ({} grains through), prepared in {:.0f} s", b.warmup_time,
-             sim->counters().crossed,
-             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    log.info("bench: prepared in {:.0f} s ({} grains through)",
+             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), sim->counters().crossed);
     if (!cache.empty()) {
       std::filesystem::create_directories(cache.parent_path());
       io::write_checkpoint(cache.string(), Checkpoint{sim->state(), DriverState{}, to_toml(stiff)});

@@ -1,6 +1,8 @@
 #include "siloflow/sim/contact/damping.hpp"
 
 #include <cmath>
+#include <map>
+#include <mutex>
 #include <numbers>
 #include <stdexcept>
 
@@ -33,8 +35,7 @@ double integrate_restitution(double c) {
   return 0.0;
 }
 
-double eta_calibrated(double e) {
-  if (e >= 1.0) return 0.0;
+double eta_calibrated_uncached(double e) {
   double lo = 0.0, hi = 1.0;
   while (integrate_restitution(hi) > e) hi *= 2.0;
   for (int it = 0; it < 60; ++it) {
@@ -43,6 +44,17 @@ double eta_calibrated(double e) {
     if (hi - lo < 1e-12 * hi) break;
   }
   return 0.5 * (lo + hi) / std::sqrt(1.5);
+}
+
+// The bisection takes tens of milliseconds; a run asks for two values (grains, walls).
+double eta_calibrated(double e) {
+  if (e >= 1.0) return 0.0;
+  static std::mutex m;
+  static std::map<double, double> cache;
+  std::lock_guard<std::mutex> lock(m);
+  auto it = cache.find(e);
+  if (it == cache.end()) it = cache.emplace(e, eta_calibrated_uncached(e)).first;
+  return it->second;
 }
 
 double eta_liggghts(double e) {

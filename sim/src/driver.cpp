@@ -5,6 +5,8 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <map>
+#include <sstream>
 
 #include "siloflow/sim/state_io.hpp"
 
@@ -29,6 +31,30 @@ std::string eta_text(double seconds) {
   return buf;
 }
 
+// Keys (section.key) whose lines differ between two to_toml() texts, io.* aside.
+std::string changed_keys(const std::string& a, const std::string& b) {
+  auto lines = [](const std::string& t) {
+    std::map<std::string, std::string> m;
+    std::istringstream in(t);
+    std::string line, section;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      if (line.front() == '[') { section = line.substr(1, line.find(']') - 1); continue; }
+      const auto eq = line.find(" = ");
+      if (eq != std::string::npos && section != "io") m[section + "." + line.substr(0, eq)] = line.substr(eq + 3);
+    }
+    return m;
+  };
+  const auto ma = lines(a), mb = lines(b);
+  std::string out;
+  for (const auto& [k, v] : mb) {
+    auto it = ma.find(k);
+    if (it == ma.end() || it->second != v)
+      out += (out.empty() ? "" : ", ") + k + " (" + (it == ma.end() ? "?" : it->second) + " -> " + v + ")";
+  }
+  return out;
+}
+
 }  // namespace
 
 RunSummary run(const SimSpec& spec, spdlog::logger& log,
@@ -47,6 +73,14 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log,
     sim = std::make_unique<Simulation>(spec, cp.sim.grains);
     sim->restore(std::move(cp.sim));
     ds = cp.driver;
+    // a finished run continues when the new spec asks for more discharge
+    if (ds.phase == Phase::done &&
+        std::llround((sim->time() - ds.open_time) / dt) < static_cast<std::int64_t>(std::ceil(spec.run.discharge_time / dt)))
+      ds.phase = Phase::discharge;
+    const auto changed = changed_keys(cp.spec_toml, to_toml(spec));
+    if (!changed.empty())
+      log.warn("restart: {} differ from the checkpoint's run; the continuation is not the uninterrupted run",
+               changed);
     log.info("restarted from {} at step {} (t = {:.6g} s)", spec.io.restart_file, sim->steps(), sim->time());
   } else if (!spec.io.init_file.empty()) {
     sim = std::make_unique<Simulation>(spec, io::read_state(spec.io.init_file, spec.material.particle.density));

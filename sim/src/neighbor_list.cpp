@@ -6,7 +6,7 @@
 
 namespace siloflow::sim {
 
-bool NeighborList::needs_rebuild(const Particles& p) const {
+bool NeighborList::needs_rebuild(const Particles& p, int threads) const {
   const std::size_t n = p.size();
   if (x0_.size() != n || builds_ == 0) return true;
   const double lim2 = 0.25 * skin_ * skin_;
@@ -14,7 +14,7 @@ bool NeighborList::needs_rebuild(const Particles& p) const {
   const double* y = p.y.data();
   const double* z = p.z.data();
   bool moved = false;
-#pragma omp parallel for reduction(|| : moved) schedule(static)
+#pragma omp parallel for reduction(|| : moved) schedule(static) num_threads(threads)
   for (std::size_t i = 0; i < n; ++i) {
     const double dx = x[i] - x0_[i], dy = y[i] - y0_[i], dz = z[i] - z0_[i];
     moved = moved || (dx * dx + dy * dy + dz * dz > lim2);

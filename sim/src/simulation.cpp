@@ -132,7 +132,7 @@ void Simulation::step() {
   ++step_;
 
   if (walls_.kind == GeometryKind::silo) exit_and_reinsert();
-  if (any_fresh_ || list_.needs_rebuild(p_)) {
+  if (any_fresh_ || list_.needs_rebuild(p_, threads_)) {
     list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>());
     if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
     any_fresh_ = false;

@@ -25,15 +25,66 @@
 namespace siloflow::sim {
 
 // Per-thread accumulation buffers (owned by the Simulation, reused every step).
+// Thread 0 adds straight into the grain arrays; threads 1.. into their buffer.
 struct ForceBuffers {
   std::vector<std::vector<double>> f;  // per thread: 6 * n (fx fy fz tx ty tz interleaved)
 };
 
 namespace detail {
-inline void add(double* b, std::size_t i, const Vec3& F, const Vec3& T) {
-  double* q = b + 6 * i;
-  q[0] += F.x; q[1] += F.y; q[2] += F.z; q[3] += T.x; q[4] += T.y; q[5] += T.z;
+
+// Where one thread's forces go: the grain arrays, or an interleaved buffer.
+struct DirectSink {
+  double *fx, *fy, *fz, *tx, *ty, *tz;
+  void add(std::size_t i, const Vec3& F, const Vec3& T) const {
+    fx[i] += F.x; fy[i] += F.y; fz[i] += F.z; tx[i] += T.x; ty[i] += T.y; tz[i] += T.z;
+  }
+};
+struct BufferSink {
+  double* b;
+  void add(std::size_t i, const Vec3& F, const Vec3& T) const {
+    double* q = b + 6 * i;
+    q[0] += F.x; q[1] += F.y; q[2] += F.z; q[3] += T.x; q[4] += T.y; q[5] += T.z;
+  }
+};
+
+// The pair loop over owners [lo, hi).
+template <class Law, class Sink>
+void pair_loop(const Law& law, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
+               const Sink& sink) {
+  const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
+  const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
+  const double *wx = p.wx.data(), *wy = p.wy.data(), *wz = p.wz.data();
+  const double *rad = p.radius.data(), *mass = p.mass.data();
+  for (std::size_t i = lo; i < hi; ++i) {
+    const std::uint32_t kend = list.end(i);
+    const double xi_ = x[i], yi = y[i], zi = z[i], ri = rad[i];
+    for (std::uint32_t k = list.begin(i); k < kend; ++k) {
+      const std::uint32_t j = list.partner(k);
+      const double dx = xi_ - x[j], dy = yi - y[j], dz = zi - z[j];
+      const double rsum = ri + rad[j];
+      const double d2 = dx * dx + dy * dy + dz * dz;
+      Vec3& xi = list.history(k);
+      if (d2 >= rsum * rsum) {
+        if (xi.x != 0.0 || xi.y != 0.0 || xi.z != 0.0) xi = Vec3{};
+        continue;
+      }
+      const double dist = std::sqrt(d2);
+      const double delta = rsum - dist;
+      const double inv = 1.0 / dist;
+      const Vec3 nrm{dx * inv, dy * inv, dz * inv};
+      const Vec3 c_i = -(ri - 0.5 * delta) * nrm;
+      const Vec3 c_j = (rad[j] - 0.5 * delta) * nrm;
+      const Vec3 v_rel = (Vec3{vx[i], vy[i], vz[i]} + cross(Vec3{wx[i], wy[i], wz[i]}, c_i)) -
+                         (Vec3{vx[j], vy[j], vz[j]} + cross(Vec3{wx[j], wy[j], wz[j]}, c_j));
+      const contact::ContactGeometry g{delta, nrm, v_rel, ri * rad[j] / rsum,
+                                       mass[i] * mass[j] / (mass[i] + mass[j])};
+      const Vec3 F = law.force(g, xi, dt);
+      sink.add(i, F, cross(c_i, F));
+      sink.add(j, -F, cross(c_j, -F));
+    }
+  }
 }
+
 }  // namespace detail
 
 // Adds contact forces and torques into p.f*, p.t* (which the caller zeroed).
@@ -41,6 +92,11 @@ template <class Law>
 void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers,
                      int threads) {
   const std::size_t n = p.size();
+  const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
+  if (threads <= 1) {
+    detail::pair_loop(law, p, list, dt, 0, n, direct);
+    return;
+  }
   if (buffers.f.size() != static_cast<std::size_t>(threads)) buffers.f.assign(threads, {});
 #pragma omp parallel num_threads(threads)
   {
@@ -49,50 +105,24 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
 #else
     const int t = 0;
 #endif
-    auto& buf = buffers.f[t];
-    buf.assign(6 * n, 0.0);
-    double* b = buf.data();
-    const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
-    const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
-    const double *wx = p.wx.data(), *wy = p.wy.data(), *wz = p.wz.data();
-    const double *rad = p.radius.data(), *mass = p.mass.data();
-#pragma omp for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::uint32_t kend = list.end(i);
-      for (std::uint32_t k = list.begin(i); k < kend; ++k) {
-        const std::uint32_t j = list.partner(k);
-        const double dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
-        const double rsum = rad[i] + rad[j];
-        const double d2 = dx * dx + dy * dy + dz * dz;
-        Vec3& xi = list.history(k);
-        if (d2 >= rsum * rsum) {
-          xi = Vec3{};
-          continue;
-        }
-        const double dist = std::sqrt(d2);
-        const double delta = rsum - dist;
-        const Vec3 nrm{dx / dist, dy / dist, dz / dist};
-        const Vec3 c_i = -(rad[i] - 0.5 * delta) * nrm;
-        const Vec3 c_j = (rad[j] - 0.5 * delta) * nrm;
-        const Vec3 v_rel = (Vec3{vx[i], vy[i], vz[i]} + cross(Vec3{wx[i], wy[i], wz[i]}, c_i)) -
-                           (Vec3{vx[j], vy[j], vz[j]} + cross(Vec3{wx[j], wy[j], wz[j]}, c_j));
-        const contact::ContactGeometry g{delta, nrm, v_rel, rad[i] * rad[j] / rsum,
-                                         mass[i] * mass[j] / (mass[i] + mass[j])};
-        const Vec3 F = law.force(g, xi, dt);
-        detail::add(b, i, F, cross(c_i, F));
-        detail::add(b, j, -F, cross(c_j, -F));
-      }
+    // static split of the owners; thread t handles [lo, hi)
+    const std::size_t lo = n * t / threads, hi = n * (t + 1) / threads;
+    if (t == 0) {
+      detail::pair_loop(law, p, list, dt, lo, hi, direct);
+    } else {
+      auto& buf = buffers.f[t];
+      buf.assign(6 * n, 0.0);
+      detail::pair_loop(law, p, list, dt, lo, hi, detail::BufferSink{buf.data()});
     }
+#pragma omp barrier
     // reduce in thread order (deterministic)
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      double s[6] = {0, 0, 0, 0, 0, 0};
-      for (int u = 0; u < threads; ++u) {
+      for (int u = 1; u < threads; ++u) {
         const double* q = buffers.f[u].data() + 6 * i;
-        for (int c = 0; c < 6; ++c) s[c] += q[c];
+        p.fx[i] += q[0]; p.fy[i] += q[1]; p.fz[i] += q[2];
+        p.tx[i] += q[3]; p.ty[i] += q[4]; p.tz[i] += q[5];
       }
-      p.fx[i] += s[0]; p.fy[i] += s[1]; p.fz[i] += s[2];
-      p.tx[i] += s[3]; p.ty[i] += s[4]; p.tz[i] += s[5];
     }
   }
 }

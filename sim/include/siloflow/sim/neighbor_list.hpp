@@ -22,7 +22,7 @@ class NeighborList {
 
   double skin() const { return skin_; }
   // True when a grain moved more than skin/2 since the last build (or never built).
-  bool needs_rebuild(const Particles& p) const;
+  bool needs_rebuild(const Particles& p, int threads = 1) const;
   // Rebuilds; `fresh[i] != 0` drops the history of i's pairs (re-inserted grains).
   void build(const Particles& p, std::span<const std::uint8_t> fresh = {});
 

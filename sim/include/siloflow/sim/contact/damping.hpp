@@ -12,10 +12,15 @@
 //          u'' = -u^(3/2) - c u^(1/4) u',   u(0) = 0, u'(0) = 1,   c = sqrt(3/2) eta,
 //      whose rebound speed -u'(s_end) is e(c) for every impact speed; c is found by
 //      bisection on a fine RK4 integration (Antypov & Elliott, EPL 94, 50004, 2011).
-//  "liggghts": the formula of LIGGGHTS `model hertz` / EDEM (Tsuji-type):
-//          eta = -2 sqrt(5/6) beta,  beta = ln e / sqrt(ln^2 e + pi^2);
-//      its measured restitution differs from the configured e (e.g. e = 0.8 gives
-//      a measured e of about 0.83); provided for side-by-side runs with LIGGGHTS.
+//  "liggghts": the closed form of LIGGGHTS `model hertz` / EDEM (Tsuji-type):
+//          eta = -2 sqrt(5/6) beta,  beta = ln e / sqrt(ln^2 e + pi^2).
+//      For this law (damping on sqrt(S_n m*), S_n = 2 Y* sqrt(R* delta)) it gives
+//      the configured e too: the two models' eta agree within 3e-6 relative
+//      (tests/sim/test_physics_impact.cpp). The measured e departs from the
+//      configured one only when the damping is put on sqrt(k_n m*) instead
+//      (e = 0.8 -> 0.834), a variant found in some codes and not offered here.
+//      Kept as a named model for runs side by side with LIGGGHTS; the calibrated
+//      one is an independent check of it.
 #include <string>
 #include <string_view>
 #include <vector>

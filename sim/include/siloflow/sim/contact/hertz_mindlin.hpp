@@ -51,11 +51,12 @@ struct HertzMindlin {
   // Force on i [N]; updates the history xi [m] in place.
   Vec3 force(const ContactGeometry& c, Vec3& xi, double dt) const {
     const double sqrt_Rd = std::sqrt(c.R_eff * c.delta);
-    const double S_n = 2.0 * p.Y_eff * sqrt_Rd;
-    const double k_n = (2.0 / 3.0) * S_n;
+    const double k_n = (4.0 / 3.0) * p.Y_eff * sqrt_Rd;
     const double k_t = 8.0 * p.G_eff * sqrt_Rd;
-    const double gamma_n = p.eta_n * std::sqrt(S_n * c.m_eff);
-    const double gamma_t = p.eta_t * std::sqrt(k_t * c.m_eff);
+    // sqrt(S m*) = sqrt(2 Y* m*) (R* delta)^(1/4), likewise for S_t = k_t
+    const double q = std::sqrt(sqrt_Rd * c.m_eff);
+    const double gamma_n = p.eta_n * std::sqrt(2.0 * p.Y_eff) * q;
+    const double gamma_t = p.eta_t * std::sqrt(8.0 * p.G_eff) * q;
 
     const double v_n = dot(c.v_rel, c.n);
     const double F_n = k_n * c.delta - gamma_n * v_n;
@@ -71,13 +72,12 @@ struct HertzMindlin {
     xi += v_t * dt;
 
     Vec3 F_t = -k_t * xi;
-    const double Ft_spring = k_t * std::sqrt(dot(xi, xi));
+    const double Ft_spring2 = k_t * k_t * dot(xi, xi);
     const double Ft_max = p.mu * std::fabs(F_n);
-    if (Ft_spring > Ft_max) {
-      if (Ft_spring > 0.0) {
-        F_t = F_t * (Ft_max / Ft_spring);
-        xi = F_t * (-1.0 / k_t);
-      }
+    if (Ft_spring2 > Ft_max * Ft_max) {
+      const double Ft_spring = std::sqrt(Ft_spring2);
+      F_t = F_t * (Ft_max / Ft_spring);
+      xi = F_t * (-1.0 / k_t);
     } else {
       F_t -= gamma_t * v_t;
     }

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs siloflow's dependencies from Debian's packages (only what is missing,
+# quietly) and builds the project into build/ (Release). Idempotent.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(cmake g++ make pkg-config
+          libhdf5-dev hdf5-tools libzmq3-dev cppzmq-dev libeigen3-dev
+          libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
+          libgtest-dev libgmock-dev
+          python3-numpy python3-h5py python3-matplotlib)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "setup: installing ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+jobs=$(nproc 2>/dev/null || echo 2)
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+if ! cmake --build build -j"$jobs" >build/setup-build.log 2>&1; then
+  grep -E "error|Error" -A3 build/setup-build.log | head -40 >&2
+  echo "setup: build failed (full log: build/setup-build.log)" >&2
+  exit 1
+fi
+echo "setup: built build/siloflow"
