@@ -82,7 +82,7 @@ const DampingModel& find_damping_model(std::string_view name) {
     if (m.name == name) return m;
     known += (known.empty() ? "" : ", ") + std::string(m.name);
   }
-  throw std::invalid_argument("contact.damping = \"" + std::string(name) +
+  throw std::invalid_argument("material.damping = \"" + std::string(name) +
                               "\": unknown model (known: " + known + ")");
 }
 

@@ -61,8 +61,11 @@ struct Walls {
     }
   }
 
-  // True when the centre of a grain of radius r lies beyond a wall by more than
-  // tolerance (used by the tests: no grain is ever found outside the walls).
+  // True when a centre lies beyond a wall by more than `tolerance` (tests: no
+  // grain is ever found outside the walls). Valid for grains still in the silo:
+  // a grain that left through the aperture may drift below the plate at rho > R,
+  // which this cannot tell from one that went through the plate (the tests also
+  // check that every crossing of z = 0 happens at rho < R).
   bool outside(const Vec3& p, double tolerance) const {
     if (kind != GeometryKind::silo) return false;
     const double rho = dim == 3 ? std::sqrt(p.x * p.x + p.y * p.y) : std::fabs(p.x);

@@ -1,0 +1,163 @@
+// SimSpec: TOML and --set parsing, refusal of unknown keys, wrong types and
+// unphysical values (one-line errors naming the key), presets, time step rules.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <functional>
+#include <cstdio>
+#include <string>
+
+#include "siloflow/sim/spec.hpp"
+
+using namespace siloflow::sim;
+
+namespace {
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Spec, PresetsParseAndValidate) {
+  for (const auto& name : preset_names()) {
+    SCOPED_TRACE(name);
+    const SimSpec s = spec_from_preset(name);
+    EXPECT_NO_THROW(validate(s));
+  }
+  for (const char* name : {"quick-2d", "quick-3d", "paper-2d", "paper-3d"}) {
+    const auto names = preset_names();
+    EXPECT_NE(std::find(names.begin(), names.end(), name), names.end()) << name;
+  }
+}
+
+TEST(Spec, PaperPresetsAreTableOneExactly) {
+  for (const char* name : {"paper-2d", "paper-3d"}) {
+    SCOPED_TRACE(name);
+    const SimSpec s = spec_from_preset(name);
+    EXPECT_EQ(s.particles.diameter, 1.0e-3);
+    EXPECT_EQ(s.material.particle.density, 2500.0);
+    EXPECT_EQ(s.material.particle.poisson, 0.2);
+    EXPECT_EQ(s.material.friction, 0.5);
+    EXPECT_EQ(s.material.restitution, 0.8);
+    EXPECT_EQ(s.material.shear_modulus, 3.0e10);
+    EXPECT_EQ(s.material.particle.youngs_modulus, 7.2e10);
+    EXPECT_EQ(s.run.dt, 5.0e-7);
+    // walls default to the grains' material
+    EXPECT_EQ(s.material.wall.youngs_modulus, 7.2e10);
+    EXPECT_EQ(s.material.wall_friction, 0.5);
+  }
+  const SimSpec s3 = spec_from_preset("paper-3d");
+  EXPECT_EQ(s3.geometry.dim, 3);
+  EXPECT_EQ(s3.geometry.silo_radius_d, 60.0);
+  EXPECT_EQ(s3.particles.count, 4400000);
+  const SimSpec s2 = spec_from_preset("paper-2d");
+  EXPECT_EQ(s2.geometry.dim, 2);
+  EXPECT_EQ(s2.geometry.silo_radius_d, 100.0);
+  EXPECT_EQ(s2.particles.count, 200000);
+}
+
+TEST(Spec, UnknownKeyIsRefusedNamingIt) {
+  SimSpec s;
+  const auto e = error_of([&] { apply_toml(s, "[geometry]\napperture_radius_d = 3\n", "t.toml"); });
+  EXPECT_NE(e.find("geometry.apperture_radius_d"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown key"), std::string::npos) << e;
+  const auto e2 = error_of([&] { apply_override(s, "run.dtt=1e-6"); });
+  EXPECT_NE(e2.find("run.dtt"), std::string::npos) << e2;
+}
+
+TEST(Spec, WrongTypeIsRefusedNamingTheKey) {
+  SimSpec s;
+  auto e = error_of([&] { apply_toml(s, "[particles]\ncount = \"many\"\n", "t.toml"); });
+  EXPECT_NE(e.find("particles.count"), std::string::npos) << e;
+  EXPECT_NE(e.find("integer"), std::string::npos) << e;
+  e = error_of([&] { apply_override(s, "particles.count=2.5"); });
+  EXPECT_NE(e.find("particles.count"), std::string::npos) << e;
+  e = error_of([&] { apply_override(s, "run.reinsert=maybe"); });
+  EXPECT_NE(e.find("run.reinsert"), std::string::npos) << e;
+  e = error_of([&] { apply_toml(s, "[run\n", "broken.toml"); });
+  EXPECT_NE(e.find("broken.toml"), std::string::npos) << e;
+}
+
+TEST(Spec, OverridesParseAsToml) {
+  SimSpec s;
+  apply_override(s, "geometry.kind=floor");  // bare word taken as a string
+  EXPECT_EQ(s.geometry.kind, GeometryKind::floor);
+  apply_override(s, "geometry.aperture_radius_d=5");  // integer accepted for a float
+  EXPECT_EQ(s.geometry.aperture_radius_d, 5.0);
+  apply_override(s, "material.friction=0.3");
+  EXPECT_EQ(s.material.friction, 0.3);
+  EXPECT_EQ(s.material.wall_friction, 0.3);  // walls follow the grains unless set
+  apply_override(s, "wall.friction=0.1");
+  EXPECT_EQ(s.material.wall_friction, 0.1);
+  EXPECT_EQ(s.material.friction, 0.3);
+}
+
+struct BadValue {
+  const char* assignment;
+  const char* key;
+};
+
+class SpecRefuses : public ::testing::TestWithParam<BadValue> {};
+
+TEST_P(SpecRefuses, UnphysicalValueWithOneLineErrorNamingTheKey) {
+  SimSpec s;
+  apply_override(s, GetParam().assignment);
+  const auto e = error_of([&] { validate(s); });
+  ASSERT_FALSE(e.empty()) << GetParam().assignment << " was accepted";
+  EXPECT_EQ(e.rfind(GetParam().key, 0), 0u) << e;  // starts with the key
+  EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, SpecRefuses,
+    ::testing::Values(BadValue{"particles.diameter=-1e-3", "particles.diameter"},
+                      BadValue{"particles.diameter=0", "particles.diameter"},
+                      BadValue{"material.restitution=1.3", "material.restitution"},
+                      BadValue{"material.restitution=0", "material.restitution"},
+                      BadValue{"wall.restitution=-0.5", "wall.restitution"},
+                      BadValue{"geometry.aperture_radius_d=12", "geometry.aperture_radius_d"},
+                      BadValue{"geometry.dim=4", "geometry.dim"},
+                      BadValue{"material.poisson=0.7", "material.poisson"},
+                      BadValue{"material.youngs_modulus=-5", "material.youngs_modulus"},
+                      BadValue{"material.friction=-0.1", "material.friction"},
+                      BadValue{"material.shear_modulus=1e10", "material.shear_modulus"},
+                      BadValue{"material.damping=\"viscous\"", "material.damping"},
+                      BadValue{"particles.polydispersity=0.6", "particles.polydispersity"},
+                      BadValue{"run.dt=-1e-7", "run.dt"},
+                      BadValue{"run.skin_d=0", "run.skin_d"},
+                      BadValue{"particles.count=-3", "particles.count"}),
+    [](const ::testing::TestParamInfo<BadValue>& i) {
+      std::string n = std::to_string(i.index) + "_" + i.param.key;
+      for (char& c : n)
+        if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+      return n;
+    });
+
+TEST(Spec, RayleighTimeStepOfThePaperMaterial) {
+  // t_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), r = 0.5 mm, G = 3e10 Pa
+  const SimSpec s = spec_from_preset("paper-3d");
+  const double expect = M_PI * 0.5e-3 * std::sqrt(2500.0 / 3.0e10) / (0.1631 * 0.2 + 0.8766);
+  EXPECT_NEAR(rayleigh_time(s), expect, 1e-12 * expect);
+  EXPECT_NEAR(safe_time_step(s), 0.2 * expect, 1e-12 * expect);
+  // the paper's own step is larger than the safe one: the driver warns about it
+  EXPECT_GT(s.run.dt, safe_time_step(s));
+  SimSpec auto_dt = s;
+  auto_dt.run.dt = 0.0;
+  EXPECT_EQ(time_step(auto_dt), safe_time_step(s));
+}
+
+TEST(Spec, ToTomlRoundTrips) {
+  SimSpec s = spec_from_preset("quick-3d");
+  apply_override(s, "io.state_file=out.csv");
+  SimSpec t;
+  apply_toml(t, to_toml(s), "round-trip");
+  EXPECT_EQ(to_toml(t), to_toml(s));
+}
