@@ -72,15 +72,17 @@ void pair_loop(const Law& law, const Particles& p, NeighborList& list, double dt
       const double delta = rsum - dist;
       const double inv = 1.0 / dist;
       const Vec3 nrm{dx * inv, dy * inv, dz * inv};
-      const Vec3 c_i = -(ri - 0.5 * delta) * nrm;
-      const Vec3 c_j = (rad[j] - 0.5 * delta) * nrm;
-      const Vec3 v_rel = (Vec3{vx[i], vy[i], vz[i]} + cross(Vec3{wx[i], wy[i], wz[i]}, c_i)) -
-                         (Vec3{vx[j], vy[j], vz[j]} + cross(Vec3{wx[j], wy[j], wz[j]}, c_j));
+      // lever arms r' = r - delta/2; c_i = -r'_i n, c_j = r'_j n, so
+      // v_rel = v_i - v_j - (r'_i w_i + r'_j w_j) x n, torques -r'_i (n x F), -r'_j (n x F)
+      const double li = ri - 0.5 * delta, lj = rad[j] - 0.5 * delta;
+      const Vec3 w_sum{li * wx[i] + lj * wx[j], li * wy[i] + lj * wy[j], li * wz[i] + lj * wz[j]};
+      const Vec3 v_rel = Vec3{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]} - cross(w_sum, nrm);
       const contact::ContactGeometry g{delta, nrm, v_rel, ri * rad[j] / rsum,
                                        mass[i] * mass[j] / (mass[i] + mass[j])};
       const Vec3 F = law.force(g, xi, dt);
-      sink.add(i, F, cross(c_i, F));
-      sink.add(j, -F, cross(c_j, -F));
+      const Vec3 nxF = cross(nrm, F);
+      sink.add(i, F, -li * nxF);
+      sink.add(j, -F, -lj * nxF);
     }
   }
 }
