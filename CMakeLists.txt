@@ -19,6 +19,8 @@ if(SILOFLOW_TSAN)
   add_link_options(-fsanitize=thread)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unknown-pragmas)
+# sqrt without the errno check: the hot loop never reads errno
+add_compile_options(-fno-math-errno)
 
 find_package(OpenMP REQUIRED)
 find_package(tomlplusplus REQUIRED)

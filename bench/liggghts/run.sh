@@ -51,8 +51,8 @@ t_start=$(date +%s)
 if [ "$FORCE" = 1 ]; then rm -f $C/pour.restart $C/packing.restart $C/flowing.restart $C/flow_rate.txt; fi
 
 # 0: plate meshes
-[ -s $C/plate.stl ]        || $PY gen_plate.py $C/plate.stl
-[ -s $C/plate_closed.stl ] || $PY gen_plate.py $C/plate_closed.stl --closed
+[ -s $C/plate.stl ]        || $PY gen_plate.py $C/plate.stl >&2
+[ -s $C/plate_closed.stl ] || $PY gen_plate.py $C/plate_closed.stl --closed >&2
 
 # 1: fill and relax (aperture closed)
 if [ ! -s $C/packing.restart ]; then
@@ -77,6 +77,10 @@ if [ ! -s $C/flowing.restart ]; then
     awk '{s+=$1} END {printf "%.0f\n", s/(NR*0.005)}' > $C/flow_rate.txt
 fi
 W=$(cat $C/flow_rate.txt)
+if [ "${W:-0}" -le 0 ]; then
+  echo "run.sh: no steady discharge measured in stage 2 (too short, or clogged?); re-inserting at 2600/s" >&2
+  W=2600
+fi
 echo "== steady discharge rate from stage 2: W = $W particles/s (re-insertion rate of the timed runs)" >&2
 
 # 3: timed runs

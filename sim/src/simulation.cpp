@@ -68,10 +68,20 @@ Simulation::Simulation(const SimSpec& spec, Particles grains)
   }
   wall_xi_.assign(Walls::kSlots * p_.size(), Vec3{});
   fresh_.assign(p_.size(), 0);
+  refresh_inverses();
   cross_count_.assign(threads_, 0);
   cross_mass_.assign(threads_, 0.0);
   list_.build(p_);
   compute_forces();
+}
+
+void Simulation::refresh_inverses() {
+  inv_mass_.resize(p_.size());
+  inv_inertia_.resize(p_.size());
+  for (std::size_t i = 0; i < p_.size(); ++i) {
+    inv_mass_[i] = 1.0 / p_.mass[i];
+    inv_inertia_[i] = 1.0 / p_.inertia[i];
+  }
 }
 
 void Simulation::compute_forces() {
@@ -99,8 +109,8 @@ void Simulation::step() {
     double crossed_mass = 0.0;
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      const double im = 1.0 / p_.mass[i];
-      const double iI = 1.0 / p_.inertia[i];
+      const double im = inv_mass_[i];
+      const double iI = inv_inertia_[i];
       p_.vx[i] += h * p_.fx[i] * im;
       p_.vz[i] += h * (p_.fz[i] * im - g);
       p_.wy[i] += h * p_.ty[i] * iI;
@@ -141,8 +151,8 @@ void Simulation::step() {
 
 #pragma omp parallel for schedule(static) num_threads(threads_)
   for (std::size_t i = 0; i < n; ++i) {
-    const double im = 1.0 / p_.mass[i];
-    const double iI = 1.0 / p_.inertia[i];
+    const double im = inv_mass_[i];
+    const double iI = inv_inertia_[i];
     p_.vx[i] += h * p_.fx[i] * im;
     p_.vz[i] += h * (p_.fz[i] * im - g);
     p_.wy[i] += h * p_.ty[i] * iI;
@@ -189,6 +199,7 @@ void Simulation::exit_and_reinsert() {
     }
     wall_xi_.resize(Walls::kSlots * w);
     fresh_.resize(w);
+    refresh_inverses();
     return;
   }
   for (std::size_t i = 0; i < n; ++i) {
@@ -299,6 +310,7 @@ void Simulation::restore(State s) {
   reinsert_ = s.reinsert;
   fresh_.assign(p_.size(), 0);
   any_fresh_ = false;
+  refresh_inverses();
 }
 
 }  // namespace siloflow::sim

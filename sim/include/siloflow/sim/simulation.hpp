@@ -83,6 +83,7 @@ class Simulation {
  private:
   void compute_forces();
   void exit_and_reinsert();
+  void refresh_inverses();
   double top_of_packing() const;
 
   SimSpec spec_;
@@ -92,6 +93,7 @@ class Simulation {
   NeighborList list_;
   ForceBuffers buffers_;
   std::vector<Vec3> wall_xi_;
+  std::vector<double> inv_mass_, inv_inertia_;  // 1/m, 1/I, derived from p_
   std::vector<std::uint8_t> fresh_;
   bool any_fresh_ = false;
   std::mt19937_64 rng_;

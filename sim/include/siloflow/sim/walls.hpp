@@ -40,21 +40,28 @@ struct Walls {
       if (std::fabs(p.z) < r) f(bottom, r - std::fabs(p.z), Vec3{0, 0, p.z >= 0 ? 1.0 : -1.0});
       return;
     }
-    const double rho = dim == 3 ? std::sqrt(p.x * p.x + p.y * p.y) : std::fabs(p.x);
-    if (!aperture_open || rho >= R) {
-      if (std::fabs(p.z) < r) f(bottom, r - std::fabs(p.z), Vec3{0, 0, p.z >= 0 ? 1.0 : -1.0});
-    } else if (rho > 0.0) {
-      // nearest rim point: radius R in the grain's horizontal direction, z = 0
-      const Vec3 rim = dim == 3 ? Vec3{R * p.x / rho, R * p.y / rho, 0.0} : Vec3{p.x > 0 ? R : -R, 0.0, 0.0};
-      const Vec3 d = p - rim;
-      const double dist2 = dot(d, d);
-      if (dist2 < r * r) {
-        const double dist = std::sqrt(dist2);
-        f(bottom, r - dist, d * (1.0 / dist));
+    // most grains touch no wall: decide that without a square root
+    const double rho2 = dim == 3 ? p.x * p.x + p.y * p.y : p.x * p.x;
+    if (std::fabs(p.z) < r) {
+      if (!aperture_open || rho2 >= R * R) {
+        f(bottom, r - std::fabs(p.z), Vec3{0, 0, p.z >= 0 ? 1.0 : -1.0});
+      } else if (rho2 > 0.0) {
+        // nearest rim point: radius R in the grain's horizontal direction, z = 0
+        const double rho = std::sqrt(rho2);
+        const Vec3 rim = dim == 3 ? Vec3{R * p.x / rho, R * p.y / rho, 0.0} : Vec3{p.x > 0 ? R : -R, 0.0, 0.0};
+        const Vec3 d = p - rim;
+        const double dist2 = dot(d, d);
+        if (dist2 < r * r) {
+          const double dist = std::sqrt(dist2);
+          f(bottom, r - dist, d * (1.0 / dist));
+        }
       }
     }
+    const double inner = H - r;  // side contact when rho > H - r
+    if (rho2 <= inner * inner) return;
     if (dim == 3) {
-      if (H - rho < r && rho > 0.0) f(side_a, r - (H - rho), Vec3{-p.x / rho, -p.y / rho, 0.0});
+      const double rho = std::sqrt(rho2);
+      if (rho > 0.0) f(side_a, r - (H - rho), Vec3{-p.x / rho, -p.y / rho, 0.0});
     } else {
       if (p.x + H < r) f(side_a, r - (p.x + H), Vec3{1.0, 0, 0});
       if (H - p.x < r) f(side_b, r - (H - p.x), Vec3{-1.0, 0, 0});
