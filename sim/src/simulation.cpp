@@ -85,7 +85,12 @@ void Simulation::refresh_inverses() {
 }
 
 void Simulation::compute_forces() {
-  p_.zero_forces();
+  const std::size_t n = p_.size();
+#pragma omp parallel for schedule(static) num_threads(threads_)
+  for (std::size_t i = 0; i < n; ++i) {
+    p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
+    p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
+  }
   add_pair_forces(pair_law_, p_, list_, dt_, buffers_, threads_);
   add_wall_forces(wall_law_, walls_, p_, wall_xi_, dt_, threads_);
 }

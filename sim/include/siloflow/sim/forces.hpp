@@ -107,8 +107,18 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
 #else
     const int t = 0;
 #endif
-    // static split of the owners; thread t handles [lo, hi)
-    const std::size_t lo = n * t / threads, hi = n * (t + 1) / threads;
+    // static split of the owners with equal shares of list entries; thread t handles [lo, hi)
+    auto split = [&](int u) -> std::size_t {
+      if (u == threads) return n;
+      const std::uint64_t target = static_cast<std::uint64_t>(list.entries()) * u / threads;
+      std::size_t a = 0, b = n;  // first owner whose list begins at or after target
+      while (a < b) {
+        const std::size_t m = (a + b) / 2;
+        (list.begin(m) < target ? a : b) = m + (list.begin(m) < target ? 1 : 0);
+      }
+      return a;
+    };
+    const std::size_t lo = split(t), hi = split(t + 1);
     if (t == 0) {
       detail::pair_loop(law, p, list, dt, lo, hi, direct);
     } else {
