@@ -72,7 +72,7 @@ Simulation::Simulation(const SimSpec& spec, Particles grains)
   cross_count_.assign(threads_, 0);
   cross_mass_.assign(threads_, 0.0);
   list_.build(p_);
-  compute_forces();
+  compute_forces(/*zeroed=*/false);
 }
 
 void Simulation::refresh_inverses() {
@@ -84,12 +84,14 @@ void Simulation::refresh_inverses() {
   }
 }
 
-void Simulation::compute_forces() {
+void Simulation::compute_forces(bool zeroed) {
   const std::size_t n = p_.size();
+  if (!zeroed) {
 #pragma omp parallel for schedule(static) num_threads(threads_)
-  for (std::size_t i = 0; i < n; ++i) {
-    p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
-    p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
+      p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
+    }
   }
   add_pair_forces(pair_law_, p_, list_, dt_, buffers_, threads_);
   add_wall_forces(wall_law_, walls_, p_, wall_xi_, dt_, threads_);
@@ -125,6 +127,9 @@ void Simulation::step() {
         p_.wz[i] += h * p_.tz[i] * iI;
         p_.y[i] += dt * p_.vy[i];
       }
+      // the old forces are spent: zero them for this step's accumulation
+      p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
+      p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
       p_.x[i] += dt * p_.vx[i];
       const double z_old = p_.z[i];
       p_.z[i] += dt * p_.vz[i];
@@ -152,7 +157,7 @@ void Simulation::step() {
     if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
     any_fresh_ = false;
   }
-  compute_forces();
+  compute_forces(/*zeroed=*/true);
 
 #pragma omp parallel for schedule(static) num_threads(threads_)
   for (std::size_t i = 0; i < n; ++i) {

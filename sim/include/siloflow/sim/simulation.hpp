@@ -81,7 +81,7 @@ class Simulation {
   void restore(State s);
 
  private:
-  void compute_forces();
+  void compute_forces(bool zeroed);  // zeroed: the force arrays already hold zeros
   void exit_and_reinsert();
   void refresh_inverses();
   double top_of_packing() const;
