@@ -41,7 +41,7 @@ Command add_sim(CLI::App& app) {
   app.add_flag("--keys-markdown", o->keys_markdown, "print the key table as Markdown (docs/config.md)");
   app.add_flag("--list-presets", o->list_presets, "print the shipped presets");
   app.add_flag("--print-config", o->print_config, "print the resolved configuration as TOML and exit");
-  app.footer("Without --config or --preset the quick-2d preset runs: a small quasi-2D silo, a minute or two.");
+  app.footer("Without --config or --preset the quick-2d preset runs: a small quasi-2D silo, a minute or two.\n");
   return [o](spdlog::logger& log) {
     if (o->list_keys) {
       sim::SimSpec defaults;

@@ -175,9 +175,24 @@ void Simulation::step() {
 }
 
 double Simulation::top_of_packing() const {
+  // the highest grain that touches another grain or a wall: grains still falling
+  // after their re-insertion are not part of the packing (counting them made each
+  // new grain start above the last one, a column of rain rising without bound)
+  const std::size_t n = p_.size();
+  std::vector<std::uint8_t> touching(n, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::uint32_t k = list_.begin(i); k < list_.end(i); ++k) {
+      const std::uint32_t j = list_.partner(k);
+      const double dx = p_.x[i] - p_.x[j], dy = p_.y[i] - p_.y[j], dz = p_.z[i] - p_.z[j];
+      const double c = p_.radius[i] + p_.radius[j];
+      if (dx * dx + dy * dy + dz * dz < c * c) touching[i] = touching[j] = 1;
+    }
+    if (!touching[i])
+      walls_.for_each_contact(p_.position(i), p_.radius[i], [&](int, double, const Vec3&) { touching[i] = 1; });
+  }
   double top = 0.0;
-  for (std::size_t i = 0; i < p_.size(); ++i)
-    if (p_.z[i] > top) top = p_.z[i];
+  for (std::size_t i = 0; i < n; ++i)
+    if (touching[i] && p_.z[i] > top) top = p_.z[i];
   return top;
 }
 
@@ -252,7 +267,6 @@ void Simulation::exit_and_reinsert() {
     fresh_[i] = 1;
     any_fresh_ = true;
     ++counters_.reinserted;
-    top = std::max(top, p_.z[i]);
   }
 }
 

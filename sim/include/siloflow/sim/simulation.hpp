@@ -12,8 +12,9 @@
 // Flow counting: every crossing of z = 0 downwards adds one (and the grain's
 // mass), upwards subtracts one. A grain below z = -exit_depth has left; with
 // re-insertion on it is put back at rest, without overlap, at a random place
-// just above the top of the packing (its id is kept, its contact history
-// cleared).
+// 0.5 to 1.5 d above the top of the packing (the highest grain touching a grain
+// or a wall; grains still falling from their own re-insertion do not count), its
+// id kept, its contact history cleared.
 #include <cstdint>
 #include <random>
 #include <string>
@@ -84,7 +85,7 @@ class Simulation {
   void compute_forces(bool zeroed);  // zeroed: the force arrays already hold zeros
   void exit_and_reinsert();
   void refresh_inverses();
-  double top_of_packing() const;
+  double top_of_packing() const;  // highest grain in contact [m]
 
   SimSpec spec_;
   Particles p_;
