@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(cmake g++ make pkg-config
-          libhdf5-dev hdf5-tools libzmq3-dev cppzmq-dev libeigen3-dev
+          libhdf5-dev hdf5-tools libzmq3-dev cppzmq-dev libxxhash-dev libeigen3-dev
           libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
           libgtest-dev libgmock-dev
           python3-numpy python3-h5py python3-matplotlib)

@@ -22,6 +22,6 @@ add_library(siloflow_sim
   ${SILOFLOW_PRESETS_HPP})
 target_include_directories(siloflow_sim PUBLIC include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(siloflow_sim
-  PUBLIC OpenMP::OpenMP_CXX spdlog::spdlog
+  PUBLIC OpenMP::OpenMP_CXX spdlog::spdlog siloflow_proto
   PRIVATE tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(siloflow_sim PRIVATE ${HDF5_C_INCLUDE_DIRS})

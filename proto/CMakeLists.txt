@@ -1,0 +1,4 @@
+# proto: the wire format. Depends on nothing else of siloflow's.
+add_library(siloflow_proto src/message.cpp src/messages.cpp src/sink.cpp)
+target_include_directories(siloflow_proto PUBLIC include)
+target_link_libraries(siloflow_proto PRIVATE PkgConfig::XXHASH nlohmann_json::nlohmann_json)

@@ -1,0 +1,115 @@
+#pragma once
+// Typed messages of the pipeline on top of the generic frame format
+// (message.hpp). Binary bodies are little-endian packed structs of fixed size;
+// run_start, run_end, field_update and control carry a JSON object. Every
+// field is SI (m, s, kg). docs/protocol.md lists each body byte by byte.
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "siloflow/proto/message.hpp"
+
+namespace siloflow::proto {
+
+// run_start: everything needed to interpret the run's snapshots.
+struct RunInfo {
+  std::string run_id;
+  std::string source = "siloflow sim";  // or "import-dump", "replay"
+  std::string code_version;
+  int dim = 3;                  // 2 (quasi-2D, y = 0) or 3
+  double d = 1e-3;              // mean grain diameter [m]
+  double aperture_radius = 0;   // R [m]
+  double silo_radius = 0;       // H [m]
+  double density = 2500;        // grain material density rho [kg/m^3]
+  double gravity = 9.81;        // g [m/s^2]
+  double dt = 0;                // DEM time step [s] (0 if unknown)
+  std::int64_t snapshot_every = 0;   // steps between snapshots
+  double snapshot_interval = 0;      // simulated seconds between snapshots
+  std::uint64_t seed = 0;
+  std::int64_t particles = 0;   // grains at the start
+  std::string config_toml;      // the full run configuration, for the record
+};
+
+// snapshot body (56 bytes).
+struct SnapshotHeader {
+  std::int64_t step = 0;
+  double time = 0;              // simulated time [s]
+  double discharge_time = 0;    // time since the aperture opened [s]
+  std::uint64_t count = 0;      // grains in the arrays
+  std::int64_t crossed = 0;     // net grains through z = 0 downwards since the previous snapshot
+  double crossed_mass = 0;      // their mass [kg]
+  std::int64_t reserved = 0;
+};
+// The arrays of a snapshot: id (i64), x y z vx vy vz (f64 or f32, the same for
+// all six), optional radius; all of length `count`, in id order.
+struct Snapshot {
+  std::string run_id;
+  std::uint64_t seq = 0;
+  SnapshotHeader header;
+  std::vector<std::int64_t> id;
+  std::vector<double> x, y, z, vx, vy, vz;
+  std::vector<double> radius;  // empty when not sent
+};
+
+// heartbeat body (24 bytes).
+struct Heartbeat {
+  std::int64_t step = 0;
+  double time = 0;
+  std::int64_t wall_unix_ns = 0;
+};
+
+// run_end: why the run stopped, and its totals.
+struct RunEnd {
+  std::string reason = "completed";  // completed, interrupted, stopped, error
+  std::int64_t steps = 0;
+  double time = 0;
+  std::int64_t snapshots = 0;
+  std::int64_t crossed = 0;
+  double crossed_mass = 0;
+  double discharge_time = 0;
+};
+
+// ack body (16 bytes): the collector recorded every message of the run up to
+// and including `seq`; status 0 = ok, 1 = unknown run (send run_start again).
+struct Ack {
+  std::uint64_t seq = 0;
+  std::uint32_t status = 0;
+  std::uint32_t reserved = 0;
+};
+inline constexpr std::uint32_t kAckOk = 0;
+inline constexpr std::uint32_t kAckUnknownRun = 1;
+
+std::string run_info_json(const RunInfo& r);
+RunInfo parse_run_info(std::string_view json);   // throws std::invalid_argument naming the field
+std::string run_end_json(const RunEnd& r);
+RunEnd parse_run_end(std::string_view json);
+
+// Body encoders / decoders for the binary kinds.
+std::string snapshot_body(const SnapshotHeader& h);
+std::string heartbeat_body(const Heartbeat& h);
+std::string ack_body(const Ack& a);
+// Throw std::invalid_argument when the body has the wrong size.
+SnapshotHeader parse_snapshot_body(std::string_view body);
+Heartbeat parse_heartbeat_body(std::string_view body);
+Ack parse_ack_body(std::string_view body);
+
+// The arrays of a snapshot as spans (the sim passes its own SoA arrays: no copy).
+struct SnapshotArrays {
+  std::span<const std::int64_t> id;
+  std::span<const double> x, y, z, vx, vy, vz;
+  std::span<const double> radius;  // empty: not sent
+};
+SnapshotArrays arrays_of(const Snapshot& s);
+
+// A snapshot message over `a` (which must outlive it); `body` receives the body bytes.
+MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const SnapshotArrays& a,
+                             std::string& body);
+// A decoded snapshot message into owned arrays (f32 widened to f64); throws
+// std::invalid_argument naming the array that is missing or has a wrong length.
+Snapshot to_snapshot(const MessageView& m);
+
+// A message with a body and no arrays (run_start, heartbeat, run_end, ack, ...).
+MessageView body_message(Kind k, std::string run_id, std::string_view body);
+
+}  // namespace siloflow::proto

@@ -1,0 +1,237 @@
+// The wire format: every message kind survives a round trip; a damaged message
+// is rejected with an error that names what is wrong, never a crash.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <random>
+
+#include "siloflow/proto/messages.hpp"
+#include "siloflow/proto/run_stream.hpp"
+#include "siloflow/proto/sink.hpp"
+
+namespace siloflow::proto {
+namespace {
+
+Snapshot make_snapshot(std::size_t n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  Snapshot s;
+  s.run_id = "run-a";
+  s.header = {123, 0.25, 0.05, n, 7, 7 * 1.3e-6, 0};
+  for (std::size_t i = 0; i < n; ++i) {
+    s.id.push_back(static_cast<std::int64_t>(i));
+    s.x.push_back(u(rng)); s.y.push_back(u(rng)); s.z.push_back(u(rng));
+    s.vx.push_back(u(rng)); s.vy.push_back(u(rng)); s.vz.push_back(u(rng));
+  }
+  return s;
+}
+
+struct Encoded {
+  std::vector<std::byte> header;
+  std::vector<std::vector<std::byte>> arrays;
+  std::vector<Frame> frames() const {
+    std::vector<Frame> f{Frame(header)};
+    for (const auto& a : arrays) f.emplace_back(a);
+    return f;
+  }
+};
+
+Encoded encode(const MessageView& m) {
+  Encoded e;
+  e.header = encode_header(m);
+  for (const auto& a : m.arrays) {
+    auto p = static_cast<const std::byte*>(a.data);
+    e.arrays.emplace_back(p, p + a.bytes());
+  }
+  return e;
+}
+
+TEST(Codec, SnapshotRoundTrip) {
+  const Snapshot s = make_snapshot(1000, 1);
+  std::string body;
+  MessageView m = snapshot_message(s.run_id, s.header, arrays_of(s), body);
+  m.seq = 42;
+  const Encoded e = encode(m);
+  const auto frames = e.frames();
+  const Decoded d = decode(frames);
+  ASSERT_TRUE(d.ok) << d.error;
+  EXPECT_EQ(d.message.kind, Kind::snapshot);
+  EXPECT_EQ(d.message.seq, 42u);
+  const Snapshot r = to_snapshot(d.message);
+  EXPECT_EQ(r.run_id, "run-a");
+  EXPECT_EQ(r.header.step, 123);
+  EXPECT_EQ(r.header.count, 1000u);
+  EXPECT_EQ(r.header.crossed, 7);
+  EXPECT_EQ(r.id, s.id);
+  EXPECT_EQ(r.x, s.x);
+  EXPECT_EQ(r.vz, s.vz);
+  EXPECT_TRUE(r.radius.empty());
+}
+
+TEST(Codec, Float32ArraysAreWidened) {
+  Snapshot s = make_snapshot(10, 2);
+  std::vector<float> xf(s.x.begin(), s.x.end());
+  std::string body;
+  MessageView m = snapshot_message(s.run_id, s.header, arrays_of(s), body);
+  for (auto& a : m.arrays)
+    if (a.name == "x") a = ArrayView::of<float>("x", std::span<const float>(xf));
+  const Encoded e = encode(m);
+  const auto frames = e.frames();
+  const Decoded d = decode(frames);
+  ASSERT_TRUE(d.ok) << d.error;
+  const Snapshot r = to_snapshot(d.message);
+  for (std::size_t i = 0; i < 10; ++i) EXPECT_EQ(r.x[i], static_cast<double>(xf[i]));
+}
+
+TEST(Codec, EveryBodyKindRoundTrips) {
+  RunInfo info;
+  info.run_id = "r1";
+  info.dim = 2;
+  info.d = 1e-3;
+  info.aperture_radius = 8e-3;
+  info.silo_radius = 0.1;
+  info.dt = 5e-7;
+  info.snapshot_every = 20000;
+  info.snapshot_interval = 0.01;
+  info.seed = 99;
+  info.particles = 200000;
+  info.config_toml = "[run]\nseed = 99\n";
+  const RunInfo i2 = parse_run_info(run_info_json(info));
+  EXPECT_EQ(i2.run_id, "r1");
+  EXPECT_EQ(i2.dim, 2);
+  EXPECT_EQ(i2.aperture_radius, 8e-3);
+  EXPECT_EQ(i2.snapshot_every, 20000);
+  EXPECT_EQ(i2.seed, 99u);
+  EXPECT_EQ(i2.config_toml, info.config_toml);
+
+  RunEnd end{"interrupted", 1000, 0.5, 50, 1234, 0.0123, 0.3};
+  const RunEnd e2 = parse_run_end(run_end_json(end));
+  EXPECT_EQ(e2.reason, "interrupted");
+  EXPECT_EQ(e2.crossed, 1234);
+  EXPECT_EQ(e2.discharge_time, 0.3);
+
+  const Heartbeat hb{77, 0.125, 1700000000000000000};
+  const Heartbeat h2 = parse_heartbeat_body(heartbeat_body(hb));
+  EXPECT_EQ(h2.step, 77);
+  EXPECT_EQ(h2.wall_unix_ns, hb.wall_unix_ns);
+  const Ack a2 = parse_ack_body(ack_body(Ack{17, kAckUnknownRun, 0}));
+  EXPECT_EQ(a2.seq, 17u);
+  EXPECT_EQ(a2.status, kAckUnknownRun);
+
+  // through a RunStream into a memory sink: kinds and sequence numbers
+  MemorySink mem;
+  RunStream rs(mem, "r1");
+  rs.start(info);
+  const Snapshot s = make_snapshot(5, 3);
+  rs.snapshot(s.header, arrays_of(s));
+  rs.heartbeat(hb);
+  rs.end(end);
+  const auto msgs = mem.decoded();
+  ASSERT_EQ(msgs.size(), 4u);
+  EXPECT_EQ(msgs[0].kind, Kind::run_start);
+  EXPECT_EQ(msgs[0].seq, 0u);
+  EXPECT_EQ(parse_run_info(msgs[0].body).particles, 200000);
+  EXPECT_EQ(msgs[1].kind, Kind::snapshot);
+  EXPECT_EQ(msgs[1].seq, 1u);
+  EXPECT_EQ(msgs[2].kind, Kind::heartbeat);
+  EXPECT_EQ(msgs[2].seq, 1u);
+  EXPECT_EQ(msgs[3].kind, Kind::run_end);
+  EXPECT_EQ(msgs[3].seq, 2u);
+  for (const auto& m : msgs) EXPECT_EQ(m.run_id, "r1");
+}
+
+std::string error_of(const Encoded& e) {
+  const auto frames = e.frames();
+  const Decoded d = decode(frames);
+  EXPECT_FALSE(d.ok);
+  return d.error;
+}
+
+TEST(Codec, NamedErrors) {
+  const Snapshot s = make_snapshot(100, 4);
+  std::string body;
+  const MessageView m = snapshot_message(s.run_id, s.header, arrays_of(s), body);
+  const Encoded good = encode(m);
+  {
+    Encoded e = good;
+    e.header[0] = std::byte{0};
+    EXPECT_NE(error_of(e).find("magic"), std::string::npos);
+  }
+  {
+    Encoded e = good;
+    e.header[4] = std::byte{9};
+    EXPECT_NE(error_of(e).find("version 9"), std::string::npos);
+  }
+  {
+    Encoded e = good;
+    e.arrays[6].pop_back();  // vz short by one byte
+    const std::string err = error_of(e);
+    EXPECT_NE(err.find("frame 7 (vz)"), std::string::npos) << err;
+  }
+  {
+    Encoded e = good;
+    e.arrays.pop_back();
+    EXPECT_NE(error_of(e).find("frames"), std::string::npos);
+  }
+  {
+    Encoded e = good;
+    e.arrays[2][17] ^= std::byte{1};
+    EXPECT_NE(error_of(e).find("checksum"), std::string::npos);
+  }
+  {
+    Encoded e = good;
+    e.header.resize(20);
+    EXPECT_NE(error_of(e).find("prefix"), std::string::npos);
+  }
+  EXPECT_THROW(parse_snapshot_body("short"), std::invalid_argument);
+  EXPECT_THROW(parse_run_info("[1,2]"), std::invalid_argument);
+  EXPECT_THROW(parse_run_info(R"({"dim": 4})"), std::invalid_argument);
+}
+
+// Thousands of random, truncated and bit-flipped messages: decode never
+// crashes, never accepts a damaged message, and always says why.
+TEST(Codec, FuzzDamagedMessagesAreRejected) {
+  const Snapshot s = make_snapshot(64, 5);
+  std::string body;
+  const MessageView m = snapshot_message(s.run_id, s.header, arrays_of(s), body);
+  const Encoded good = encode(m);
+  std::mt19937_64 rng(12345);
+  int rejected = 0;
+  for (int trial = 0; trial < 6000; ++trial) {
+    Encoded e = good;
+    const int mode = trial % 4;
+    if (mode == 0) {  // flip 1-4 bits anywhere
+      const int flips = 1 + static_cast<int>(rng() % 4);
+      for (int f = 0; f < flips; ++f) {
+        const std::size_t frame = rng() % (1 + e.arrays.size());
+        auto& buf = frame == 0 ? e.header : e.arrays[frame - 1];
+        buf[rng() % buf.size()] ^= std::byte(1u << (rng() % 8));
+      }
+    } else if (mode == 1) {  // truncate a frame
+      const std::size_t frame = rng() % (1 + e.arrays.size());
+      auto& buf = frame == 0 ? e.header : e.arrays[frame - 1];
+      buf.resize(rng() % buf.size());
+    } else if (mode == 2) {  // random header bytes of random length
+      e.header.resize(rng() % 400);
+      for (auto& b : e.header) b = std::byte(rng() & 0xff);
+      if (e.header.size() >= 4 && rng() % 2) std::memcpy(e.header.data(), &kMagic, 4);
+    } else {  // drop or duplicate frames
+      if (rng() % 2 && !e.arrays.empty()) e.arrays.erase(e.arrays.begin() + rng() % e.arrays.size());
+      else e.arrays.push_back(e.arrays[rng() % e.arrays.size()]);
+    }
+    const auto frames = e.frames();
+    const Decoded d = decode(frames);
+    if (!d.ok) {
+      EXPECT_FALSE(d.error.empty());
+      ++rejected;
+    } else {
+      // bit flips that cancel (two flips of the same bit) leave the message intact
+      EXPECT_EQ(e.header, good.header);
+      EXPECT_EQ(e.arrays, good.arrays);
+    }
+  }
+  EXPECT_GT(rejected, 5900);
+}
+
+}  // namespace
+}  // namespace siloflow::proto
