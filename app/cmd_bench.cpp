@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/sim/bench.hpp"
 
 namespace siloflow::app {
@@ -24,8 +25,20 @@ Command add_bench(CLI::App& app) {
   const char* home = std::getenv("HOME");
   b->cache_dir = std::string(home ? home : ".") + "/.cache/siloflow/bench";
   app.add_option("--cache", b->cache_dir, "directory for prepared steady states ('' = none)")->capture_default_str();
-  return [b](spdlog::logger& log) {
-    const auto r = sim::run_bench(*b, log);
+  auto stream_to = std::make_shared<std::string>();
+  app.add_option("--stream-to", *stream_to, "stream snapshots to this collector while timing (the cost of streaming)");
+  app.add_option("--snapshot-every", b->snapshot_every, "with --stream-to: steps between snapshots")
+      ->capture_default_str();
+  return [b, stream_to](Env& env) {
+    spdlog::logger& log = env.log;
+    std::unique_ptr<proto::StreamSink> sink;
+    if (!stream_to->empty()) {
+      if (b->snapshot_every <= 0) throw std::invalid_argument("--stream-to needs --snapshot-every > 0");
+      proto::StreamOptions so;
+      so.endpoint = *stream_to;
+      sink = std::make_unique<proto::StreamSink>(env.zmq, so, log);
+    }
+    const auto r = sim::run_bench(*b, log, sink.get());
     nlohmann::json j{{"particle_steps_per_second", r.particle_steps_per_second},
                      {"particles", b->particles},
                      {"steps", b->steps},
@@ -39,7 +52,9 @@ Command add_bench(CLI::App& app) {
                      {"flow_rate_grains_per_s", r.flow_rate_grains},
                      {"list_builds", r.list_builds},
                      {"neighbors_per_grain", r.neighbors_per_grain},
-                     {"contacts_per_grain", r.contacts_per_grain}};
+                     {"contacts_per_grain", r.contacts_per_grain},
+                     {"snapshots", r.snapshots},
+                     {"snapshot_every", b->snapshot_every}};
     std::printf("%s\n", j.dump().c_str());
     return 0;
   };

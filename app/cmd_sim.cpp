@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "commands.hpp"
+#include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/spec.hpp"
 
@@ -42,7 +43,8 @@ Command add_sim(CLI::App& app) {
   app.add_flag("--list-presets", o->list_presets, "print the shipped presets");
   app.add_flag("--print-config", o->print_config, "print the resolved configuration as TOML and exit");
   app.footer("Without --config or --preset the quick-2d preset runs: a small quasi-2D silo, a minute or two.\n");
-  return [o](spdlog::logger& log) {
+  return [o](Env& env) {
+    spdlog::logger& log = env.log;
     if (o->list_keys) {
       sim::SimSpec defaults;
       for (const auto& k : sim::config_keys())
@@ -74,8 +76,39 @@ Command add_sim(CLI::App& app) {
       std::printf("%s", sim::to_toml(spec).c_str());
       return 0;
     }
-    sim::run(spec, log);
-    return 0;
+    // the lossless stream to the collector and, optionally, the lossy monitor publisher
+    sim::RunHooks hooks;
+    hooks.stop = &env.stop;
+    proto::FanoutSink fanout;
+    std::unique_ptr<proto::StreamSink> stream;
+    std::unique_ptr<proto::PublishSink> monitor;
+    if (spec.stream.enabled) {
+      proto::StreamOptions so;
+      so.endpoint = spec.stream.endpoint;
+      so.server_public_key = proto::resolve_public_key(spec.stream.server_key);
+      so.window = static_cast<int>(spec.stream.window);
+      so.connect_timeout = spec.stream.connect_timeout;
+      so.wait_limit = spec.stream.wait_limit;
+      stream = std::make_unique<proto::StreamSink>(env.zmq, so, log);
+      fanout.add(*stream);
+      if (!spec.stream.monitor_endpoint.empty()) {
+        monitor = std::make_unique<proto::PublishSink>(env.zmq, proto::PublishOptions{spec.stream.monitor_endpoint});
+        fanout.add(*monitor);
+      }
+      hooks.sink = &fanout;
+      hooks.stop_requested = [&stream] {
+        for (const auto& c : stream->take_controls())
+          if (c.find("\"stop\"") != std::string::npos) return true;
+        return false;
+      };
+    }
+    const auto summary = sim::run(spec, log, hooks);
+    if (stream && stream->active())
+      log.info("streamed {} snapshots ({} messages, {:.3g} MB){}{}", summary.snapshots, stream->messages(),
+               stream->bytes() / 1e6, stream->resent() ? fmt::format(", {} sent again", stream->resent()) : "",
+               stream->waits() ? fmt::format(", waited for the collector {} times", stream->waits()) : "");
+    if (monitor && monitor->dropped()) log.info("monitor publisher dropped {} messages", monitor->dropped());
+    return summary.end_reason == "interrupted" ? 130 : 0;
   };
 }
 

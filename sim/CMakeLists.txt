@@ -25,3 +25,4 @@ target_link_libraries(siloflow_sim
   PUBLIC OpenMP::OpenMP_CXX spdlog::spdlog siloflow_proto
   PRIVATE tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(siloflow_sim PRIVATE ${HDF5_C_INCLUDE_DIRS})
+target_compile_definitions(siloflow_sim PRIVATE SILOFLOW_VERSION="${PROJECT_VERSION}")

@@ -48,7 +48,8 @@ std::vector<MessageView> MemorySink::decoded() const {
 void RunStream::start(const RunInfo& info) {
   const std::string body = run_info_json(info);
   MessageView m = body_message(Kind::run_start, run_id_, body);
-  m.seq = next_++;
+  m.seq = 0;  // a restarted run announces itself again with the same number
+  if (next_ == 0) next_ = 1;
   sink_.write(m);
 }
 

@@ -1,5 +1,7 @@
 #include "siloflow/sim/bench.hpp"
 
+#include "siloflow/proto/run_stream.hpp"
+
 #include <spdlog/logger.h>
 
 #include <algorithm>
@@ -62,7 +64,7 @@ double contacts_per_grain(const Simulation& sim) {
 
 }  // namespace
 
-BenchResult run_bench(const BenchSpec& b, spdlog::logger& log) {
+BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink) {
   const double E = 7.2e10;
   std::filesystem::path cache;
   if (!b.cache_dir.empty()) {
@@ -113,8 +115,34 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log) {
 
   const std::int64_t builds0 = sim->neighbor_list().builds();
   const std::int64_t crossed0 = sim->counters().crossed;
+  // streaming while timed: run_start first (untimed), then a snapshot every snapshot_every steps
+  std::unique_ptr<proto::RunStream> stream;
+  if (sink && b.snapshot_every > 0) {
+    stream = std::make_unique<proto::RunStream>(*sink, "bench-" + std::to_string(b.dim) + "d-" + std::to_string(b.particles));
+    stream->start(run_info(stiff, stream->run_id(), static_cast<std::int64_t>(sim->particles().size())));
+  }
+  std::int64_t snaps = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  sim->run_steps(b.steps);
+  if (!stream) {
+    sim->run_steps(b.steps);
+  } else {
+    std::int64_t done = 0, last_crossed = sim->counters().crossed;
+    double last_mass = sim->counters().crossed_mass;
+    while (done < b.steps) {
+      const std::int64_t k = std::min(b.snapshot_every, b.steps - done);
+      sim->run_steps(k);
+      done += k;
+      const Particles& p = sim->particles();
+      proto::SnapshotHeader h{sim->steps(), sim->time(), sim->time(), p.size(), sim->counters().crossed - last_crossed,
+                              sim->counters().crossed_mass - last_mass, 0};
+      last_crossed = sim->counters().crossed;
+      last_mass = sim->counters().crossed_mass;
+      stream->snapshot(h, {p.id, p.x, p.y, p.z, p.vx, p.vy, p.vz, {}});
+      ++snaps;
+    }
+    stream->end({});
+    sink->flush();
+  }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   BenchResult r;
@@ -125,6 +153,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log) {
   r.list_builds = sim->neighbor_list().builds() - builds0;
   r.neighbors_per_grain = sim->particles().size() ? double(sim->neighbor_list().entries()) / sim->particles().size() : 0;
   r.contacts_per_grain = contacts_per_grain(*sim);
+  r.snapshots = snaps;
   r.H_d = stiff.geometry.silo_radius_d;
   r.R_d = stiff.geometry.aperture_radius_d;
   return r;

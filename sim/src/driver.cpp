@@ -8,6 +8,12 @@
 #include <map>
 #include <sstream>
 
+#include <unistd.h>
+
+#include <ctime>
+
+#include "siloflow/proto/messages.hpp"
+#include "siloflow/proto/run_stream.hpp"
 #include "siloflow/sim/state_io.hpp"
 
 namespace siloflow::sim {
@@ -57,8 +63,39 @@ std::string changed_keys(const std::string& a, const std::string& b) {
 
 }  // namespace
 
-RunSummary run(const SimSpec& spec, spdlog::logger& log,
-               const std::function<void(const Simulation&, const DriverState&)>& on_step) {
+std::string make_run_id(const SimSpec& spec) {
+  if (!spec.stream.run_id.empty()) return spec.stream.run_id;
+  char date[32];
+  const std::time_t now = std::time(nullptr);
+  std::strftime(date, sizeof date, "%Y%m%dT%H%M%S", std::localtime(&now));
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "%dd-R%gd-seed%llu-%s-%d", spec.geometry.dim, spec.geometry.aperture_radius_d,
+                static_cast<unsigned long long>(spec.run.seed), date, static_cast<int>(::getpid()));
+  return buf;
+}
+
+proto::RunInfo run_info(const SimSpec& spec, const std::string& run_id, std::int64_t particles) {
+  proto::RunInfo r;
+  r.run_id = run_id;
+  r.source = "siloflow sim";
+  r.code_version = SILOFLOW_VERSION;
+  r.dim = spec.geometry.dim;
+  r.d = spec.d();
+  r.aperture_radius = spec.aperture_radius();
+  r.silo_radius = spec.silo_radius();
+  r.density = spec.material.particle.density;
+  r.gravity = spec.run.gravity;
+  r.dt = time_step(spec);
+  r.snapshot_every = snapshot_steps(spec);
+  r.snapshot_interval = static_cast<double>(r.snapshot_every) * r.dt;
+  r.seed = spec.run.seed;
+  r.particles = particles;
+  r.config_toml = to_toml(spec);
+  return r;
+}
+
+RunSummary run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks) {
+  const auto& on_step = hooks.on_step;
   const double dt = time_step(spec);
   const double dt_safe = safe_time_step(spec);
   if (spec.run.dt > 0.0 && spec.run.dt > dt_safe)
@@ -96,9 +133,52 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log,
   }
   if (ds.phase == Phase::discharge && ds.open_time == 0.0 && spec.io.restart_file.empty()) {
     ds.phase_start = ds.open_time = sim->time();
-    ds.open_crossed = sim->counters().crossed;
-    ds.open_crossed_mass = sim->counters().crossed_mass;
+    ds.open_crossed = ds.snap_crossed = sim->counters().crossed;
+    ds.open_crossed_mass = ds.snap_crossed_mass = sim->counters().crossed_mass;
   }
+
+  // the stream: run_start now, a snapshot every snapshot_steps() steps while discharging
+  std::unique_ptr<proto::RunStream> stream;
+  const std::int64_t snap_every = snapshot_steps(spec);
+  if (hooks.sink) {
+    if (ds.run_id.empty()) ds.run_id = make_run_id(spec);
+    stream = std::make_unique<proto::RunStream>(*hooks.sink, ds.run_id, ds.stream_seq);
+    stream->start(run_info(spec, ds.run_id, static_cast<std::int64_t>(sim->particles().size())));
+    ds.stream_seq = stream->next_seq();
+    log.info("streaming run {} to the collector, a snapshot every {} steps ({:.4g} s)", ds.run_id, snap_every,
+             static_cast<double>(snap_every) * dt);
+  }
+  auto last_heartbeat = Clock::now();
+  auto maybe_snapshot = [&] {
+    if (!stream || ds.phase != Phase::discharge) return;
+    const std::int64_t since_open = std::llround((sim->time() - ds.open_time) / dt);
+    if (since_open % snap_every != 0) return;
+    const Particles& p = sim->particles();
+    proto::SnapshotHeader h;
+    h.step = sim->steps();
+    h.time = sim->time();
+    h.discharge_time = sim->time() - ds.open_time;
+    h.count = p.size();
+    h.crossed = sim->counters().crossed - ds.snap_crossed;
+    h.crossed_mass = sim->counters().crossed_mass - ds.snap_crossed_mass;
+    proto::SnapshotArrays a{p.id, p.x, p.y, p.z, p.vx, p.vy, p.vz, {}};
+    if (spec.particles.polydispersity > 0) a.radius = p.radius;
+    stream->snapshot(h, a);
+    ds.snap_crossed = sim->counters().crossed;
+    ds.snap_crossed_mass = sim->counters().crossed_mass;
+    ds.stream_seq = stream->next_seq();
+    ++ds.snapshots;
+  };
+  auto maybe_heartbeat = [&] {
+    if (!stream || spec.stream.heartbeat_seconds <= 0) return;
+    const auto now = Clock::now();
+    if (std::chrono::duration<double>(now - last_heartbeat).count() < spec.stream.heartbeat_seconds) return;
+    last_heartbeat = now;
+    stream->heartbeat({sim->steps(), sim->time(),
+                       std::chrono::duration_cast<std::chrono::nanoseconds>(
+                           std::chrono::system_clock::now().time_since_epoch()).count()});
+  };
+  std::string end_reason = "completed";
 
   const auto t0 = Clock::now();
   auto last_progress = t0;
@@ -163,12 +243,13 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log,
                  settled ? "" : ", settle_time reached");
         ds.phase = Phase::discharge;
         ds.phase_start = ds.open_time = sim->time();
-        ds.open_crossed = sim->counters().crossed;
-        ds.open_crossed_mass = sim->counters().crossed_mass;
+        ds.open_crossed = ds.snap_crossed = sim->counters().crossed;
+        ds.open_crossed_mass = ds.snap_crossed_mass = sim->counters().crossed_mass;
         if (spec.geometry.kind == GeometryKind::silo && spec.run.open_aperture) {
           sim->set_aperture_open(true);
           log.info("aperture open (R = {} d)", spec.geometry.aperture_radius_d);
         }
+        maybe_snapshot();
         continue;
       }
     } else if (ds.phase == Phase::discharge) {
@@ -177,13 +258,39 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log,
         break;
       }
     }
+    if (hooks.stop && hooks.stop->load(std::memory_order_relaxed)) {
+      end_reason = "interrupted";
+      log.warn("interrupted at step {} (t = {:.4f} s): writing the final outputs", sim->steps(), sim->time());
+      break;
+    }
+    if (hooks.stop_requested && sim->steps() % 100 == 0 && hooks.stop_requested()) {
+      end_reason = "stopped";
+      log.info("stop requested at step {} (t = {:.4f} s): the run's estimates have converged", sim->steps(),
+               sim->time());
+      break;
+    }
     sim->step();
+    maybe_snapshot();
     if (on_step) on_step(*sim, ds);
     write_outputs(false);
     progress(false);
+    maybe_heartbeat();
   }
   progress(true);
+  if (stream) {
+    proto::RunEnd e;
+    e.reason = end_reason;
+    e.steps = sim->steps();
+    e.time = sim->time();
+    e.snapshots = ds.snapshots;
+    e.crossed = sim->counters().crossed - ds.open_crossed;
+    e.crossed_mass = sim->counters().crossed_mass - ds.open_crossed_mass;
+    e.discharge_time = ds.phase >= Phase::discharge ? sim->time() - ds.open_time : 0.0;
+    stream->end(e);
+    ds.stream_seq = stream->next_seq();
+  }
   write_outputs(true);
+  if (stream) hooks.sink->flush();
 
   RunSummary r;
   r.steps = sim->steps();
@@ -193,6 +300,8 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log,
   r.particle_steps_per_second =
       r.wall_seconds > 0 ? static_cast<double>(sim->steps() - step0) * r.grains / r.wall_seconds : 0.0;
   flow(r);
+  r.snapshots = ds.snapshots;
+  r.end_reason = end_reason;
   log.info("done: {} steps, t = {:.4f} s, W = {:.5g} kg/s ({:.1f} grains/s over {:.3f} s), {:.3g} particle-steps/s",
            r.steps, r.time, r.flow_rate_mass, r.flow_rate_grains, r.discharge_time, r.particle_steps_per_second);
   return r;

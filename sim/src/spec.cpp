@@ -1,5 +1,6 @@
 #include "siloflow/sim/spec.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -139,6 +140,17 @@ const std::vector<KeyRow>& key_rows() {
       key("io.vtk_dir", "-", "directory for VTK particle files (ParaView); empty = none", [](SimSpec& s) -> auto& { return s.io.vtk_dir; }),
       key("io.vtk_every", "steps", "VTK output interval", [](SimSpec& s) -> auto& { return s.io.vtk_every; }),
       key("io.progress_seconds", "s", "wall-clock seconds between progress lines; 0 = quiet", [](SimSpec& s) -> auto& { return s.io.progress_seconds; }),
+      key("stream.enabled", "-", "stream snapshots to a collector (false: run as a stand-alone sim)", [](SimSpec& s) -> auto& { return s.stream.enabled; }),
+      key("stream.endpoint", "-", "the collector's ingest endpoint (lossless: the sim waits for a slow collector)", [](SimSpec& s) -> auto& { return s.stream.endpoint; }),
+      key("stream.server_key", "-", "the collector's CURVE public key (file or Z85 text), for an endpoint beyond this machine", [](SimSpec& s) -> auto& { return s.stream.server_key; }),
+      key("stream.monitor_endpoint", "-", "bind a lossy publisher here for monitors (drops when they fall behind); empty = none", [](SimSpec& s) -> auto& { return s.stream.monitor_endpoint; }),
+      key("stream.snapshot_every", "steps", "steps between snapshots; 0 = from stream.snapshot_interval", [](SimSpec& s) -> auto& { return s.stream.snapshot_every; }),
+      key("stream.snapshot_interval", "s", "simulated time between snapshots; 0 = the paper's (0.05 s in 3D, 0.01 s in 2D)", [](SimSpec& s) -> auto& { return s.stream.snapshot_interval; }),
+      key("stream.run_id", "-", "the run's id in the collector; empty = made from dim, R, seed, date and process id", [](SimSpec& s) -> auto& { return s.stream.run_id; }),
+      key("stream.window", "-", "unacknowledged snapshots in flight before the sim waits for the collector", [](SimSpec& s) -> auto& { return s.stream.window; }),
+      key("stream.connect_timeout", "s", "wait this long for a collector at the start, then run without streaming", [](SimSpec& s) -> auto& { return s.stream.connect_timeout; }),
+      key("stream.wait_limit", "s", "wait this long for a collector that went away, then stop streaming (the run goes on)", [](SimSpec& s) -> auto& { return s.stream.wait_limit; }),
+      key("stream.heartbeat_seconds", "s", "wall-clock seconds between heartbeats to the collector; 0 = none", [](SimSpec& s) -> auto& { return s.stream.heartbeat_seconds; }),
   };
   return keys;
 }
@@ -271,6 +283,25 @@ void validate(const SimSpec& s) {
   need(s.io.vtk_dir.empty() || s.io.vtk_every > 0, "io.vtk_every", std::to_string(s.io.vtk_every),
        "must be > 0 when io.vtk_dir is set");
   need(s.io.progress_seconds >= 0.0, "io.progress_seconds", fmt(s.io.progress_seconds), "must be >= 0");
+  const auto& st = s.stream;
+  need(!st.enabled || !st.endpoint.empty(), "stream.endpoint", "\"\"", "must be set when stream.enabled = true");
+  need(st.snapshot_every >= 0, "stream.snapshot_every", std::to_string(st.snapshot_every), "must be >= 0");
+  need(st.snapshot_interval >= 0.0 && std::isfinite(st.snapshot_interval), "stream.snapshot_interval",
+       fmt(st.snapshot_interval), "must be >= 0 (0 = the paper's)");
+  need(st.run_id.size() <= 128 && std::all_of(st.run_id.begin(), st.run_id.end(),
+                                               [](char c) { return c > 0x20 && c < 0x7f; }),
+       "stream.run_id", "\"" + st.run_id + "\"", "must be at most 128 printable characters without spaces");
+  need(st.window >= 1 && st.window <= 1024, "stream.window", std::to_string(st.window), "must be in [1, 1024]");
+  need(st.connect_timeout > 0.0, "stream.connect_timeout", fmt(st.connect_timeout), "must be > 0");
+  need(st.wait_limit > 0.0, "stream.wait_limit", fmt(st.wait_limit), "must be > 0");
+  need(st.heartbeat_seconds >= 0.0, "stream.heartbeat_seconds", fmt(st.heartbeat_seconds), "must be >= 0");
+}
+
+std::int64_t snapshot_steps(const SimSpec& s) {
+  if (s.stream.snapshot_every > 0) return s.stream.snapshot_every;
+  const double interval = s.stream.snapshot_interval > 0 ? s.stream.snapshot_interval
+                                                         : (s.geometry.dim == 2 ? 0.01 : 0.05);
+  return std::max<std::int64_t>(1, std::llround(interval / time_step(s)));
 }
 
 std::vector<std::string> preset_names() {

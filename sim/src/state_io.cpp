@@ -623,6 +623,12 @@ void write_checkpoint_to(hid_t file, const Checkpoint& cp) {
     write_attribute(g.get(), "open_time", cp.driver.open_time);
     write_attribute(g.get(), "open_crossed", cp.driver.open_crossed);
     write_attribute(g.get(), "open_crossed_mass", cp.driver.open_crossed_mass);
+    // the stream: the run keeps its id and its sequence numbers across restarts
+    write_text(g.get(), "run_id", cp.driver.run_id);
+    write_attribute(g.get(), "stream_seq", static_cast<std::int64_t>(cp.driver.stream_seq));
+    write_attribute(g.get(), "snapshots", cp.driver.snapshots);
+    write_attribute(g.get(), "snap_crossed", cp.driver.snap_crossed);
+    write_attribute(g.get(), "snap_crossed_mass", cp.driver.snap_crossed_mass);
   }
 }
 
@@ -697,6 +703,13 @@ Checkpoint read_checkpoint_from(hid_t file) {
     cp.driver.open_time = read_attribute<double>(g.get(), "open_time");
     cp.driver.open_crossed = read_attribute<std::int64_t>(g.get(), "open_crossed");
     cp.driver.open_crossed_mass = read_attribute<double>(g.get(), "open_crossed_mass");
+    if (H5Aexists(g.get(), "stream_seq") > 0) {  // checkpoints from before streaming lack these
+      cp.driver.run_id = read_text(g.get(), "run_id");
+      cp.driver.stream_seq = static_cast<std::uint64_t>(read_attribute<std::int64_t>(g.get(), "stream_seq"));
+      cp.driver.snapshots = read_attribute<std::int64_t>(g.get(), "snapshots");
+      cp.driver.snap_crossed = read_attribute<std::int64_t>(g.get(), "snap_crossed");
+      cp.driver.snap_crossed_mass = read_attribute<double>(g.get(), "snap_crossed_mass");
+    }
   }
   return cp;
 }

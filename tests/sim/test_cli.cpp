@@ -63,8 +63,11 @@ TEST(Cli, SmallRunWritesItsEndState) {
   const std::string out = ::testing::TempDir() + "cli_end.csv";
   std::remove(out.c_str());
   const auto r = run("sim --preset quick-2d --set particles.count=100 --set run.settle_time=0.01 "
-                     "--set run.discharge_time=0.005 --set io.progress_seconds=0 --set io.state_file=" + out);
+                     "--set run.discharge_time=0.005 --set io.progress_seconds=0 --set io.state_file=" + out +
+                     " --set stream.endpoint=ipc://" + ::testing::TempDir() + "nobody-listens --set stream.connect_timeout=0.3");
   EXPECT_EQ(r.status, 0) << r.output;
+  // nowhere to send: the sim says so once and runs as without streaming
+  EXPECT_NE(r.output.find("running without streaming"), std::string::npos) << r.output;
   FILE* f = std::fopen(out.c_str(), "r");
   ASSERT_NE(f, nullptr) << r.output;
   int lines = 0;

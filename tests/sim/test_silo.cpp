@@ -85,7 +85,8 @@ DischargeRecord discharge(const SimSpec& spec) {
   spdlog::logger log("test_silo", sink);
   std::int64_t open_crossed = 0;
   std::vector<Tracked> track(static_cast<std::size_t>(spec.particles.count));
-  rec.summary = siloflow::sim::run(spec, log, [&](const Simulation& sim, const DriverState& ds) {
+  siloflow::sim::RunHooks hooks;
+  hooks.on_step = [&](const Simulation& sim, const DriverState& ds) {
     const auto& p = sim.particles();
     const auto& w = sim.walls();
     ++rec.steps_checked;
@@ -145,7 +146,8 @@ DischargeRecord discharge(const SimSpec& spec) {
       rec.left = sim.counters().left;
       rec.reinsert_failed = sim.counters().reinsert_failed;
     }
-  });
+  };
+  rec.summary = siloflow::sim::run(spec, log, hooks);
   return rec;
 }
 

@@ -145,6 +145,11 @@ void expect_same(const DriverState& a, const DriverState& b) {
   EXPECT_EQ(bits(a.open_time), bits(b.open_time));
   EXPECT_EQ(a.open_crossed, b.open_crossed);
   EXPECT_EQ(bits(a.open_crossed_mass), bits(b.open_crossed_mass));
+  EXPECT_EQ(a.run_id, b.run_id);
+  EXPECT_EQ(a.stream_seq, b.stream_seq);
+  EXPECT_EQ(a.snapshots, b.snapshots);
+  EXPECT_EQ(a.snap_crossed, b.snap_crossed);
+  EXPECT_EQ(bits(a.snap_crossed_mass), bits(b.snap_crossed_mass));
 }
 
 std::size_t nonzero(const std::vector<Vec3>& v) {
@@ -477,7 +482,7 @@ Simulation heap_on_floor() {
 
 TEST(CheckpointFile, RoundTripKeepsEveryField) {
   const Simulation sim = heap_on_floor();
-  Checkpoint cp{sim.state(), DriverState{Phase::discharge, 0.125, 0.25, 42, 1.5e-3}, to_toml(sim.spec())};
+  Checkpoint cp{sim.state(), DriverState{Phase::discharge, 0.125, 0.25, 42, 1.5e-3, "run-7", 12, 11, 40, 1.25e-3}, to_toml(sim.spec())};
   ASSERT_GT(nonzero(cp.sim.list.xi), 10u) << "the heap should have pair contacts with history";
   ASSERT_GT(nonzero(cp.sim.wall_xi), 3u) << "the heap should touch the floor with history";
   cp.sim.counters = FlowCounters{-7, -1.25e-4, 3, 2, 1};  // arbitrary values, to see each one carried

@@ -17,6 +17,22 @@
 // The transient after the aperture opened is left out: either a configured
 // time, or automatically (see transient detection in the implementation's
 // header comment and docs).
+//
+// Details (the formulas are in the headers named):
+// - grid and box bins: grid_rz.hpp; smooth kernels (lucy, gaussian) and their
+//   normalisation V_eff: kernel.hpp; Fields::kernel_width is 0 for the box.
+// - errors: batch_means.hpp. This is the batch-means estimator: between K and
+//   2K complete batches (K = BinningSpec::batches), so the batch length grows
+//   as (run length)/K; the open batch is not in the errors. v_z batches weigh
+//   the snapshots with data in the bin; density and flux count every used
+//   snapshot (an empty bin gives 0). An error with fewer than two batches is NaN.
+// - automatic transient: transient.hpp; configured transient and the flow-rate
+//   intervals: the comment at the top of accumulator.cpp.
+// - a snapshot whose seq is not above the last one accumulated (a duplicate, or
+//   one out of order) is ignored; skipped numbers add to Fields::gaps.
+// - add() throws std::invalid_argument when the arrays' lengths disagree; the
+//   constructor when the spec or the RunInfo cannot give a grid.
+// Cost per used snapshot: O(grains + bins); memory O(K) per bin.
 #include <memory>
 
 #include "siloflow/collector/binning_spec.hpp"

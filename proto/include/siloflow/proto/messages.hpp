@@ -71,7 +71,9 @@ struct RunEnd {
 };
 
 // ack body (16 bytes): the collector recorded every message of the run up to
-// and including `seq`; status 0 = ok, 1 = unknown run (send run_start again).
+// and including `seq`; status 0 = ok, 1 = unknown run (send run_start again),
+// 2 = a later message came first (one was lost on the way): send everything
+// after `seq` again (go-back-N).
 struct Ack {
   std::uint64_t seq = 0;
   std::uint32_t status = 0;
@@ -79,6 +81,7 @@ struct Ack {
 };
 inline constexpr std::uint32_t kAckOk = 0;
 inline constexpr std::uint32_t kAckUnknownRun = 1;
+inline constexpr std::uint32_t kAckResend = 2;
 
 std::string run_info_json(const RunInfo& r);
 RunInfo parse_run_info(std::string_view json);   // throws std::invalid_argument naming the field

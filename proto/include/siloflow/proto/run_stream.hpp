@@ -3,7 +3,8 @@
 // with the next sequence number (run_start is 0, then one per snapshot, run_end
 // last; heartbeats carry the last number without taking a new one) and writes it
 // to a sink. A restarted run continues its numbering (next_seq from the
-// checkpoint), so a collector sees one contiguous sequence.
+// checkpoint) and announces itself again with run_start (always number 0), so a
+// collector sees one contiguous sequence.
 #include <cstdint>
 #include <string>
 

@@ -18,6 +18,7 @@
 #include <string>
 
 namespace spdlog { class logger; }
+namespace siloflow::proto { class Sink; }
 
 namespace siloflow::sim {
 
@@ -30,6 +31,7 @@ struct BenchSpec {
   double warmup_time = 0.03;  // [s] of discharge before timing
   std::uint64_t seed = 1;
   std::string cache_dir;      // empty: no cache
+  std::int64_t snapshot_every = 0;  // with a sink: a snapshot every this many timed steps
 };
 
 struct BenchResult {
@@ -41,8 +43,11 @@ struct BenchResult {
   double neighbors_per_grain = 0.0;  // half-list entries per grain at the end
   double contacts_per_grain = 0.0;
   double H_d = 0.0, R_d = 0.0;
+  std::int64_t snapshots = 0;        // snapshots streamed in the timed window
 };
 
-BenchResult run_bench(const BenchSpec& b, spdlog::logger& log);
+// With `sink` and snapshot_every > 0 the timed steps also stream snapshots there
+// (the cost of streaming is part of the timing).
+BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink = nullptr);
 
 }  // namespace siloflow::sim

@@ -4,6 +4,7 @@
 // and VTK files at their intervals and progress lines to the injected logger.
 // A run restarted from a checkpoint continues exactly where the checkpoint was
 // written (same phase, same step, bit-identical state for the same threads).
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -13,6 +14,7 @@
 #include "siloflow/sim/spec.hpp"
 
 namespace spdlog { class logger; }
+namespace siloflow::proto { class Sink; struct RunInfo; }
 
 namespace siloflow::sim {
 
@@ -24,6 +26,12 @@ struct DriverState {
   double open_time = 0.0;            // time the aperture opened [s]
   std::int64_t open_crossed = 0;     // counters at opening (flow rate since)
   double open_crossed_mass = 0.0;
+  // the stream (kept in checkpoints so a restarted run continues its sequence)
+  std::string run_id;
+  std::uint64_t stream_seq = 0;      // next sequence number
+  std::int64_t snapshots = 0;        // snapshots sent
+  std::int64_t snap_crossed = 0;     // counters at the last snapshot (crossings since it)
+  double snap_crossed_mass = 0.0;
 };
 
 struct Checkpoint {
@@ -43,12 +51,39 @@ struct RunSummary {
   std::int64_t grains = 0;
   double wall_seconds = 0.0;
   double particle_steps_per_second = 0.0;
+  std::int64_t snapshots = 0;        // snapshots streamed
+  std::string end_reason = "completed";  // completed, interrupted, stopped
+};
+
+// What a caller hands in besides the spec.
+struct RunHooks {
+  // called after every step (tests)
+  std::function<void(const Simulation&, const DriverState&)> on_step;
+  // where the run's messages go (run_start, a snapshot every snapshot_steps()
+  // steps while discharging, heartbeats, run_end); nullptr = no streaming
+  proto::Sink* sink = nullptr;
+  // set (e.g. by SIGINT/SIGTERM) to end the run early: final outputs and a
+  // checkpoint are written and run_end says "interrupted"
+  const std::atomic<bool>* stop = nullptr;
+  // polled every few steps; returns true when the run should stop (a control
+  // message from the analyzer: the run converged); run_end says "stopped"
+  std::function<bool()> stop_requested;
 };
 
 // Builds the initial grains: from io.restart_file, io.init_file, or the fill.
-// Runs to the end; `on_step`, when given, is called after every step (tests).
-RunSummary run(const SimSpec& spec, spdlog::logger& log,
-               const std::function<void(const Simulation&, const DriverState&)>& on_step = {});
+// Runs to the end.
+RunSummary run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks = {});
+inline RunSummary run(const SimSpec& spec, spdlog::logger& log,
+                      std::function<void(const Simulation&, const DriverState&)> on_step) {
+  RunHooks h;
+  h.on_step = std::move(on_step);
+  return run(spec, log, h);
+}
+
+// The run_start record of a run: its parameters as the collector needs them.
+proto::RunInfo run_info(const SimSpec& spec, const std::string& run_id, std::int64_t particles);
+// stream.run_id, or one made from dim, R, seed, the date and the process id.
+std::string make_run_id(const SimSpec& spec);
 
 // The fill alone: grains on a jittered lattice filling the silo column from the
 // bottom, aperture closed, at rest but for small random velocities (fill.cpp).

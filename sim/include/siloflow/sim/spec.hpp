@@ -66,12 +66,28 @@ struct IoSpec {
   double progress_seconds = 2.0;   // wall-clock seconds between progress lines; 0 = none
 };
 
+// Streaming snapshots to a collector (proto/stream_sink.hpp says how the two paths behave).
+struct StreamSpec {
+  bool enabled = true;             // false: no streaming at all
+  std::string endpoint = "tcp://127.0.0.1:5870";  // the collector's ingest endpoint (lossless path)
+  std::string server_key;          // collector's CURVE public key (file or Z85) for a remote endpoint
+  std::string monitor_endpoint;    // bind a lossy PUB here for monitors; empty = none
+  std::int64_t snapshot_every = 0; // steps between snapshots; 0 = from snapshot_interval
+  double snapshot_interval = 0.0;  // [s] between snapshots; 0 = the paper's: 0.05 s (3D), 0.01 s (2D)
+  std::string run_id;              // empty = made from dim, R, seed, date and pid
+  std::int64_t window = 8;         // unacknowledged snapshots before the sim waits for the collector
+  double connect_timeout = 2.0;    // [s] to wait for a collector at the start
+  double wait_limit = 600.0;       // [s] to wait for a vanished collector before streaming stops
+  double heartbeat_seconds = 5.0;  // wall-clock seconds between heartbeats; 0 = none
+};
+
 struct SimSpec {
   GeometrySpec geometry;
   ParticleSpec particles;
   MaterialSpec material;
   RunSpec run;
   IoSpec io;
+  StreamSpec stream;
 
   double d() const { return particles.diameter; }
   double silo_radius() const { return geometry.silo_radius_d * particles.diameter; }
@@ -108,6 +124,9 @@ SimSpec spec_from_preset(std::string_view name);
 double rayleigh_time(const SimSpec& spec);
 double safe_time_step(const SimSpec& spec);
 double time_step(const SimSpec& spec);  // run.dt, or the safe one if dt = 0
+
+// Steps between snapshots: stream.snapshot_every, or the interval over the time step.
+std::int64_t snapshot_steps(const SimSpec& spec);
 
 // The whole spec as TOML (every key), for the record of a run.
 std::string to_toml(const SimSpec& spec);

@@ -1,0 +1,87 @@
+#include <spdlog/logger.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "commands.hpp"
+#include "siloflow/collector/collector.hpp"
+#include "siloflow/collector/config.hpp"
+#include "siloflow/proto/zmq_io.hpp"
+
+namespace siloflow::app {
+namespace {
+
+struct CollectOptions {
+  collector::CollectorSpec spec;
+  std::string config;
+  std::vector<std::string> sets;
+  bool no_record = false;
+  bool list_keys = false;
+};
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("--config " + path + ": cannot open the file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+Command add_collect(CLI::App& app) {
+  auto o = std::make_shared<CollectOptions>();
+  auto& s = o->spec;
+  app.add_option("--listen", s.listen, "endpoint the sims stream to (lossless, acknowledged)")->capture_default_str();
+  app.add_option("--fields", s.fields, "endpoint where field updates are published")->capture_default_str();
+  app.add_option("--requests", s.requests, "endpoint where analyzers ask for the current fields")
+      ->capture_default_str();
+  app.add_option("--record", s.recording, "HDF5 recording; appended to if it exists")->capture_default_str();
+  app.add_flag("--no-record", o->no_record, "do not record (fields only)");
+  app.add_option("--curve-key", s.curve_key, "CURVE key file (siloflow keygen), needed to bind beyond this machine");
+  app.add_option("--exit-after-runs", s.exit_after_runs, "exit once this many runs have ended (0: until Ctrl-C)")
+      ->capture_default_str();
+  app.add_option("--exit-when-idle", s.exit_when_idle, "exit after this many seconds without a message (0: never)")
+      ->capture_default_str();
+  app.add_option("--config", o->config, "TOML file with [collect] and [binning] keys");
+  app.add_option("--set", o->sets, "override one key: --set binning.spacing_d=0.25 (repeatable; --list-keys)");
+  app.add_flag("--list-keys", o->list_keys, "print every [collect] and [binning] key with its default and meaning");
+  app.footer("Defaults listen on this machine only; binning follows the paper (windows d x d in 3D, d x 1.5 d in 2D,\n"
+             "centres 0.5 d apart). Ctrl-C flushes the recording and exits.\n");
+  return [o](Env& env) {
+    if (o->list_keys) {
+      collector::CollectorSpec defaults;
+      for (const auto& k : collector::collector_keys())
+        std::printf("%-26s %-8s %-5s default %-26s %s\n", k.name.c_str(), k.type.c_str(), ("[" + k.unit + "]").c_str(),
+                    k.show(defaults).c_str(), k.doc.c_str());
+      return 0;
+    }
+    collector::CollectorSpec spec = o->spec;
+    if (!o->config.empty()) collector::apply_toml(spec, slurp(o->config), o->config);
+    for (const auto& a : o->sets) collector::apply_override(spec, a);
+    if (o->no_record) spec.recording.clear();
+    const auto st = collector::run_collector(env.zmq, spec, env.log, env.stop);
+    env.log.info("collector: {} messages, {} snapshots ({} grains binned), {} runs ({} ended), {} field updates, "
+                 "{} bad messages, {} out of order (sent again)",
+                 st.messages, st.snapshots, st.grains_binned, st.runs, st.runs_ended, st.field_updates,
+                 st.bad_messages, st.out_of_order);
+    return 0;
+  };
+}
+
+Command add_keygen(CLI::App& app) {
+  auto out = std::make_shared<std::string>("siloflow-curve");
+  app.add_option("--out", *out, "writes OUT.key (the pair; keep it secret) and OUT.pub (give it to clients)")
+      ->capture_default_str();
+  return [out](Env& env) {
+    const auto keys = proto::generate_curve_keys();
+    proto::write_curve_keys(*out, keys);
+    env.log.info("wrote {0}.key (secret, mode 0600) and {0}.pub; start `siloflow collect --curve-key {0}.key` and "
+                 "give clients --set stream.server_key={0}.pub",
+                 *out);
+    return 0;
+  };
+}
+
+}  // namespace siloflow::app

@@ -1,0 +1,67 @@
+#pragma once
+// Collector: the running service behind `siloflow collect`.
+//
+// Sockets (one context, owned by main):
+//   ingest   ROUTER, bound at `listen`: run_start / snapshot / heartbeat / run_end
+//            from any number of sims (each message names its run), acks back;
+//   fields   PUB, bound at `fields`: a field_update of a run every
+//            `binning.field_every` of its snapshots and when it ends;
+//   requests ROUTER, bound at `requests`: a field_request is answered at once
+//            with every run's current field_update then field_request_end (an
+//            analyzer that joins late needs no luck); a control message is
+//            forwarded to the sim of its run (e.g. "stop": converged).
+//
+// Per run: a RunAccumulator (nothing of one run reaches another's), the last
+// recorded sequence number, and the HDF5 recording. A run's messages are
+// recorded strictly in sequence: a duplicate is dropped and acknowledged again;
+// one that comes after a lost one is not recorded, and the ack asks the sim to
+// send again from the loss (go-back-N), so a recording has no gaps. Messages are taken in
+// batches; after each batch the recording is flushed and only then are the
+// batch's messages acknowledged, so an ack means "on disk".
+//
+// Started on an existing recording it rebuilds every run's accumulators from
+// the recorded snapshots and goes on appending: a sim whose messages were not
+// acknowledged sends them again.
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "siloflow/collector/binning_spec.hpp"
+
+namespace spdlog { class logger; }
+namespace zmq { class context_t; }
+
+namespace siloflow::collector {
+
+struct CollectorSpec {
+  std::string listen = "tcp://127.0.0.1:5870";
+  std::string fields = "tcp://127.0.0.1:5871";
+  std::string requests = "tcp://127.0.0.1:5872";
+  std::string recording = "siloflow-recording.h5";  // empty: do not record
+  std::string curve_key;          // key file (siloflow keygen) for endpoints beyond this machine
+  BinningSpec binning;
+  int batch = 64;                 // messages taken between flushes and acks
+  std::int64_t exit_after_runs = 0;  // exit once this many runs have ended (0: run until stopped)
+  double exit_when_idle = 0;      // [s] exit when no message came for this long (0: never)
+  double status_seconds = 10;     // wall seconds between status lines (0: none)
+};
+void validate(const CollectorSpec& s);
+
+struct CollectorStats {
+  std::int64_t messages = 0;
+  std::int64_t snapshots = 0;
+  std::int64_t bad_messages = 0;   // failed decoding or validation; counted and dropped
+  std::int64_t duplicates = 0;
+  std::int64_t out_of_order = 0;   // messages after a lost one: not recorded, the sim sends again from the loss
+  std::int64_t runs = 0;
+  std::int64_t runs_ended = 0;
+  std::int64_t field_updates = 0;
+  std::int64_t requests = 0;
+  std::int64_t grains_binned = 0;
+};
+
+// Runs until `stop` is set or an exit condition of the spec is met.
+CollectorStats run_collector(zmq::context_t& ctx, const CollectorSpec& spec, spdlog::logger& log,
+                             const std::atomic<bool>& stop);
+
+}  // namespace siloflow::collector

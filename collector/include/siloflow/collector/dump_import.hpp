@@ -1,0 +1,78 @@
+#pragma once
+// Reading LAMMPS / LIGGGHTS text dumps (`dump custom`) as pipeline snapshots, so
+// runs made with other codes go through the same collector and analyzer.
+//
+// A dump frame is
+//   ITEM: TIMESTEP / <step> / ITEM: NUMBER OF ATOMS / <n> /
+//   ITEM: BOX BOUNDS ... / 3 lines / ITEM: ATOMS <column names> / n lines
+// with the columns id x y z vx vy vz in any order (others are ignored; radius or
+// diameter, if present, gives per-grain sizes), SI units. Coordinates are moved
+// so that the aperture centre given by the caller is the origin (z = 0 the
+// aperture plane, z up). A malformed line is reported with file and line.
+//
+// Crossings, which a dump does not record, are counted between consecutive
+// frames by id: a grain above z = 0 in one frame counts as crossed downward when
+// in the next it is below z = 0, has vanished (left the domain), or has jumped
+// up by more than `reinsert_jump` (re-inserted at the top); a grain below z = 0
+// that is above it in the next frame, without such a jump, counts -1.
+#include <array>
+#include <cstdint>
+#include <fstream>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "siloflow/proto/messages.hpp"
+
+namespace siloflow::collector {
+
+struct DumpFrame {
+  std::int64_t timestep = 0;
+  std::vector<std::int64_t> id;
+  std::vector<double> x, y, z, vx, vy, vz, radius;  // radius empty unless in the dump
+};
+
+// Reads frames one at a time from one dump file.
+class DumpReader {
+ public:
+  explicit DumpReader(std::string path);  // throws if the file cannot be opened
+  bool next(DumpFrame& f);                // false at the end of the file; throws "file:line: ..." when malformed
+  const std::string& path() const { return path_; }
+
+ private:
+  [[noreturn]] void fail(const std::string& what) const;
+  bool line(std::string& out);
+  std::string path_;
+  std::ifstream in_;
+  std::int64_t line_no_ = 0;
+};
+
+struct DumpImportOptions {
+  int dim = 3;
+  double d = 1e-3;                           // [m]
+  double aperture_radius = 0;                // R [m]
+  double silo_radius = 0;                    // H [m]
+  double density = 2500;                     // [kg/m^3]
+  double gravity = 9.81;
+  double dt = 0;                             // [s] per dump timestep; 0: the timestep number is the time
+  std::array<double, 3> center{0, 0, 0};     // aperture centre in the dump's coordinates [m]
+  std::int64_t open_step = 0;                // timestep at which the aperture opened
+  double reinsert_jump = 0;                  // [m]; 0 = 10 d
+};
+
+// Turns successive frames into snapshots: shifts, sorts by id, counts crossings.
+class DumpConverter {
+ public:
+  explicit DumpConverter(DumpImportOptions o);
+  proto::Snapshot convert(DumpFrame f);  // throws for a frame whose timestep does not increase
+  proto::RunInfo run_info(const std::string& run_id, std::int64_t particles, double interval) const;
+  std::int64_t frames() const { return frames_; }
+
+ private:
+  DumpImportOptions o_;
+  std::unordered_map<std::int64_t, double> prev_z_;
+  std::int64_t last_step_ = 0;
+  std::int64_t frames_ = 0;
+};
+
+}  // namespace siloflow::collector

@@ -1,0 +1,506 @@
+// RunAccumulator (accumulator.hpp): the online (r, z) averages of one run.
+//
+// Per used snapshot (after the transient):
+//   1. bin the grains. Box kernel: each grain goes to one elementary (r, z)
+//      cell (grid_rz.hpp), then each bin's sums are the sums of its cells.
+//      Smooth kernels (kernel.hpp): each grain adds phi-weighted sums to the
+//      bins within the kernel's support. A grain in no bin (box: in no window;
+//      smooth: phi = 0 for every bin centre) counts in `outside`, once per
+//      used snapshot.
+//   2. per bin, with w = count (box) or sum(phi) (smooth):
+//        v_z      = sum(w_i v_z,i) / w                  (only if w > 0)
+//        density  = w / V             (V: box volume or V_eff)
+//        flux     = sum(w_i m_i v_z,i) / V,  m = rho pi/6 (2 radius)^3
+//        packing  = sum(w_i vol_i) / V,      vol = 4/3 pi radius^3 (3D), pi radius^2 (2D)
+//      radius from the snapshot's radius array, else d/2.
+//   3. running means (Welford, m += (x - m)/n): v_z over the snapshots where
+//      the bin had data; density, flux and packing over every used snapshot
+//      (an empty bin gives 0). Batch means (batch_means.hpp) of v_z, density
+//      and flux for the errors.
+//   4. flow rate: dt = discharge_time - previous snapshot's discharge_time
+//      (when sequence numbers were skipped just before this snapshot and
+//      RunInfo::snapshot_interval > 0, dt = snapshot_interval instead, because
+//      the header's crossings only cover the interval since the sender's
+//      previous snapshot). Per snapshot w = crossed_mass/dt and crossed/dt go
+//      to their own batch means (same partition); W = sum crossed_mass / sum dt,
+//      W_grains = sum crossed / sum dt, averaged_time = sum dt. A snapshot
+//      with dt <= 0 adds its crossings but no time and no rate.
+// Transient: transient_time >= 0: snapshots with discharge_time <= T are not
+// used; the last of them gives the first interval's start. If no snapshot
+// <= T was received, the first one after T starts at discharge_time -
+// snapshot_interval when that is known (> 0); otherwise it only serves as the
+// reference time and is not used. transient_time < 0: transient.hpp.
+// Sequence numbers: a snapshot with seq <= the last one accumulated (a
+// duplicate or one out of order) is ignored; seq > last + 1 adds the skipped
+// numbers to `gaps` (the first snapshot counts from 0: run_start is seq 0).
+#include "siloflow/collector/accumulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+
+#include "siloflow/collector/batch_means.hpp"
+#include "siloflow/collector/grid_rz.hpp"
+#include "siloflow/collector/kernel.hpp"
+#include "siloflow/collector/transient.hpp"
+
+namespace siloflow::collector {
+
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = std::numbers::pi;
+
+struct Sums {
+  double n, vz, mvz, vol;  // count; sum v_z; sum radius^3 v_z; sum radius^3 (3D) or radius^2 (2D)
+};
+struct SmoothSums {
+  double n, w, vz, mvz, vol;  // visits; sum phi; phi-weighted sums as in Sums
+};
+
+[[noreturn]] void bad_grid(const std::string& what) { throw std::invalid_argument(what); }
+
+int count_centres(double first, double last, double s) {
+  const double k = (last - first) / s;
+  if (!(k >= -1e-9)) return 0;
+  return static_cast<int>(std::floor(k + 1e-9)) + 1;
+}
+}  // namespace
+
+struct RunAccumulator::Impl {
+  BinningSpec spec;
+  proto::RunInfo run;
+  int dim = 3;
+  double d = 0, s = 0, inv_s = 0, h_r = 0, h_z = 0;
+  KernelKind kind = KernelKind::box;
+  SmoothKernel sk;
+  BinAxis ax_r, ax_z;
+  int nr = 0, nz = 0;
+  std::size_t nbins = 0;
+  std::vector<double> inv_vol;  // per r index: 1 / (box volume or V_eff)
+  double m0 = 0, vol0 = 0;      // mass, volume (3D) or area (2D) of a grain of diameter d
+  double mass_coef = 0, vol_coef = 0;  // m = mass_coef r^3; vol = vol_coef r^3 (3D) or r^2 (2D)
+
+  // per-snapshot scratch (box: cells, rows; both: bin sums)
+  std::vector<Sums> cells, rows, bsum;
+  std::vector<SmoothSums> ssum;
+  std::vector<double> dr2_scratch, er_scratch;  // smooth kernels: per-grain r factors
+
+  // running state
+  std::vector<double> vz_mean, den_mean, flux_mean, pack_mean;
+  std::vector<std::int64_t> count, with_data;
+  BatchMeans bm;    // series [0, nbins) v_z, [nbins, 2 nbins) density, [2 nbins, 3 nbins) flux
+  BatchMeans rate;  // series 0: mass rate, 1: grain rate
+  TransientDetector detector;
+
+  std::int64_t total = 0, used = 0, gaps = 0, crossed = 0, outside = 0, stale = 0;
+  std::uint64_t last_seq = 0;
+  bool any = false;
+  double crossed_mass = 0, averaged_time = 0;
+  bool transient_done = false, have_prev = false;
+  double transient_end = kNaN, prev_t = 0;
+
+  Impl(const BinningSpec& sp, const proto::RunInfo& ri);
+  void check_arrays(const proto::SnapshotArrays& a) const;
+  void use(const proto::SnapshotHeader& h, const proto::SnapshotArrays& a, bool gap_before);
+  template <int Dim, bool Radius>
+  void bin_box(const proto::SnapshotArrays& a);
+  template <int Dim, bool Radius>
+  void bin_smooth(const proto::SnapshotArrays& a);
+  void finalize(bool radius);
+};
+
+RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
+    : spec(sp), run(ri), detector(sp.transient_window) {
+  validate(spec);
+  if (run.dim != 2 && run.dim != 3) {
+    std::ostringstream m;
+    m << "run " << run.run_id << ": dim = " << run.dim << ": must be 2 or 3";
+    bad_grid(m.str());
+  }
+  if (!(run.d > 0) || !std::isfinite(run.d)) bad_grid("run " + run.run_id + ": grain diameter d must be > 0");
+  dim = run.dim;
+  d = run.d;
+  kind = kernel_kind(spec.kernel);
+  s = spec.spacing_d * d;
+  inv_s = 1.0 / s;
+  h_r = spec.r_window_d * d / 2;
+  h_z = (spec.z_window_d > 0 ? spec.z_window_d : (dim == 3 ? 1.0 : 1.5)) * d / 2;
+
+  const double r_max = spec.r_max_d > 0 ? spec.r_max_d * d : run.silo_radius;
+  if (!(r_max >= 0) || !std::isfinite(r_max) || (spec.r_max_d == 0 && !(run.silo_radius > 0)))
+    bad_grid("collect.r_max_d = 0 takes the silo radius, but run " + run.run_id + " gives silo_radius = " +
+             std::to_string(run.silo_radius) + ": set collect.r_max_d");
+  const double z_min = spec.z_min_d * d;
+  const double z_max = spec.z_max_d != 0 ? spec.z_max_d * d : std::max(4 * run.aperture_radius, 10 * d);
+  nr = count_centres(0.0, r_max, s);
+  nz = count_centres(z_min, z_max, s);
+  if (nr < 1 || nz < 1) {
+    std::ostringstream m;
+    m << "collect.z_min_d = " << spec.z_min_d << ": above z_max = " << z_max / d << " d: no z bins";
+    bad_grid(m.str());
+  }
+  nbins = static_cast<std::size_t>(nr) * static_cast<std::size_t>(nz);
+  if (nbins > 4'000'000 || nbins * 3 * 2 * static_cast<std::size_t>(spec.batches) > 300'000'000) {
+    std::ostringstream m;
+    m << "collect.spacing_d = " << spec.spacing_d << ": gives " << nr << " x " << nz
+      << " bins (with collect.batches = " << spec.batches << "), too many to hold: raise the spacing or"
+      << " lower r_max_d / z_max_d / batches";
+    bad_grid(m.str());
+  }
+  ax_r = BinAxis(0.0, s, nr, h_r);
+  ax_z = BinAxis(z_min, s, nz, h_z);
+
+  inv_vol.resize(nr);
+  if (kind == KernelKind::box) {
+    for (int i = 0; i < nr; ++i) inv_vol[i] = 1.0 / box_bin_volume(dim, ax_r.centres()[i], h_r, h_z);
+    cells.assign(static_cast<std::size_t>(ax_r.cells()) * ax_z.cells(), Sums{});
+    rows.assign(static_cast<std::size_t>(ax_z.cells()) * nr, Sums{});
+    bsum.assign(nbins, Sums{});
+  } else {
+    sk = SmoothKernel(kind, spec.kernel_width_d * d);
+    for (int i = 0; i < nr; ++i) inv_vol[i] = 1.0 / effective_volume(sk, ax_r.centres()[i], dim);
+    ssum.assign(nbins, SmoothSums{});
+    const std::size_t span = static_cast<std::size_t>(std::ceil(2 * sk.support * inv_s)) + 4;
+    dr2_scratch.assign(span, 0.0);
+    er_scratch.assign(span, 0.0);
+  }
+  const double rad = d / 2;
+  mass_coef = run.density * 4.0 / 3.0 * kPi;
+  vol_coef = dim == 3 ? 4.0 / 3.0 * kPi : kPi;
+  m0 = mass_coef * rad * rad * rad;
+  vol0 = dim == 3 ? vol_coef * rad * rad * rad : vol_coef * rad * rad;
+
+  vz_mean.assign(nbins, 0.0);
+  den_mean.assign(nbins, 0.0);
+  flux_mean.assign(nbins, 0.0);
+  pack_mean.assign(nbins, 0.0);
+  count.assign(nbins, 0);
+  with_data.assign(nbins, 0);
+  bm = BatchMeans(3 * nbins, spec.batches);
+  rate = BatchMeans(2, spec.batches);
+}
+
+void RunAccumulator::Impl::check_arrays(const proto::SnapshotArrays& a) const {
+  const std::size_t n = a.z.size();
+  auto need = [&](std::size_t got, const char* name) {
+    if (got != n) {
+      std::ostringstream m;
+      m << "run " << run.run_id << ": snapshot array " << name << " has " << got << " values, z has " << n;
+      throw std::invalid_argument(m.str());
+    }
+  };
+  need(a.x.size(), "x");
+  need(a.vz.size(), "vz");
+  if (dim == 3) need(a.y.size(), "y");
+  if (!a.radius.empty()) need(a.radius.size(), "radius");
+}
+
+template <int Dim, bool Radius>
+void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
+  const std::size_t n = a.z.size();
+  const double* X = a.x.data();
+  const double* Y = a.y.data();
+  const double* Z = a.z.data();
+  const double* VZ = a.vz.data();
+  const double* RAD = a.radius.data();
+  Sums* C = cells.data();
+  const std::size_t ncr = static_cast<std::size_t>(ax_r.cells());
+  std::fill(cells.begin(), cells.end(), Sums{});
+  std::int64_t out = 0;
+  for (std::size_t g = 0; g < n; ++g) {
+    double r;
+    if constexpr (Dim == 3) {
+      r = std::sqrt(X[g] * X[g] + Y[g] * Y[g]);
+    } else {
+      r = std::fabs(X[g]);
+    }
+    const int jr = ax_r.cell(r);
+    const int jz = ax_z.cell(Z[g]);
+    if ((jr | jz) < 0) {
+      ++out;
+      continue;
+    }
+    Sums& c = C[static_cast<std::size_t>(jz) * ncr + static_cast<std::size_t>(jr)];
+    const double v = VZ[g];
+    c.n += 1.0;
+    c.vz += v;
+    if constexpr (Radius) {
+      const double R = RAD[g], R2 = R * R, R3 = R2 * R;
+      c.mvz += R3 * v;
+      c.vol += Dim == 3 ? R3 : R2;
+    }
+  }
+  outside += out;
+
+  // cells -> rows (sum over each r window's cells) -> bins (over each z window's rows)
+  const int ncz = ax_z.cells();
+  for (int k = 0; k < ncz; ++k) {
+    const Sums* crow = C + static_cast<std::size_t>(k) * ncr;
+    Sums* rrow = rows.data() + static_cast<std::size_t>(k) * nr;
+    for (int i = 0; i < nr; ++i) {
+      Sums t{0, 0, 0, 0};
+      for (int j = ax_r.cell_begin(i), je = ax_r.cell_end(i); j < je; ++j) {
+        t.n += crow[j].n;
+        t.vz += crow[j].vz;
+        if constexpr (Radius) {
+          t.mvz += crow[j].mvz;
+          t.vol += crow[j].vol;
+        }
+      }
+      rrow[i] = t;
+    }
+  }
+  for (int l = 0; l < nz; ++l) {
+    Sums* brow = bsum.data() + static_cast<std::size_t>(l) * nr;
+    const int kb = ax_z.cell_begin(l), ke = ax_z.cell_end(l);
+    for (int i = 0; i < nr; ++i) brow[i] = Sums{0, 0, 0, 0};
+    for (int k = kb; k < ke; ++k) {
+      const Sums* rrow = rows.data() + static_cast<std::size_t>(k) * nr;
+      for (int i = 0; i < nr; ++i) {
+        brow[i].n += rrow[i].n;
+        brow[i].vz += rrow[i].vz;
+        if constexpr (Radius) {
+          brow[i].mvz += rrow[i].mvz;
+          brow[i].vol += rrow[i].vol;
+        }
+      }
+    }
+  }
+}
+
+template <int Dim, bool Radius>
+void RunAccumulator::Impl::bin_smooth(const proto::SnapshotArrays& a) {
+  const std::size_t n = a.z.size();
+  const double S = sk.support, S2 = S * S;
+  const std::vector<double>& rc = ax_r.centres();
+  const std::vector<double>& zc = ax_z.centres();
+  const double z0 = zc.front(), zl = zc.back(), rl = rc.back();
+  std::fill(ssum.begin(), ssum.end(), SmoothSums{});
+  const bool gauss = sk.kind == KernelKind::gaussian;
+  const double inv_2sig2 = 0.5 / (sk.width * sk.width);
+  std::int64_t out = 0;
+  for (std::size_t g = 0; g < n; ++g) {
+    double r;
+    if constexpr (Dim == 3) {
+      r = std::sqrt(a.x[g] * a.x[g] + a.y[g] * a.y[g]);
+    } else {
+      r = std::fabs(a.x[g]);
+    }
+    const double z = a.z[g], v = a.vz[g];
+    if (!(r < rl + S && z > z0 - S && z < zl + S)) {
+      ++out;
+      continue;
+    }
+    const int i0 = std::max(0, static_cast<int>(std::ceil((r - S) * inv_s - 1e-9)));
+    const int i1 = std::min(nr - 1, static_cast<int>(std::floor((r + S) * inv_s + 1e-9)));
+    const int k0 = std::max(0, static_cast<int>(std::ceil((z - z0 - S) * inv_s - 1e-9)));
+    const int k1 = std::min(nz - 1, static_cast<int>(std::floor((z - z0 + S) * inv_s + 1e-9)));
+    double mv = 0, vol = 0;
+    if constexpr (Radius) {
+      const double R = a.radius[g], R2 = R * R, R3 = R2 * R;
+      mv = R3 * v;
+      vol = Dim == 3 ? R3 : R2;
+    }
+    // r factors once per grain: dr^2, and for the gaussian exp(-dr^2 / 2 sigma^2)
+    // (phi = exp(-dr^2/2s^2) exp(-dz^2/2s^2) inside the cut)
+    double* DR2 = dr2_scratch.data();
+    double* ER = er_scratch.data();
+    for (int i = i0; i <= i1; ++i) {
+      const double dr = r - rc[i];
+      DR2[i - i0] = dr * dr;
+      if (gauss) ER[i - i0] = std::exp(-DR2[i - i0] * inv_2sig2);
+    }
+    bool hit = false;
+    for (int k = k0; k <= k1; ++k) {
+      const double dz = z - zc[k], dz2 = dz * dz;
+      if (!(dz2 < S2)) continue;
+      const double ez = gauss ? std::exp(-dz2 * inv_2sig2) : 0.0;
+      SmoothSums* row = ssum.data() + static_cast<std::size_t>(k) * nr;
+      for (int i = i0; i <= i1; ++i) {
+        const double d2 = DR2[i - i0] + dz2;
+        if (!(d2 < S2)) continue;
+        const double phi = gauss ? ER[i - i0] * ez : sk.phi2(d2);
+        if (!(phi > 0)) continue;
+        SmoothSums& b = row[i];
+        b.n += 1;
+        b.w += phi;
+        b.vz += phi * v;
+        if constexpr (Radius) {
+          b.mvz += phi * mv;
+          b.vol += phi * vol;
+        }
+        hit = true;
+      }
+    }
+    if (!hit) ++out;
+  }
+  outside += out;
+}
+
+void RunAccumulator::Impl::finalize(bool radius) {
+  const double inv_used = 1.0 / static_cast<double>(used);
+  const bool box = kind == KernelKind::box;
+  for (int l = 0; l < nz; ++l)
+    for (int i = 0; i < nr; ++i) {
+      const std::size_t b = static_cast<std::size_t>(l) * nr + i;
+      double n, w, svz, smvz, svol;
+      if (box) {
+        const Sums& t = bsum[b];
+        n = t.n, w = t.n, svz = t.vz, smvz = t.mvz, svol = t.vol;
+      } else {
+        const SmoothSums& t = ssum[b];
+        n = t.n, w = t.w, svz = t.vz, smvz = t.mvz, svol = t.vol;
+      }
+      count[b] += static_cast<std::int64_t>(n);
+      if (w > 0) {
+        const double vz = svz / w;
+        const std::int64_t k = ++with_data[b];
+        vz_mean[b] += (vz - vz_mean[b]) / static_cast<double>(k);
+        bm.add(b, vz);
+      }
+      const double iv = inv_vol[i];
+      const double den = w * iv;
+      const double flux = (radius ? smvz * mass_coef : svz * m0) * iv;
+      const double pack = (radius ? svol * vol_coef : w * vol0) * iv;
+      den_mean[b] += (den - den_mean[b]) * inv_used;
+      flux_mean[b] += (flux - flux_mean[b]) * inv_used;
+      pack_mean[b] += (pack - pack_mean[b]) * inv_used;
+      bm.add(nbins + b, den);
+      bm.add(2 * nbins + b, flux);
+    }
+  bm.end_snapshot();
+}
+
+void RunAccumulator::Impl::use(const proto::SnapshotHeader& h, const proto::SnapshotArrays& a, bool gap_before) {
+  ++used;
+  const double t = h.discharge_time;
+  const double dt = gap_before && run.snapshot_interval > 0 ? run.snapshot_interval : t - prev_t;
+  prev_t = t;
+  crossed += h.crossed;
+  crossed_mass += h.crossed_mass;
+  if (dt > 0) {
+    averaged_time += dt;
+    rate.add(0, h.crossed_mass / dt);
+    rate.add(1, static_cast<double>(h.crossed) / dt);
+  }
+  rate.end_snapshot();
+
+  const bool radius = !a.radius.empty();
+  if (kind == KernelKind::box) {
+    if (dim == 3)
+      radius ? bin_box<3, true>(a) : bin_box<3, false>(a);
+    else
+      radius ? bin_box<2, true>(a) : bin_box<2, false>(a);
+  } else {
+    if (dim == 3)
+      radius ? bin_smooth<3, true>(a) : bin_smooth<3, false>(a);
+    else
+      radius ? bin_smooth<2, true>(a) : bin_smooth<2, false>(a);
+  }
+  finalize(radius);
+}
+
+RunAccumulator::RunAccumulator(const BinningSpec& spec, const proto::RunInfo& run)
+    : impl_(std::make_unique<Impl>(spec, run)) {}
+RunAccumulator::~RunAccumulator() = default;
+RunAccumulator::RunAccumulator(RunAccumulator&&) noexcept = default;
+RunAccumulator& RunAccumulator::operator=(RunAccumulator&&) noexcept = default;
+
+std::int64_t RunAccumulator::snapshots() const { return impl_->total; }
+
+void RunAccumulator::add(std::uint64_t seq, const proto::SnapshotHeader& h, const proto::SnapshotArrays& a) {
+  Impl& m = *impl_;
+  m.check_arrays(a);
+  if (m.any && seq <= m.last_seq) {
+    ++m.stale;
+    return;
+  }
+  const bool gap_before = m.any && seq > m.last_seq + 1;
+  if (seq > m.last_seq + 1) m.gaps += static_cast<std::int64_t>(seq - m.last_seq - 1);
+  m.last_seq = seq;
+  m.any = true;
+  ++m.total;
+  const double t = h.discharge_time;
+  if (!m.transient_done) {
+    if (m.spec.transient_time >= 0) {
+      if (t <= m.spec.transient_time) {
+        m.prev_t = t;
+        m.have_prev = true;
+        return;
+      }
+      m.transient_done = true;
+      if (!m.have_prev) {
+        if (m.run.snapshot_interval > 0) {
+          m.prev_t = t - m.run.snapshot_interval;
+        } else {  // no earlier time known: this snapshot only starts the clock
+          m.prev_t = t;
+          m.transient_end = t;
+          return;
+        }
+      }
+      m.transient_end = m.prev_t;
+    } else {
+      if (!m.detector.add(h.crossed)) return;
+      m.transient_done = true;
+      m.transient_end = t;
+      m.prev_t = t;
+      return;
+    }
+  }
+  m.use(h, a, gap_before);
+}
+
+Fields RunAccumulator::fields() const {
+  const Impl& m = *impl_;
+  Fields f;
+  f.run_id = m.run.run_id;
+  f.dim = m.dim;
+  f.r = m.ax_r.centres();
+  f.z = m.ax_z.centres();
+  f.r_half = m.h_r;
+  f.z_half = m.h_z;
+  f.kernel = kernel_name(m.kind);
+  f.kernel_width = m.kind == KernelKind::box ? 0.0 : m.sk.width;
+  const std::size_t N = m.nbins;
+  f.vz_mean.resize(N);
+  f.vz_sem.resize(N);
+  f.density_mean.resize(N);
+  f.density_sem.resize(N);
+  f.packing_mean.resize(N);
+  f.flux_mean.resize(N);
+  f.flux_sem.resize(N);
+  const bool any_used = m.used > 0;
+  for (std::size_t b = 0; b < N; ++b) {
+    f.vz_mean[b] = m.with_data[b] > 0 ? m.vz_mean[b] : kNaN;
+    f.vz_sem[b] = m.bm.sem(b);
+    f.density_mean[b] = any_used ? m.den_mean[b] : kNaN;
+    f.density_sem[b] = m.bm.sem(N + b);
+    f.packing_mean[b] = any_used ? m.pack_mean[b] : kNaN;
+    f.flux_mean[b] = any_used ? m.flux_mean[b] : kNaN;
+    f.flux_sem[b] = m.bm.sem(2 * N + b);
+  }
+  f.count = m.count;
+  f.snapshots_with_data = m.with_data;
+  f.snapshots_total = m.total;
+  f.snapshots_used = m.used;
+  f.transient_done = m.transient_done;
+  f.transient_auto = m.spec.transient_time < 0;
+  f.transient_end = m.transient_end;
+  f.averaged_time = m.averaged_time;
+  f.W = m.averaged_time > 0 ? m.crossed_mass / m.averaged_time : kNaN;
+  f.W_err = m.rate.sem(0);
+  f.W_grains = m.averaged_time > 0 ? static_cast<double>(m.crossed) / m.averaged_time : kNaN;
+  f.W_grains_err = m.rate.sem(1);
+  f.crossed = m.crossed;
+  f.outside = m.outside;
+  f.batch_size = m.bm.batch_size();
+  f.batches = m.bm.batches();
+  f.last_seq = static_cast<std::int64_t>(m.last_seq);
+  f.gaps = m.gaps;
+  return f;
+}
+
+}  // namespace siloflow::collector

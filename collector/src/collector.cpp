@@ -1,0 +1,315 @@
+#include "siloflow/collector/collector.hpp"
+
+#include <spdlog/logger.h>
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <zmq.hpp>
+
+#include "siloflow/collector/accumulator.hpp"
+#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/collector/recording.hpp"
+#include "siloflow/proto/messages.hpp"
+#include "siloflow/proto/zmq_io.hpp"
+
+namespace siloflow::collector {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+struct RunState {
+  RunState(proto::RunInfo i, const BinningSpec& b) : info(std::move(i)), acc(b, info) {}
+  proto::RunInfo info;
+  RunAccumulator acc;
+  std::uint64_t last_seq = 0;   // last recorded sequence number
+  bool started = false;         // run_start recorded (seq 0)
+  bool ended = false;
+  std::int64_t since_update = 0;
+  std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls)
+  std::string end_reason;
+  bool resend = false;  // a message arrived out of order in this batch
+};
+
+class Service {
+ public:
+  Service(zmq::context_t& ctx, const CollectorSpec& spec, spdlog::logger& log)
+      : spec_(spec), log_(log), ingest_(ctx, zmq::socket_type::router), pub_(ctx, zmq::socket_type::pub),
+        req_(ctx, zmq::socket_type::router) {
+    std::optional<proto::CurveKeys> keys;
+    if (!spec.curve_key.empty()) {
+      keys = proto::read_curve_keys(spec.curve_key);
+      if (keys->secret_key.empty())
+        throw std::invalid_argument("--curve-key " + spec.curve_key + ": holds no secret key (use the .key file)");
+    }
+    for (auto* s : {&ingest_, &pub_, &req_}) s->set(zmq::sockopt::linger, 0);
+    ingest_.set(zmq::sockopt::router_mandatory, 0);
+    pub_.set(zmq::sockopt::sndhwm, 100);
+    if (!spec.recording.empty()) resume(spec.recording);
+    proto::bind_endpoint(ingest_, spec.listen, keys ? &*keys : nullptr, "--listen");
+    proto::bind_endpoint(pub_, spec.fields, keys ? &*keys : nullptr, "--fields");
+    proto::bind_endpoint(req_, spec.requests, keys ? &*keys : nullptr, "--requests");
+    log_.info("collector: snapshots on {}, fields on {}, requests on {}{}", spec.listen, spec.fields, spec.requests,
+              spec.recording.empty() ? ", not recording" : ", recording to " + spec.recording);
+  }
+
+  CollectorStats run(const std::atomic<bool>& stop) {
+    auto last_msg = Clock::now(), last_status = Clock::now();
+    while (!stop.load()) {
+      zmq::pollitem_t items[] = {{ingest_.handle(), 0, ZMQ_POLLIN, 0}, {req_.handle(), 0, ZMQ_POLLIN, 0}};
+      proto::poll(items, 2, std::chrono::milliseconds(200));
+      if (items[0].revents & ZMQ_POLLIN) {
+        ingest_batch();
+        last_msg = Clock::now();
+      }
+      if (items[1].revents & ZMQ_POLLIN) serve_requests();
+      if (spec_.status_seconds > 0 && since(last_status) > spec_.status_seconds) {
+        status();
+        last_status = Clock::now();
+      }
+      if (spec_.exit_after_runs > 0 && stats_.runs_ended >= spec_.exit_after_runs) {
+        log_.info("collector: {} runs ended; exiting", stats_.runs_ended);
+        break;
+      }
+      if (spec_.exit_when_idle > 0 && since(last_msg) > spec_.exit_when_idle) {
+        log_.info("collector: no message for {:g} s; exiting", spec_.exit_when_idle);
+        break;
+      }
+    }
+    if (recorder_) {
+      for (auto& [id, r] : runs_) recorder_->write_fields(r.acc.fields());
+      recorder_->flush();
+    }
+    status();
+    return stats_;
+  }
+
+ private:
+  // Rebuilds the accumulators from a recording left by an earlier collector.
+  void resume(const std::string& path) {
+    if (std::filesystem::exists(path)) {
+      RecordingReader reader(path);
+      for (const auto& rec : reader.runs()) {
+        const std::string& id = rec.run_id;
+        RunState r(rec.info, spec_.binning);
+        r.started = true;
+        for (std::uint64_t i = 0; i < rec.snapshots; ++i) {
+          const proto::Snapshot s = reader.snapshot(id, i);
+          r.acc.add(s.seq, s.header, proto::arrays_of(s));
+        }
+        r.last_seq = rec.last_seq;
+        if (rec.ended) {
+          r.ended = true;
+          if (auto e = reader.run_end(id)) r.end_reason = e->reason;
+        }
+        log_.info("collector: resumed run {} from {}: {} snapshots, last sequence number {}{}", id, path,
+                  rec.snapshots, r.last_seq, r.ended ? " (ended)" : "");
+        stats_.runs++;
+        if (r.ended) stats_.runs_ended++;
+        runs_.emplace(id, std::move(r));
+      }
+    }
+    recorder_ = std::make_unique<Recorder>(path);
+  }
+
+  void bad(const std::string& why) {
+    ++stats_.bad_messages;
+    if (stats_.bad_messages <= 10 || stats_.bad_messages % 1000 == 0)
+      log_.warn("collector: dropped a bad message ({} so far): {}", stats_.bad_messages, why);
+  }
+
+  void ingest_batch() {
+    std::map<std::string, RunState*> touched;
+    proto::Received msg;
+    for (int k = 0; k < spec_.batch && proto::receive(ingest_, msg, true, true); ++k) {
+      ++stats_.messages;
+      if (!msg.ok()) {
+        bad(msg.decoded.error);
+        continue;
+      }
+      try {
+        if (RunState* r = handle(msg)) touched[msg.message().run_id] = r;
+      } catch (const std::invalid_argument& e) {
+        bad(std::string(proto::kind_name(msg.message().kind)) + " of run " + msg.message().run_id + ": " + e.what());
+      }
+    }
+    if (touched.empty()) return;
+    if (recorder_) recorder_->flush();  // durable before it is acknowledged
+    for (auto& [id, r] : touched) {
+      ack(*r, id, r->resend ? proto::kAckResend : proto::kAckOk);
+      r->resend = false;
+      if (r->since_update >= spec_.binning.field_every || r->ended) publish(*r);
+    }
+  }
+
+  void ack(RunState& r, const std::string& id, std::uint32_t status) {
+    if (!r.sim) return;
+    const std::string body = proto::ack_body({r.last_seq, status, 0});
+    proto::send_to(ingest_, *r.sim, proto::body_message(proto::Kind::ack, id, body));
+  }
+
+  void unknown_run(const proto::Received& msg) {
+    const std::string body = proto::ack_body({0, proto::kAckUnknownRun, 0});
+    proto::send_to(ingest_, *msg.routing_id, proto::body_message(proto::Kind::ack, msg.message().run_id, body));
+  }
+
+  // Returns the run whose state changed (to be acknowledged), or nullptr.
+  RunState* handle(const proto::Received& msg) {
+    const proto::MessageView& m = msg.message();
+    auto it = runs_.find(m.run_id);
+    switch (m.kind) {
+      case proto::Kind::run_start: {
+        proto::RunInfo info = proto::parse_run_info(m.body);
+        if (info.run_id != m.run_id) throw std::invalid_argument("run_start names run " + info.run_id);
+        if (it == runs_.end()) {
+          it = runs_.emplace(m.run_id, RunState(info, spec_.binning)).first;
+          ++stats_.runs;
+          log_.info("collector: run {} started ({}D, R = {:g} d, H = {:g} d, a snapshot every {:.4g} s)", m.run_id,
+                    info.dim, info.aperture_radius / info.d, info.silo_radius / info.d, info.snapshot_interval);
+        } else {
+          log_.info("collector: run {} announced again (a restarted sim); continuing after sequence number {}",
+                    m.run_id, it->second.last_seq);
+        }
+        RunState& r = it->second;
+        if (!r.started && recorder_) recorder_->write(m);
+        r.started = true;
+        r.sim.emplace(msg.routing_id->data(), msg.routing_id->size());
+        return &r;
+      }
+      case proto::Kind::heartbeat:
+        if (it != runs_.end()) it->second.sim.emplace(msg.routing_id->data(), msg.routing_id->size());
+        return nullptr;
+      case proto::Kind::snapshot:
+      case proto::Kind::run_end: {
+        if (it == runs_.end()) {
+          unknown_run(msg);
+          return nullptr;
+        }
+        RunState& r = it->second;
+        r.sim.emplace(msg.routing_id->data(), msg.routing_id->size());
+        if (m.seq <= r.last_seq) {
+          ++stats_.duplicates;
+          return &r;  // acknowledged again: it is on disk already
+        }
+        if (m.seq > r.last_seq + 1) {
+          // one was lost on the way (sent to a collector that died): ask for everything after the last recorded
+          ++stats_.out_of_order;
+          if (stats_.out_of_order <= 10 || stats_.out_of_order % 1000 == 0)
+            log_.warn("collector: run {}: sequence number {} came after {}; asking the sim to send again from {}",
+                      m.run_id, m.seq, r.last_seq, r.last_seq + 1);
+          r.resend = true;
+          return &r;
+        }
+        if (m.kind == proto::Kind::snapshot) {
+          const proto::Snapshot s = proto::to_snapshot(m);  // throws for inconsistent arrays: nothing recorded
+          if (recorder_) recorder_->write(m);
+          r.acc.add(m.seq, s.header, proto::arrays_of(s));
+          ++r.since_update;
+          ++stats_.snapshots;
+          stats_.grains_binned += static_cast<std::int64_t>(s.header.count);
+        } else {
+          const proto::RunEnd e = proto::parse_run_end(m.body);
+          if (recorder_) recorder_->write(m);
+          r.ended = true;
+          r.end_reason = e.reason;
+          ++stats_.runs_ended;
+          const Fields f = r.acc.fields();
+          log_.info("collector: run {} ended ({}): {} snapshots, {} used, W = {:.5g} +- {:.2g} kg/s", m.run_id,
+                    e.reason, f.snapshots_total, f.snapshots_used, f.W, f.W_err);
+        }
+        r.last_seq = m.seq;
+        return &r;
+      }
+      default:
+        throw std::invalid_argument("a " + std::string(proto::kind_name(m.kind)) + " message on the ingest socket");
+    }
+  }
+
+  FieldUpdate update_of(const RunState& r) const { return {r.info, r.acc.fields(), r.ended}; }
+
+  void publish(RunState& r) {
+    const FieldUpdate u = update_of(r);
+    if (recorder_) recorder_->write_fields(u.fields);
+    std::string body;
+    proto::send(pub_, field_update_message(u, body), true);
+    r.since_update = 0;
+    ++stats_.field_updates;
+  }
+
+  void serve_requests() {
+    proto::Received msg;
+    while (proto::receive(req_, msg, true, true)) {
+      if (!msg.ok()) {
+        bad("request: " + msg.decoded.error);
+        continue;
+      }
+      const proto::MessageView& m = msg.message();
+      ++stats_.requests;
+      if (m.kind == proto::Kind::field_request) {
+        // every run (or the one named), then the end marker
+        for (const auto& [id, r] : runs_) {
+          if (!m.run_id.empty() && m.run_id != id) continue;
+          const FieldUpdate u = update_of(r);
+          std::string body;
+          proto::send_to(req_, *msg.routing_id, field_update_message(u, body));
+        }
+        proto::send_to(req_, *msg.routing_id, proto::body_message(proto::Kind::field_request_end, "", ""));
+      } else if (m.kind == proto::Kind::control) {
+        auto it = runs_.find(m.run_id);
+        if (it == runs_.end() || !it->second.sim) {
+          log_.warn("collector: control for unknown run {} dropped", m.run_id);
+          continue;
+        }
+        log_.info("collector: control for run {}: {}", m.run_id, m.body);
+        proto::send_to(ingest_, *it->second.sim, m);
+      } else {
+        bad("a " + std::string(proto::kind_name(m.kind)) + " message on the request socket");
+      }
+    }
+  }
+
+  void status() {
+    if (runs_.empty()) return;
+    for (const auto& [id, r] : runs_) {
+      const Fields f = r.acc.fields();
+      log_.info("collector: {} {}: {} snapshots ({} used), W = {:.5g} +- {:.2g} kg/s", id,
+                r.ended ? "ended" : "running", f.snapshots_total, f.snapshots_used, f.W, f.W_err);
+    }
+    if (stats_.bad_messages || stats_.out_of_order)
+      log_.warn("collector: {} bad messages dropped, {} out of order (sent again)", stats_.bad_messages,
+                stats_.out_of_order);
+  }
+
+  CollectorSpec spec_;
+  spdlog::logger& log_;
+  zmq::socket_t ingest_, pub_, req_;
+  std::unique_ptr<Recorder> recorder_;
+  std::map<std::string, RunState> runs_;
+  CollectorStats stats_;
+};
+
+}  // namespace
+
+void validate(const CollectorSpec& s) {
+  validate(s.binning);
+  if (s.listen.empty()) throw std::invalid_argument("--listen: must name an endpoint");
+  if (s.fields.empty()) throw std::invalid_argument("--fields: must name an endpoint");
+  if (s.requests.empty()) throw std::invalid_argument("--requests: must name an endpoint");
+  if (s.batch < 1) throw std::invalid_argument("collect.batch = " + std::to_string(s.batch) + ": must be >= 1");
+  if (s.exit_after_runs < 0) throw std::invalid_argument("--exit-after-runs: must be >= 0");
+  if (s.exit_when_idle < 0) throw std::invalid_argument("--exit-when-idle: must be >= 0");
+}
+
+CollectorStats run_collector(zmq::context_t& ctx, const CollectorSpec& spec, spdlog::logger& log,
+                             const std::atomic<bool>& stop) {
+  validate(spec);
+  Service s(ctx, spec, log);
+  return s.run(stop);
+}
+
+}  // namespace siloflow::collector

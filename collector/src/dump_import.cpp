@@ -1,0 +1,219 @@
+#include "siloflow/collector/dump_import.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+namespace siloflow::collector {
+namespace {
+
+std::vector<std::string_view> words(std::string_view s) {
+  std::vector<std::string_view> w;
+  std::size_t i = 0;
+  while (i < s.size()) {
+    while (i < s.size() && (s[i] == ' ' || s[i] == '\t' || s[i] == '\r')) ++i;
+    const std::size_t b = i;
+    while (i < s.size() && s[i] != ' ' && s[i] != '\t' && s[i] != '\r') ++i;
+    if (i > b) w.push_back(s.substr(b, i - b));
+  }
+  return w;
+}
+
+bool parse_double(std::string_view w, double& v) {
+  const auto r = std::from_chars(w.data(), w.data() + w.size(), v);
+  return r.ec == std::errc() && r.ptr == w.data() + w.size() && std::isfinite(v);
+}
+bool parse_int(std::string_view w, std::int64_t& v) {
+  const auto r = std::from_chars(w.data(), w.data() + w.size(), v);
+  return r.ec == std::errc() && r.ptr == w.data() + w.size();
+}
+
+}  // namespace
+
+DumpReader::DumpReader(std::string path) : path_(std::move(path)), in_(path_) {
+  if (!in_) throw std::runtime_error(path_ + ": cannot open the dump file");
+}
+
+void DumpReader::fail(const std::string& what) const {
+  throw std::runtime_error(path_ + ":" + std::to_string(line_no_) + ": " + what);
+}
+
+bool DumpReader::line(std::string& out) {
+  if (!std::getline(in_, out)) return false;
+  ++line_no_;
+  return true;
+}
+
+bool DumpReader::next(DumpFrame& f) {
+  std::string l;
+  // skip blank lines between frames; the end of the file ends the dump
+  do {
+    if (!line(l)) return false;
+  } while (words(l).empty());
+  auto expect_item = [&](std::string_view item) {
+    if (l.rfind("ITEM: " + std::string(item), 0) != 0) fail("expected 'ITEM: " + std::string(item) + "', found '" + l + "'");
+  };
+  auto need_line = [&](const char* what) {
+    if (!line(l)) fail(std::string("the file ends inside a frame (expected ") + what + ")");
+  };
+  expect_item("TIMESTEP");
+  need_line("the timestep");
+  {
+    const auto w = words(l);
+    if (w.size() != 1 || !parse_int(w[0], f.timestep)) fail("timestep '" + l + "' is not an integer");
+  }
+  need_line("ITEM: NUMBER OF ATOMS");
+  expect_item("NUMBER OF ATOMS");
+  need_line("the number of atoms");
+  std::int64_t n = 0;
+  {
+    const auto w = words(l);
+    if (w.size() != 1 || !parse_int(w[0], n) || n < 0) fail("number of atoms '" + l + "' is not a count");
+  }
+  need_line("ITEM: BOX BOUNDS");
+  expect_item("BOX BOUNDS");
+  for (int k = 0; k < 3; ++k) need_line("a box bound line");
+  need_line("ITEM: ATOMS");
+  expect_item("ATOMS");
+  const auto cols = words(l);
+  int c_id = -1, c_x = -1, c_y = -1, c_z = -1, c_vx = -1, c_vy = -1, c_vz = -1, c_r = -1, c_d = -1;
+  for (std::size_t k = 2; k < cols.size(); ++k) {
+    const int c = static_cast<int>(k) - 2;
+    const auto n_ = cols[k];
+    if (n_ == "id") c_id = c;
+    else if (n_ == "x") c_x = c;
+    else if (n_ == "y") c_y = c;
+    else if (n_ == "z") c_z = c;
+    else if (n_ == "vx") c_vx = c;
+    else if (n_ == "vy") c_vy = c;
+    else if (n_ == "vz") c_vz = c;
+    else if (n_ == "radius") c_r = c;
+    else if (n_ == "diameter") c_d = c;
+    else if (n_ == "xs" || n_ == "xu" || n_ == "xsu")
+      fail("column " + std::string(n_) + ": only unscaled, wrapped coordinates x y z are read (dump custom ... x y z)");
+  }
+  std::string missing;
+  for (auto [name, c] : {std::pair{"id", c_id}, {"x", c_x}, {"y", c_y}, {"z", c_z}, {"vx", c_vx}, {"vy", c_vy}, {"vz", c_vz}})
+    if (c < 0) missing += (missing.empty() ? "" : " ") + std::string(name);
+  if (!missing.empty()) fail("ITEM: ATOMS lacks the columns " + missing + " (needed: id x y z vx vy vz)");
+  const std::size_t ncols = cols.size() - 2;
+  f.id.resize(n);
+  for (auto* v : {&f.x, &f.y, &f.z, &f.vx, &f.vy, &f.vz}) v->resize(n);
+  f.radius.assign(c_r >= 0 || c_d >= 0 ? n : 0, 0.0);
+  for (std::int64_t i = 0; i < n; ++i) {
+    need_line("an atom line");
+    const auto w = words(l);
+    if (w.size() != ncols)
+      fail("atom line has " + std::to_string(w.size()) + " values, ITEM: ATOMS names " + std::to_string(ncols));
+    if (!parse_int(w[c_id], f.id[i])) fail("id '" + std::string(w[c_id]) + "' is not an integer");
+    auto num = [&](int c, double& out, const char* name) {
+      if (!parse_double(w[c], out)) fail(std::string(name) + " '" + std::string(w[c]) + "' is not a finite number");
+    };
+    num(c_x, f.x[i], "x");
+    num(c_y, f.y[i], "y");
+    num(c_z, f.z[i], "z");
+    num(c_vx, f.vx[i], "vx");
+    num(c_vy, f.vy[i], "vy");
+    num(c_vz, f.vz[i], "vz");
+    if (c_r >= 0) num(c_r, f.radius[i], "radius");
+    else if (c_d >= 0) {
+      num(c_d, f.radius[i], "diameter");
+      f.radius[i] *= 0.5;
+    }
+  }
+  return true;
+}
+
+DumpConverter::DumpConverter(DumpImportOptions o) : o_(o) {
+  if (o_.dim != 2 && o_.dim != 3) throw std::invalid_argument("--dim " + std::to_string(o_.dim) + ": must be 2 or 3");
+  if (!(o_.d > 0)) throw std::invalid_argument("--d: the grain diameter must be > 0 (metres)");
+  if (!(o_.aperture_radius > 0)) throw std::invalid_argument("--R: the aperture radius must be > 0 (metres)");
+  if (!(o_.silo_radius > o_.aperture_radius))
+    throw std::invalid_argument("--H: the silo radius must be larger than the aperture radius (metres)");
+  if (!(o_.density > 0)) throw std::invalid_argument("--density: must be > 0");
+  if (!(o_.dt >= 0)) throw std::invalid_argument("--dt: must be >= 0");
+  if (o_.reinsert_jump <= 0) o_.reinsert_jump = 10 * o_.d;
+}
+
+proto::Snapshot DumpConverter::convert(DumpFrame f) {
+  if (frames_ > 0 && f.timestep <= last_step_)
+    throw std::runtime_error("dump timestep " + std::to_string(f.timestep) + " after " + std::to_string(last_step_) +
+                             ": frames must come in increasing timestep order (give the files in order)");
+  const std::size_t n = f.id.size();
+  std::vector<std::size_t> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return f.id[a] < f.id[b]; });
+  proto::Snapshot s;
+  s.id.resize(n);
+  for (auto* v : {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz}) v->resize(n);
+  if (!f.radius.empty()) s.radius.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t i = order[k];
+    s.id[k] = f.id[i];
+    s.x[k] = f.x[i] - o_.center[0];
+    s.y[k] = o_.dim == 2 ? 0.0 : f.y[i] - o_.center[1];
+    s.z[k] = f.z[i] - o_.center[2];
+    s.vx[k] = f.vx[i];
+    s.vy[k] = o_.dim == 2 ? 0.0 : f.vy[i];
+    s.vz[k] = f.vz[i];
+    if (!f.radius.empty()) s.radius[k] = f.radius[i];
+  }
+  // crossings since the previous frame, by id
+  std::int64_t crossed = 0;
+  double crossed_mass = 0;
+  const double m0 = o_.density * M_PI / 6.0 * o_.d * o_.d * o_.d;
+  std::unordered_map<std::int64_t, double> now_z;
+  now_z.reserve(n);
+  for (std::size_t k = 0; k < n; ++k) now_z.emplace(s.id[k], s.z[k]);
+  if (frames_ > 0) {
+    for (std::size_t k = 0; k < n; ++k) {
+      auto it = prev_z_.find(s.id[k]);
+      if (it == prev_z_.end()) continue;
+      const double z0 = it->second, z1 = s.z[k];
+      const double m = s.radius.empty() ? m0 : o_.density * 4.0 / 3.0 * M_PI * std::pow(s.radius[k], 3);
+      const bool jumped = z1 - z0 > o_.reinsert_jump;
+      int c = 0;
+      if (z0 >= 0 && (z1 < 0 || jumped)) c = 1;
+      else if (z0 < 0 && z1 >= 0 && !jumped) c = -1;
+      crossed += c;
+      crossed_mass += c * m;
+    }
+    for (const auto& [id, z0] : prev_z_)
+      if (z0 >= 0 && !now_z.count(id)) {
+        ++crossed;
+        crossed_mass += m0;
+      }
+  }
+  prev_z_ = std::move(now_z);
+  s.header.step = f.timestep;
+  s.header.time = o_.dt > 0 ? static_cast<double>(f.timestep) * o_.dt : static_cast<double>(f.timestep);
+  s.header.discharge_time = o_.dt > 0 ? static_cast<double>(f.timestep - o_.open_step) * o_.dt
+                                      : static_cast<double>(f.timestep - o_.open_step);
+  s.header.count = n;
+  s.header.crossed = crossed;
+  s.header.crossed_mass = crossed_mass;
+  last_step_ = f.timestep;
+  ++frames_;
+  return s;
+}
+
+proto::RunInfo DumpConverter::run_info(const std::string& run_id, std::int64_t particles, double interval) const {
+  proto::RunInfo r;
+  r.run_id = run_id;
+  r.source = "import-dump";
+  r.dim = o_.dim;
+  r.d = o_.d;
+  r.aperture_radius = o_.aperture_radius;
+  r.silo_radius = o_.silo_radius;
+  r.density = o_.density;
+  r.gravity = o_.gravity;
+  r.dt = o_.dt;
+  r.snapshot_interval = interval;
+  r.particles = particles;
+  return r;
+}
+
+}  // namespace siloflow::collector

@@ -1,0 +1,1148 @@
+// Recorder: the collector's HDF5 recording (docs/hdf5-layout.md).
+//
+// How the file stays readable when the writer is killed at any moment:
+//
+// - The file is written in SWMR mode (latest file format, H5Fstart_swmr_write):
+//   HDF5 then writes its metadata in an order that keeps the file consistent on
+//   disk at every moment, and readers open it with SWMR read.
+// - A SWMR writer cannot create objects. New objects (a run's group, its
+//   datasets at its first snapshot, run_end, fields) are created in a short
+//   non-SWMR phase: everything pending is flushed, the file is closed and
+//   reopened for writing, the new objects are built unlinked (anonymous) and
+//   flushed, then linked into their parent, which is one small in-place write of
+//   the parent's object header (groups are created with room for their links),
+//   and SWMR writing starts again.
+// - A snapshot's grain rows are written by write(); its per-snapshot entries
+//   wait in memory for flush(), which writes them, flushes the file, then writes
+//   `seq` and flushes again. So a stored seq entry means its snapshot is whole
+//   on disk; seq's fill value (2^64 - 1) marks entries not stored. Readers count
+//   a run's snapshots from seq and ignore whatever lies past them.
+// - HDF5's own file locks are off (a reader's lock, h5py's included, would stop
+//   the reopen); instead an open-file-description lock (F_OFD_SETLK) on the file
+//   keeps a second Recorder out. The kernel drops it when the process dies.
+//
+// Reopening (also after a kill): the status flags a killed writer leaves are
+// cleared with the file access property "clear_status_flags" (what h5clear -s
+// sets; it is registered on the file access class, so H5Pset reaches it from
+// the public API), a file shorter than its end of allocation is extended to it
+// (what h5clear --increment does), and the datasets are cut back to what the
+// reader counts as recorded, so appending continues exactly after it.
+#include <fcntl.h>
+#include <hdf5.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <stdexcept>
+#include <string_view>
+#include <utility>
+
+#include "siloflow/collector/recording.hpp"
+
+namespace siloflow::collector {
+namespace {
+
+constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::max();
+
+// ---------------------------------------------------------------------------
+// HDF5 helpers (as in sim/src/state_io.cpp). Failures throw Hdf5Error, which
+// carries the cause HDF5 recorded (the errno of a failed system call), captured
+// at once: any later HDF5 call clears the error stack.
+
+struct Cause {
+  int errnum = 0;    // errno of the failed system call, 0 if none was recorded
+  std::string text;  // its strerror text, or HDF5's innermost description
+};
+
+herr_t walk_error(unsigned, const H5E_error2_t* e, void* data) {
+  auto* cause = static_cast<Cause*>(data);
+  if (!e->desc) return 0;
+  const std::string_view desc = e->desc;
+  if (const auto at = desc.find("errno = "); at != std::string_view::npos) {
+    cause->errnum = std::atoi(std::string(desc.substr(at + 8, 6)).c_str());
+    cause->text = std::strerror(cause->errnum);
+  } else if (cause->errnum == 0) {
+    cause->text = desc;  // walking downward: the innermost description is the last
+  }
+  return 0;
+}
+
+Cause hdf5_cause() {
+  Cause c;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, walk_error, &c);
+  return c;
+}
+
+class Hdf5Error : public std::runtime_error {
+ public:
+  Hdf5Error(const std::string& what, Cause cause) : std::runtime_error(what), cause_(std::move(cause)) {}
+  const Cause& cause() const { return cause_; }
+
+ private:
+  Cause cause_;
+};
+
+// Objects cannot be created now, and nothing was changed (not a failure of the recording).
+class Busy : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// An error message that already names the file (it came from RecordingReader).
+class Named : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class Hid {
+ public:
+  using Close = herr_t (*)(hid_t);
+  Hid() = default;
+  Hid(hid_t id, Close close) : id_(id), close_(close) {}
+  Hid(Hid&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
+  Hid& operator=(Hid&& o) noexcept {
+    if (this != &o) {
+      close();
+      id_ = std::exchange(o.id_, -1);
+      close_ = o.close_;
+    }
+    return *this;
+  }
+  ~Hid() { close(); }
+  hid_t get() const { return id_; }
+  explicit operator bool() const { return id_ >= 0; }
+  herr_t close() { return id_ >= 0 ? close_(std::exchange(id_, -1)) : 0; }
+
+ private:
+  hid_t id_ = -1;
+  Close close_ = nullptr;
+};
+
+Hid own(hid_t id, Hid::Close close, const std::string& what) {
+  if (id < 0) throw Hdf5Error(what, hdf5_cause());
+  return Hid(id, close);
+}
+
+void check(herr_t status, const std::string& what) {
+  if (status < 0) throw Hdf5Error(what, hdf5_cause());
+}
+
+class QuietHdf5 {
+ public:
+  QuietHdf5() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+  QuietHdf5(const QuietHdf5&) = delete;
+  QuietHdf5& operator=(const QuietHdf5&) = delete;
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+template <class T>
+struct H5Type;
+template <>
+struct H5Type<double> {
+  static hid_t file() { return H5T_IEEE_F64LE; }
+  static hid_t memory() { return H5T_NATIVE_DOUBLE; }
+};
+template <>
+struct H5Type<std::int64_t> {
+  static hid_t file() { return H5T_STD_I64LE; }
+  static hid_t memory() { return H5T_NATIVE_INT64; }
+};
+template <>
+struct H5Type<std::uint64_t> {
+  static hid_t file() { return H5T_STD_U64LE; }
+  static hid_t memory() { return H5T_NATIVE_UINT64; }
+};
+template <>
+struct H5Type<std::uint8_t> {
+  static hid_t file() { return H5T_STD_U8LE; }
+  static hid_t memory() { return H5T_NATIVE_UINT8; }
+};
+
+bool has_link(hid_t loc, const std::string& name) { return H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0; }
+
+std::string name_of(hid_t loc) {
+  char buf[512] = "";
+  H5Iget_name(loc, buf, sizeof buf);
+  return buf[0] ? buf : "/";
+}
+
+Hid open_group(hid_t loc, const std::string& name) {
+  return own(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), H5Gclose, "cannot open group " + name);
+}
+
+Hid string_type(std::size_t size) {
+  Hid type = own(H5Tcopy(H5T_C_S1), H5Tclose, "cannot make a string type");
+  check(H5Tset_size(type.get(), std::max<std::size_t>(1, size)), "cannot size a string type");
+  check(H5Tset_strpad(type.get(), H5T_STR_NULLPAD), "cannot make a string type");
+  check(H5Tset_cset(type.get(), H5T_CSET_UTF8), "cannot make a string type");
+  return type;
+}
+
+std::vector<char> padded(const std::string& text, std::size_t size) {
+  std::vector<char> buf(std::max<std::size_t>(1, size), '\0');
+  std::copy(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(std::min(size, text.size())), buf.begin());
+  return buf;
+}
+
+template <class T>
+void write_attribute(hid_t loc, const char* name, T value) {
+  const std::string what = std::string("attribute ") + name + " of " + name_of(loc);
+  const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what);
+  const Hid attr = own(H5Acreate2(loc, name, H5Type<T>::file(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+                       "cannot create " + what);
+  check(H5Awrite(attr.get(), H5Type<T>::memory(), &value), "cannot write " + what);
+}
+
+// A variable-length UTF-8 string attribute (h5py reads it as str).
+void write_text_attribute(hid_t loc, const char* name, const std::string& text) {
+  const std::string what = std::string("attribute ") + name + " of " + name_of(loc);
+  const Hid type = own(H5Tcopy(H5T_C_S1), H5Tclose, "cannot make a string type");
+  check(H5Tset_size(type.get(), H5T_VARIABLE), "cannot make a string type");
+  check(H5Tset_cset(type.get(), H5T_CSET_UTF8), "cannot make a string type");
+  const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what);
+  const Hid attr =
+      own(H5Acreate2(loc, name, type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose, "cannot create " + what);
+  const char* data = text.c_str();
+  check(H5Awrite(attr.get(), type.get(), &data), "cannot write " + what);
+}
+
+void describe(hid_t loc, const char* units, const char* description) {
+  write_text_attribute(loc, "units", units);
+  write_text_attribute(loc, "description", description);
+}
+
+// Dataset creation properties for a dataset rewritten in place under SWMR:
+// contiguous, its storage allocated at creation (no layout change later).
+Hid fixed_dcpl() {
+  Hid dcpl = own(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot make a dataset creation property list");
+  check(H5Pset_alloc_time(dcpl.get(), H5D_ALLOC_TIME_EARLY), "cannot set the allocation time");
+  return dcpl;
+}
+
+// An unlinked dataset of `dims` (empty: scalar), written whole with `data`.
+Hid create_fixed(hid_t file, const std::vector<hsize_t>& dims, hid_t file_type, hid_t memory_type, const void* data,
+                 const std::string& what) {
+  const Hid space = dims.empty() ? own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what)
+                                 : own(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose,
+                                       "cannot make the dataspace of " + what);
+  const Hid dcpl = fixed_dcpl();
+  Hid set = own(H5Dcreate_anon(file, file_type, space.get(), dcpl.get(), H5P_DEFAULT), H5Dclose, "cannot create " + what);
+  hsize_t n = 1;
+  for (const hsize_t d : dims) n *= d;
+  if (n > 0) check(H5Dwrite(set.get(), memory_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "cannot write " + what);
+  return set;
+}
+
+Hid create_text(hid_t file, const std::string& text, std::size_t size, const std::string& what) {
+  const Hid type = string_type(size);
+  const auto buf = padded(text, size);
+  return create_fixed(file, {}, type.get(), type.get(), buf.data(), what);
+}
+
+// Links an unlinked object into `parent` as `name`, replacing a link of that name.
+void link(hid_t object, hid_t parent, const std::string& name) {
+  if (has_link(parent, name))
+    check(H5Ldelete(parent, name.c_str(), H5P_DEFAULT), "cannot unlink " + name_of(parent) + "/" + name);
+  const Hid lcpl = own(H5Pcreate(H5P_LINK_CREATE), H5Pclose, "cannot make a link creation property list");
+  check(H5Pset_char_encoding(lcpl.get(), H5T_CSET_UTF8), "cannot set the link encoding");
+  check(H5Olink(object, parent, name.c_str(), lcpl.get(), H5P_DEFAULT),
+        "cannot link " + name + " into " + name_of(parent));
+}
+
+// Group creation properties: links (and attributes) stored in the group's own
+// object header, sized up front, so adding a link is one in-place write.
+Hid group_cpl(unsigned links, bool track_order) {
+  Hid gcpl = own(H5Pcreate(H5P_GROUP_CREATE), H5Pclose, "cannot make a group creation property list");
+  check(H5Pset_link_phase_change(gcpl.get(), std::max(links, 8u), std::max(links, 8u) * 3 / 4),
+        "cannot set the link storage");
+  check(H5Pset_est_link_info(gcpl.get(), links, 24), "cannot set the link estimate");
+  check(H5Pset_attr_phase_change(gcpl.get(), 64, 48), "cannot set the attribute storage");
+  if (track_order)
+    check(H5Pset_link_creation_order(gcpl.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED),
+          "cannot track the link creation order");
+  return gcpl;
+}
+
+// File access: latest format (SWMR needs it), no HDF5 file locks; on a reopen,
+// the status flags of a killed writer cleared. (The close degree stays the
+// default, which a RecordingReader in the same process must match.)
+Hid writer_fapl(bool clear_status_flags) {
+  Hid fapl = own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot make a file access property list");
+  check(H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_LATEST, H5F_LIBVER_LATEST), "cannot select the latest format");
+  check(H5Pset_file_locking(fapl.get(), 0, 1), "cannot turn off file locking");
+  if (clear_status_flags) {
+    hbool_t yes = 1;
+    check(H5Pset(fapl.get(), "clear_status_flags", &yes), "cannot set clear_status_flags");
+  }
+  return fapl;
+}
+
+// The end of allocation recorded in the file (0 when it cannot be read).
+haddr_t stored_eoa(const std::string& path) {
+  Hid fapl = own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot make a file access property list");
+  check(H5Pset_file_locking(fapl.get(), 0, 1), "cannot turn off file locking");
+  hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl.get());
+  if (id < 0) {
+    hbool_t yes = 1;
+    H5Pset(fapl.get(), "clear_status_flags", &yes);
+    H5Pset(fapl.get(), "skip_eof_check", &yes);
+    id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get());
+  }
+  if (id < 0) return 0;
+  const Hid file(id, H5Fclose);
+  haddr_t eoa = 0;
+  if (H5Fget_eoa(file.get(), &eoa) < 0) return 0;
+  return eoa;
+}
+
+// Run ids become link names under /runs: '%', '/' escaped ("." alone too).
+std::string escape(const std::string& run_id) {
+  if (run_id == ".") return "%2E";
+  std::string s;
+  for (const char c : run_id) {
+    if (c == '%') s += "%25";
+    else if (c == '/') s += "%2F";
+    else s += c;
+  }
+  return s;
+}
+
+// ---------------------------------------------------------------------------
+// The datasets of a run
+
+struct Row {  // the per-snapshot entries of one snapshot
+  std::uint64_t seq;
+  std::int64_t step;
+  double time, discharge_time;
+  std::uint64_t count;
+  std::int64_t crossed;
+  double crossed_mass;
+  std::uint64_t offset;
+};
+
+enum Column { kSeq, kStep, kTime, kDischargeTime, kCount, kCrossed, kCrossedMass, kOffset, kColumns };
+struct ColumnSpec {
+  const char* name;
+  hid_t (*file_type)();
+  const char* units;
+  const char* description;
+};
+const std::array<ColumnSpec, kColumns> kColumnSpecs = {{
+    {"seq", H5Type<std::uint64_t>::file, "1",
+     "message sequence number of the snapshot; 2^64-1 (the fill value) marks an entry not recorded"},
+    {"step", H5Type<std::int64_t>::file, "1", "DEM step of the snapshot"},
+    {"time", H5Type<double>::file, "s", "simulated time"},
+    {"discharge_time", H5Type<double>::file, "s", "time since the aperture opened"},
+    {"count", H5Type<std::uint64_t>::file, "1", "grains in the snapshot (rows of the per-grain datasets)"},
+    {"crossed", H5Type<std::int64_t>::file, "1", "net grains through z = 0 downwards since the previous snapshot"},
+    {"crossed_mass", H5Type<double>::file, "kg", "mass of the crossed grains"},
+    {"offset", H5Type<std::uint64_t>::file, "1", "row of the snapshot's first grain in the per-grain datasets"},
+}};
+
+enum Grain { kId, kX, kY, kZ, kVx, kVy, kVz, kGrains };
+struct GrainSpec {
+  const char* name;
+  const char* units;
+  const char* description;
+};
+const std::array<GrainSpec, kGrains> kGrainSpecs = {{
+    {"id", "1", "grain id"},
+    {"x", "m", "grain centre x"},
+    {"y", "m", "grain centre y (0 in 2D)"},
+    {"z", "m", "grain centre z, height above the aperture plane"},
+    {"vx", "m/s", "grain velocity x"},
+    {"vy", "m/s", "grain velocity y"},
+    {"vz", "m/s", "grain velocity z (negative: falling)"},
+}};
+const GrainSpec kRadiusSpec = {"radius", "m", "grain radius; NaN (the fill value) for snapshots sent without radii"};
+
+// ---------------------------------------------------------------------------
+// Fields: every member with its dataset (the same table as recording_reader.cpp's).
+
+struct RealField {
+  const char* name;
+  double Fields::*member;
+  const char* units;
+};
+struct IntField {
+  const char* name;
+  std::int64_t Fields::*member;
+  const char* units;
+};
+struct FlagField {
+  const char* name;
+  bool Fields::*member;
+};
+struct RealBins {
+  const char* name;
+  std::vector<double> Fields::*member;
+  const char* units;
+};
+struct IntBins {
+  const char* name;
+  std::vector<std::int64_t> Fields::*member;
+};
+constexpr RealField kRealFields[] = {
+    {"r_half", &Fields::r_half, "m"},
+    {"z_half", &Fields::z_half, "m"},
+    {"kernel_width", &Fields::kernel_width, "m"},
+    {"transient_end", &Fields::transient_end, "s"},
+    {"averaged_time", &Fields::averaged_time, "s"},
+    {"W", &Fields::W, "kg/s"},
+    {"W_err", &Fields::W_err, "kg/s"},
+    {"W_grains", &Fields::W_grains, "1/s"},
+    {"W_grains_err", &Fields::W_grains_err, "1/s"},
+};
+constexpr IntField kIntFields[] = {
+    {"snapshots_total", &Fields::snapshots_total, "1"}, {"snapshots_used", &Fields::snapshots_used, "1"},
+    {"crossed", &Fields::crossed, "1"},                 {"outside", &Fields::outside, "1"},
+    {"batch_size", &Fields::batch_size, "1"},           {"batches", &Fields::batches, "1"},
+    {"last_seq", &Fields::last_seq, "1"},               {"gaps", &Fields::gaps, "1"},
+};
+constexpr FlagField kFlagFields[] = {{"transient_done", &Fields::transient_done},
+                                     {"transient_auto", &Fields::transient_auto}};
+constexpr RealBins kRealBins[] = {
+    {"vz_mean", &Fields::vz_mean, "m/s"},
+    {"vz_sem", &Fields::vz_sem, "m/s"},
+    {"density_mean", &Fields::density_mean, "1/m^3 (3D) or 1/m^2 (2D)"},
+    {"density_sem", &Fields::density_sem, "1/m^3 (3D) or 1/m^2 (2D)"},
+    {"packing_mean", &Fields::packing_mean, "1"},
+    {"flux_mean", &Fields::flux_mean, "kg/m^2/s (3D) or kg/m/s (2D)"},
+    {"flux_sem", &Fields::flux_sem, "kg/m^2/s (3D) or kg/m/s (2D)"},
+};
+constexpr IntBins kIntBins[] = {{"count", &Fields::count}, {"snapshots_with_data", &Fields::snapshots_with_data}};
+constexpr std::size_t kBinArrays = std::size(kRealBins) + std::size(kIntBins);
+constexpr std::size_t kMinKernelBytes = 32;
+
+// What decides whether stored fields can be rewritten in place.
+struct FieldsLayout {
+  std::size_t nr = 0, nz = 0;
+  std::array<bool, kBinArrays> present{};
+  std::size_t kernel_bytes = 0;  // size of the stored kernel string
+};
+
+FieldsLayout layout_of(const Fields& f) {
+  FieldsLayout l;
+  l.nr = f.r.size();
+  l.nz = f.z.size();
+  std::size_t k = 0;
+  for (const auto& b : kRealBins) l.present[k++] = !(f.*b.member).empty();
+  for (const auto& b : kIntBins) l.present[k++] = !(f.*b.member).empty();
+  l.kernel_bytes = std::max(kMinKernelBytes, f.kernel.size());
+  return l;
+}
+
+bool fits(const FieldsLayout& stored, const FieldsLayout& l) {
+  return stored.nr == l.nr && stored.nz == l.nz && stored.present == l.present &&
+         l.kernel_bytes <= stored.kernel_bytes;
+}
+
+// ---------------------------------------------------------------------------
+
+struct RunState {
+  std::string run_id, link;
+  proto::RunInfo info;
+  std::uint64_t run_start_seq = 0;
+  bool has_datasets = false, has_radius = false, ended = false, has_fields = false;
+  std::uint64_t committed = 0;  // snapshots whose seq is stored
+  std::uint64_t rows = 0;       // grain rows written
+  std::vector<Row> pending;     // snapshots written, their per-snapshot entries not yet stored
+  std::optional<std::uint64_t> last_snapshot_seq;
+  std::uint64_t last_seq = 0;
+  std::optional<FieldsLayout> fields_layout;  // unknown after a reopen: the next write recreates them
+  // open while in SWMR mode
+  Hid group;
+  std::array<Hid, kColumns> columns;
+  std::array<Hid, kGrains> grains;
+  Hid radius;
+
+  std::uint64_t snapshots() const { return committed + pending.size(); }
+  void close_handles() {
+    radius.close();
+    for (auto& h : grains) h.close();
+    for (auto& h : columns) h.close();
+    group.close();
+  }
+};
+
+bool same_silo(const proto::RunInfo& a, const proto::RunInfo& b, std::string& differs) {
+  const auto cmp = [&](const char* name, double x, double y) {
+    if (x != y && differs.empty()) differs = std::string(name) + " " + std::to_string(y) + " recorded, " + std::to_string(x) + " now";
+  };
+  cmp("dim", a.dim, b.dim);
+  cmp("d", a.d, b.d);
+  cmp("aperture_radius", a.aperture_radius, b.aperture_radius);
+  cmp("silo_radius", a.silo_radius, b.silo_radius);
+  cmp("density", a.density, b.density);
+  cmp("gravity", a.gravity, b.gravity);
+  return differs.empty();
+}
+
+bool disk_full(int e) { return e == ENOSPC || e == EFBIG || e == EDQUOT; }
+
+// "(disk full? File too large)", "(Input/output error)", "(cannot extend ...)".
+std::string reason(const std::exception& e) {
+  if (const auto* h = dynamic_cast<const Hdf5Error*>(&e)) {
+    const Cause& c = h->cause();
+    if (c.errnum != 0) return std::string("(") + (disk_full(c.errnum) ? "disk full? " : "") + c.text + ")";
+  }
+  return std::string("(") + e.what() + ")";
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+
+struct Recorder::Impl {
+  std::string path;
+  RecordingOptions opt;
+  int fd = -1;  // holds the writer's lock
+  Hid file;     // open in SWMR-write mode between calls
+  std::vector<std::unique_ptr<RunState>> runs;
+  std::string failed;  // the message of the failure that stopped the recording
+  bool closed = false;
+
+  std::string prefix() const { return "recording " + path + ": "; }
+
+  RunState* find(const std::string& run_id) {
+    for (auto& r : runs)
+      if (r->run_id == run_id) return r.get();
+    return nullptr;
+  }
+
+  [[noreturn]] void fail(const std::string& what, const std::exception& e, const std::string& where) {
+    if (const auto* busy = dynamic_cast<const Busy*>(&e)) throw std::runtime_error(busy->what());
+    failed = prefix() + what + " " + reason(e) + (where.empty() ? "" : " " + where);
+    throw std::runtime_error(failed);
+  }
+
+  void ensure_writable() const {
+    if (!failed.empty()) throw std::runtime_error(failed);
+    if (closed) throw std::runtime_error(prefix() + "the recording is closed");
+  }
+
+  // --- dataset access --------------------------------------------------------
+
+  Hid grain_dapl(std::size_t element_bytes) const {
+    Hid dapl = own(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose, "cannot make a dataset access property list");
+    const std::size_t bytes = std::max<std::size_t>(std::size_t{1} << 20, 4 * opt.chunk * element_bytes);
+    check(H5Pset_chunk_cache(dapl.get(), 521, bytes, 1.0), "cannot size the chunk cache");
+    return dapl;
+  }
+
+  Hid open_dataset(hid_t group, const std::string& name, std::size_t element_bytes) const {
+    const Hid dapl = grain_dapl(element_bytes);
+    return own(H5Dopen2(group, name.c_str(), dapl.get()), H5Dclose, "cannot open dataset " + name);
+  }
+
+  void open_handles() {
+    const Hid all = open_group(file.get(), "runs");
+    for (auto& r : runs) {
+      r->group = open_group(all.get(), r->link);
+      if (!r->has_datasets) continue;
+      for (std::size_t c = 0; c < kColumns; ++c) r->columns[c] = open_dataset(r->group.get(), kColumnSpecs[c].name, 8);
+      for (std::size_t g = 0; g < kGrains; ++g) r->grains[g] = open_dataset(r->group.get(), kGrainSpecs[g].name, 8);
+      if (r->has_radius) r->radius = open_dataset(r->group.get(), kRadiusSpec.name, 8);
+    }
+  }
+
+  void close_handles() {
+    for (auto& r : runs) r->close_handles();
+  }
+
+  // An unlinked, extendible, chunked dataset of `length` elements.
+  Hid create_extendible(hid_t f, hid_t file_type, hsize_t length, hsize_t chunk, const void* fill_double,
+                        const std::uint64_t* fill_u64, const std::string& what) const {
+    const hsize_t unlimited = H5S_UNLIMITED;
+    const Hid space = own(H5Screate_simple(1, &length, &unlimited), H5Sclose, "cannot make the dataspace of " + what);
+    const Hid dcpl = own(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot make a dataset creation property list");
+    check(H5Pset_chunk(dcpl.get(), 1, &chunk), "cannot set the chunk size of " + what);
+    if (opt.compression > 0) {
+      // The last, partly filled chunk of a dataset is stored unfiltered, so
+      // each flush rewrites it in place; it is compressed once, when full.
+      check(H5Pset_chunk_opts(dcpl.get(), H5D_CHUNK_DONT_FILTER_PARTIAL_CHUNKS),
+            "cannot set the chunk options of " + what);
+      if (opt.shuffle) check(H5Pset_shuffle(dcpl.get()), "cannot set the shuffle filter of " + what);
+      check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(std::min(opt.compression, 9))),
+            "cannot set the deflate filter of " + what);
+    }
+    if (fill_double) check(H5Pset_fill_value(dcpl.get(), H5T_NATIVE_DOUBLE, fill_double), "cannot set the fill value");
+    if (fill_u64) check(H5Pset_fill_value(dcpl.get(), H5T_NATIVE_UINT64, fill_u64), "cannot set the fill value");
+    const Hid dapl = grain_dapl(8);
+    return own(H5Dcreate_anon(f, file_type, space.get(), dcpl.get(), dapl.get()), H5Dclose, "cannot create " + what);
+  }
+
+  // Appends n elements at `first` (the dataset grows to first + n).
+  static void append(hid_t set, hsize_t first, hsize_t n, hid_t memory_type, const void* data, const std::string& what) {
+    const hsize_t size = first + n;
+    check(H5Dset_extent(set, &size), "cannot extend dataset " + what);
+    if (n == 0) return;
+    const Hid file_space = own(H5Dget_space(set), H5Sclose, "cannot read the shape of " + what);
+    check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &first, nullptr, &n, nullptr),
+          "cannot select in " + what);
+    const Hid memory_space = own(H5Screate_simple(1, &n, nullptr), H5Sclose, "cannot make a dataspace");
+    check(H5Dwrite(set, memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, data),
+          "cannot write dataset " + what);
+  }
+
+  // --- flushing --------------------------------------------------------------
+
+  void sync() {
+    if (opt.sync && ::fsync(fd) != 0) throw Hdf5Error("cannot fsync", Cause{errno, std::strerror(errno)});
+  }
+
+  template <class T>
+  void store_column(RunState& r, Column c, T Row::*member) {
+    std::vector<T> v;
+    v.reserve(r.pending.size());
+    for (const Row& row : r.pending) v.push_back(row.*member);
+    append(r.columns[c].get(), r.committed, v.size(), H5Type<T>::memory(), v.data(),
+           r.link + "/" + kColumnSpecs[c].name);
+  }
+
+  // Stores the pending per-snapshot entries: all but seq, flush, then seq, flush.
+  void commit_pending() {
+    bool any = false;
+    for (auto& r : runs) {
+      if (r->pending.empty()) continue;
+      any = true;
+      store_column(*r, kStep, &Row::step);
+      store_column(*r, kTime, &Row::time);
+      store_column(*r, kDischargeTime, &Row::discharge_time);
+      store_column(*r, kCount, &Row::count);
+      store_column(*r, kCrossed, &Row::crossed);
+      store_column(*r, kCrossedMass, &Row::crossed_mass);
+      store_column(*r, kOffset, &Row::offset);
+    }
+    check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush the file");
+    sync();
+    if (!any) return;
+    for (auto& r : runs)
+      if (!r->pending.empty()) store_column(*r, kSeq, &Row::seq);
+    check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush the file");
+    sync();
+    for (auto& r : runs) {
+      r->committed += r->pending.size();
+      r->pending.clear();
+    }
+  }
+
+  // Leaves SWMR mode to create objects with `build` (see the header comment).
+  void restructure(const std::function<void(hid_t)>& build) {
+    // The file must really close: another handle of it in this process (a
+    // RecordingReader) would keep it open, still in SWMR-write mode.
+    if (H5Fget_obj_count(file.get(), H5F_OBJ_FILE) > 1)
+      throw Busy(prefix() + "cannot create objects while the file is also open elsewhere in this process "
+                 "(close its RecordingReader first)");
+    commit_pending();
+    close_handles();
+    check(file.close(), "cannot close the file");
+    const Hid fapl = writer_fapl(false);
+    file = own(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()), H5Fclose, "cannot reopen the file for writing");
+    build(file.get());
+    check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush the file");
+    check(H5Fstart_swmr_write(file.get()), "cannot start SWMR writing");
+    open_handles();
+  }
+
+  // --- opening ---------------------------------------------------------------
+
+  void open() {
+    struct stat st {};
+    const bool existed = ::stat(path.c_str(), &st) == 0;
+    fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+    if (fd < 0)
+      throw std::runtime_error(std::string(existed ? "cannot open the file for writing (" : "cannot create the file (") +
+                               std::strerror(errno) + ")");
+    struct flock lock {};
+    lock.l_type = F_WRLCK;
+    lock.l_whence = SEEK_SET;
+    if (::fcntl(fd, F_OFD_SETLK, &lock) != 0 && errno != EINVAL)
+      throw std::runtime_error("another Recorder is writing this file");
+    if (::fstat(fd, &st) != 0) throw std::runtime_error(std::string("cannot stat the file (") + std::strerror(errno) + ")");
+    if (st.st_size == 0)
+      create();
+    else
+      resume(static_cast<std::uint64_t>(st.st_size));
+  }
+
+  void create() {
+    const Hid fapl = writer_fapl(false);
+    file = own(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose, "cannot create the file");
+    write_attribute<std::int64_t>(file.get(), "siloflow_recording_version", kRecordingVersion);
+    write_text_attribute(file.get(), "description",
+                         "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
+    const Hid gcpl = group_cpl(128, true);
+    const Hid runs_group =
+        own(H5Gcreate2(file.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create /runs");
+    check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush the file");
+    check(H5Fstart_swmr_write(file.get()), "cannot start SWMR writing");
+  }
+
+  void resume(std::uint64_t size) {
+    if (H5Fis_hdf5(path.c_str()) <= 0) throw std::runtime_error("not an HDF5 file (not overwriting it)");
+    std::vector<RecordedRun> recorded;
+    try {
+      const RecordingReader reader(path);
+      recorded = reader.runs();
+    } catch (const std::runtime_error& e) {
+      throw Named(e.what());
+    }
+    // A killed writer may leave the file shorter than its end of allocation,
+    // which a (non-SWMR) open for writing refuses: extend it with zeros.
+    if (const haddr_t eoa = stored_eoa(path); eoa != HADDR_UNDEF && eoa > size)
+      if (::ftruncate(fd, static_cast<off_t>(eoa)) != 0)
+        throw std::runtime_error(std::string("cannot extend the file to its recorded size (") + std::strerror(errno) +
+                                 ")");
+    const Hid fapl = writer_fapl(true);
+    file = own(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()), H5Fclose, "cannot open the file for writing");
+    const Hid all = open_group(file.get(), "runs");
+    for (const RecordedRun& rec : recorded) {
+      auto r = std::make_unique<RunState>();
+      r->run_id = rec.run_id;
+      r->link = escape(rec.run_id);
+      r->info = rec.info;
+      r->committed = rec.snapshots;
+      r->rows = rec.grains;
+      r->last_snapshot_seq = rec.last_snapshot_seq;
+      r->last_seq = rec.last_seq;
+      r->ended = rec.ended;
+      r->has_fields = rec.has_fields;
+      const Hid g = open_group(all.get(), r->link);
+      r->has_datasets = has_link(g.get(), "seq");
+      r->has_radius = has_link(g.get(), kRadiusSpec.name);
+      if (r->has_datasets) {
+        // cut what a killed writer left past the recorded snapshots
+        const auto cut = [&](const char* name, hsize_t length) {
+          const Hid set = own(H5Dopen2(g.get(), name, H5P_DEFAULT), H5Dclose, std::string("cannot open ") + name);
+          const Hid space = own(H5Dget_space(set.get()), H5Sclose, "cannot read a shape");
+          hsize_t n = 0;
+          H5Sget_simple_extent_dims(space.get(), &n, nullptr);
+          if (n != length) check(H5Dset_extent(set.get(), &length), std::string("cannot cut dataset ") + name);
+        };
+        for (const auto& c : kColumnSpecs) cut(c.name, r->committed);
+        for (const auto& s : kGrainSpecs) cut(s.name, r->rows);
+        if (r->has_radius) cut(kRadiusSpec.name, r->rows);
+      }
+      runs.push_back(std::move(r));
+    }
+    check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush the file");
+    check(H5Fstart_swmr_write(file.get()), "cannot start SWMR writing");
+    open_handles();
+  }
+
+  // --- building objects (in the non-SWMR phase) -------------------------------
+
+  void build_run(hid_t f, const RunState& r, const std::string& json) {
+    const Hid gcpl = group_cpl(32, false);
+    const Hid g = own(H5Gcreate_anon(f, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create the group of run " + r.run_id);
+    const proto::RunInfo& i = r.info;
+    write_text_attribute(g.get(), "run_id", r.run_id);
+    write_text_attribute(g.get(), "source", i.source);
+    write_text_attribute(g.get(), "code_version", i.code_version);
+    write_attribute<std::int64_t>(g.get(), "dim", i.dim);
+    write_attribute<double>(g.get(), "d", i.d);
+    write_attribute<double>(g.get(), "aperture_radius", i.aperture_radius);
+    write_attribute<double>(g.get(), "silo_radius", i.silo_radius);
+    write_attribute<double>(g.get(), "density", i.density);
+    write_attribute<double>(g.get(), "gravity", i.gravity);
+    write_attribute<double>(g.get(), "dt", i.dt);
+    write_attribute<std::int64_t>(g.get(), "snapshot_every", i.snapshot_every);
+    write_attribute<double>(g.get(), "snapshot_interval", i.snapshot_interval);
+    write_attribute<std::uint64_t>(g.get(), "seed", i.seed);
+    write_attribute<std::int64_t>(g.get(), "particles", i.particles);
+    write_attribute<std::uint64_t>(g.get(), "run_start_seq", r.run_start_seq);
+    {
+      const Hid set = create_text(f, json, json.size(), "dataset run_start");
+      link(set.get(), g.get(), "run_start");
+      const Hid toml = create_text(f, i.config_toml, i.config_toml.size(), "dataset config_toml");
+      link(toml.get(), g.get(), "config_toml");
+    }
+    check(H5Fflush(f, H5F_SCOPE_GLOBAL), "cannot flush the file");
+    const Hid all = open_group(f, "runs");
+    link(g.get(), all.get(), r.link);
+  }
+
+  void build_datasets(hid_t f, const RunState& r, hid_t grain_type, hid_t radius_type, bool columns) {
+    const Hid g = open_group(f, "runs/" + r.link);
+    std::vector<std::pair<std::string, Hid>> made;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (columns) {
+      for (const auto& c : kColumnSpecs) {
+        const bool is_seq = std::string_view(c.name) == "seq";
+        Hid set = create_extendible(f, c.file_type(), 0, opt.snapshot_chunk, nullptr, is_seq ? &kUncommittedSeq : nullptr,
+                                    "dataset " + r.link + "/" + c.name);
+        describe(set.get(), c.units, c.description);
+        made.emplace_back(c.name, std::move(set));
+      }
+      for (std::size_t k = 0; k < kGrains; ++k) {
+        const auto& s = kGrainSpecs[k];
+        Hid set = create_extendible(f, k == kId ? H5T_STD_I64LE : grain_type, 0, opt.chunk, nullptr, nullptr,
+                                    "dataset " + r.link + "/" + s.name);
+        describe(set.get(), s.units, s.description);
+        made.emplace_back(s.name, std::move(set));
+      }
+    }
+    if (radius_type >= 0) {
+      Hid set = create_extendible(f, radius_type, r.rows, opt.chunk, &nan, nullptr, "dataset " + r.link + "/radius");
+      describe(set.get(), kRadiusSpec.units, kRadiusSpec.description);
+      made.emplace_back(kRadiusSpec.name, std::move(set));
+    }
+    check(H5Fflush(f, H5F_SCOPE_GLOBAL), "cannot flush the file");
+    for (const auto& [name, set] : made) link(set.get(), g.get(), name);
+  }
+
+  void build_run_end(hid_t f, const RunState& r, const proto::MessageView& m, const proto::RunEnd& e) {
+    const Hid g = open_group(f, "runs/" + r.link);
+    const std::string json(m.body);
+    const Hid set = create_text(f, json, json.size(), "dataset run_end");
+    write_text_attribute(set.get(), "reason", e.reason);
+    write_attribute<std::int64_t>(set.get(), "steps", e.steps);
+    write_attribute<double>(set.get(), "time", e.time);
+    write_attribute<std::int64_t>(set.get(), "snapshots", e.snapshots);
+    write_attribute<std::int64_t>(set.get(), "crossed", e.crossed);
+    write_attribute<double>(set.get(), "crossed_mass", e.crossed_mass);
+    write_attribute<double>(set.get(), "discharge_time", e.discharge_time);
+    write_attribute<std::uint64_t>(set.get(), "seq", m.seq);
+    check(H5Fflush(f, H5F_SCOPE_GLOBAL), "cannot flush the file");
+    link(set.get(), g.get(), "run_end");
+  }
+
+  void build_fields(hid_t f, const RunState& r, const Fields& v, const FieldsLayout& l) {
+    const Hid g = open_group(f, "runs/" + r.link);
+    const Hid gcpl = group_cpl(48, false);
+    const Hid fg = own(H5Gcreate_anon(f, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create the fields group");
+    const auto add = [&](const char* name, Hid set, const char* units) {
+      write_text_attribute(set.get(), "units", units);
+      link(set.get(), fg.get(), name);
+    };
+    const std::int64_t dim = v.dim;
+    add("dim", create_fixed(f, {}, H5T_STD_I64LE, H5T_NATIVE_INT64, &dim, "fields/dim"), "1");
+    add("r", create_fixed(f, {l.nr}, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, v.r.data(), "fields/r"), "m");
+    add("z", create_fixed(f, {l.nz}, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, v.z.data(), "fields/z"), "m");
+    add("kernel", create_text(f, v.kernel, l.kernel_bytes, "fields/kernel"), "");
+    for (const auto& [name, member, units] : kRealFields)
+      add(name, create_fixed(f, {}, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &(v.*member), name), units);
+    for (const auto& [name, member, units] : kIntFields)
+      add(name, create_fixed(f, {}, H5T_STD_I64LE, H5T_NATIVE_INT64, &(v.*member), name), units);
+    for (const auto& [name, member] : kFlagFields) {
+      const std::uint8_t flag = v.*member ? 1 : 0;
+      add(name, create_fixed(f, {}, H5T_STD_U8LE, H5T_NATIVE_UINT8, &flag, name), "1");
+    }
+    for (const auto& [name, member, units] : kRealBins)
+      if (!(v.*member).empty())
+        add(name, create_fixed(f, {l.nz, l.nr}, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, (v.*member).data(), name), units);
+    for (const auto& [name, member] : kIntBins)
+      if (!(v.*member).empty())
+        add(name, create_fixed(f, {l.nz, l.nr}, H5T_STD_I64LE, H5T_NATIVE_INT64, (v.*member).data(), name), "1");
+    check(H5Fflush(f, H5F_SCOPE_GLOBAL), "cannot flush the file");
+    link(fg.get(), g.get(), "fields");
+  }
+
+  // Rewrites stored fields of the same layout in place (allowed under SWMR).
+  void rewrite_fields(const RunState& r, const Fields& v, const FieldsLayout& l) {
+    const Hid fg = open_group(r.group.get(), "fields");
+    const auto put = [&](const char* name, hid_t memory_type, const void* data) {
+      const Hid set = own(H5Dopen2(fg.get(), name, H5P_DEFAULT), H5Dclose, std::string("cannot open fields/") + name);
+      check(H5Dwrite(set.get(), memory_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data),
+            std::string("cannot write fields/") + name);
+    };
+    const std::int64_t dim = v.dim;
+    put("dim", H5T_NATIVE_INT64, &dim);
+    if (l.nr > 0) put("r", H5T_NATIVE_DOUBLE, v.r.data());
+    if (l.nz > 0) put("z", H5T_NATIVE_DOUBLE, v.z.data());
+    {
+      const Hid type = string_type(l.kernel_bytes);
+      const auto buf = padded(v.kernel, l.kernel_bytes);
+      put("kernel", type.get(), buf.data());
+    }
+    for (const auto& [name, member, units] : kRealFields) put(name, H5T_NATIVE_DOUBLE, &(v.*member));
+    for (const auto& [name, member, units] : kIntFields) put(name, H5T_NATIVE_INT64, &(v.*member));
+    for (const auto& [name, member] : kFlagFields) {
+      const std::uint8_t flag = v.*member ? 1 : 0;
+      put(name, H5T_NATIVE_UINT8, &flag);
+    }
+    if (l.nr * l.nz == 0) return;
+    for (const auto& [name, member, units] : kRealBins)
+      if (!(v.*member).empty()) put(name, H5T_NATIVE_DOUBLE, (v.*member).data());
+    for (const auto& [name, member] : kIntBins)
+      if (!(v.*member).empty()) put(name, H5T_NATIVE_INT64, (v.*member).data());
+  }
+
+  // --- messages ----------------------------------------------------------------
+
+  void on_run_start(const proto::MessageView& m) {
+    proto::RunInfo info;
+    try {
+      info = proto::parse_run_info(m.body);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(prefix() + "run_start of run " + m.run_id + ": " + e.what());
+    }
+    if (!info.run_id.empty() && info.run_id != m.run_id)
+      throw std::invalid_argument(prefix() + "run_start of run " + m.run_id + " names run " + info.run_id);
+    info.run_id = m.run_id;
+    if (RunState* r = find(m.run_id)) {  // a resumed run: continue it
+      std::string differs;
+      if (!same_silo(info, r->info, differs))
+        throw std::invalid_argument(prefix() + "run_start of run " + m.run_id +
+                                    " differs from the recorded one: " + differs);
+      r->last_seq = std::max(r->last_seq, m.seq);
+      return;
+    }
+    auto r = std::make_unique<RunState>();
+    r->run_id = m.run_id;
+    r->link = escape(m.run_id);
+    r->info = info;
+    r->run_start_seq = m.seq;
+    r->last_seq = m.seq;
+    RunState& run = *r;
+    runs.push_back(std::move(r));
+    try {
+      restructure([&](hid_t f) { build_run(f, run, std::string(m.body)); });
+    } catch (const std::exception& e) {
+      runs.pop_back();
+      fail("write failed", e, "creating run " + m.run_id);
+    }
+  }
+
+  static const proto::ArrayView& real_array(const proto::MessageView& m, const char* name, std::uint64_t n,
+                                            const std::string& where) {
+    const proto::ArrayView* a = m.array(name);
+    if (!a) throw std::invalid_argument(where + ": array " + name + " missing");
+    if (a->width != 1 || a->count != n || (a->dtype != proto::DType::f64 && a->dtype != proto::DType::f32))
+      throw std::invalid_argument(where + ": array " + name + " must be " + std::to_string(n) + " x f64 or f32, is " +
+                                  std::to_string(a->count) + " x " + std::to_string(a->width) + " " +
+                                  std::string(proto::dtype_name(a->dtype)));
+    return *a;
+  }
+
+  static hid_t file_type_of(const proto::ArrayView& a) {
+    return a.dtype == proto::DType::f32 ? H5T_IEEE_F32LE : H5T_IEEE_F64LE;
+  }
+  static hid_t memory_type_of(const proto::ArrayView& a) {
+    return a.dtype == proto::DType::f32 ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE;
+  }
+
+  void on_snapshot(const proto::MessageView& m) {
+    const std::string where = prefix() + "snapshot seq " + std::to_string(m.seq) + " of run " + m.run_id;
+    RunState* r = find(m.run_id);
+    if (!r) throw std::invalid_argument(where + ": no run_start recorded for this run");
+    proto::SnapshotHeader h;
+    try {
+      h = proto::parse_snapshot_body(m.body);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(where + ": " + e.what());
+    }
+    const std::uint64_t n = h.count;
+    const proto::ArrayView* id = m.array("id");
+    if (!id || id->dtype != proto::DType::i64 || id->width != 1 || id->count != n)
+      throw std::invalid_argument(where + ": array id must be " + std::to_string(n) + " x i64");
+    std::array<const proto::ArrayView*, kGrains> arrays{id};
+    for (std::size_t k = kX; k < kGrains; ++k) arrays[k] = &real_array(m, kGrainSpecs[k].name, n, where);
+    const proto::ArrayView* radius = m.array(kRadiusSpec.name) ? &real_array(m, kRadiusSpec.name, n, where) : nullptr;
+    if (m.seq == kUncommittedSeq) throw std::invalid_argument(where + ": seq 2^64-1 is reserved");
+    if (r->last_snapshot_seq && m.seq <= *r->last_snapshot_seq) return;  // recorded already
+    try {
+      if (!r->has_datasets || (radius && !r->has_radius)) {
+        const bool columns = !r->has_datasets;
+        const hid_t radius_type = radius && !r->has_radius ? file_type_of(*radius) : -1;
+        restructure([&](hid_t f) {
+          build_datasets(f, *r, file_type_of(*arrays[kX]), radius_type, columns);
+          r->has_datasets = true;
+          r->has_radius = r->has_radius || radius;
+        });
+      }
+      for (std::size_t k = 0; k < kGrains; ++k)
+        append(r->grains[k].get(), r->rows, n, k == kId ? H5T_NATIVE_INT64 : memory_type_of(*arrays[k]),
+               arrays[k]->data, r->link + "/" + kGrainSpecs[k].name);
+      if (r->has_radius) {
+        if (radius)
+          append(r->radius.get(), r->rows, n, memory_type_of(*radius), radius->data, r->link + "/radius");
+        else
+          append(r->radius.get(), r->rows + n, 0, H5T_NATIVE_DOUBLE, nullptr, r->link + "/radius");  // NaN rows
+      }
+    } catch (const std::invalid_argument&) {
+      throw;
+    } catch (const std::exception& e) {
+      fail("write failed", e, "at snapshot seq " + std::to_string(m.seq) + " of run " + m.run_id);
+    }
+    r->pending.push_back({m.seq, h.step, h.time, h.discharge_time, n, h.crossed, h.crossed_mass, r->rows});
+    r->rows += n;
+    r->last_snapshot_seq = m.seq;
+    r->last_seq = std::max(r->last_seq, m.seq);
+  }
+
+  void on_run_end(const proto::MessageView& m) {
+    RunState* r = find(m.run_id);
+    if (!r) throw std::invalid_argument(prefix() + "run_end of run " + m.run_id + ": no run_start recorded for this run");
+    proto::RunEnd e;
+    try {
+      e = proto::parse_run_end(m.body);
+    } catch (const std::invalid_argument& x) {
+      throw std::invalid_argument(prefix() + "run_end of run " + m.run_id + ": " + x.what());
+    }
+    try {
+      restructure([&](hid_t f) { build_run_end(f, *r, m, e); });
+    } catch (const std::exception& x) {
+      fail("write failed", x, "recording the run_end of run " + m.run_id);
+    }
+    r->ended = true;
+    r->last_seq = std::max(r->last_seq, m.seq);
+  }
+
+  void on_fields(const Fields& v) {
+    RunState* r = find(v.run_id);
+    const std::string where = prefix() + "fields of run " + v.run_id;
+    if (!r) throw std::invalid_argument(where + ": no run_start recorded for this run");
+    const std::size_t bins = v.r.size() * v.z.size();
+    for (const auto& b : kRealBins)
+      if (!(v.*b.member).empty() && (v.*b.member).size() != bins)
+        throw std::invalid_argument(where + ": " + b.name + " has " + std::to_string((v.*b.member).size()) +
+                                    " values, expected nz x nr = " + std::to_string(bins));
+    for (const auto& b : kIntBins)
+      if (!(v.*b.member).empty() && (v.*b.member).size() != bins)
+        throw std::invalid_argument(where + ": " + b.name + " has " + std::to_string((v.*b.member).size()) +
+                                    " values, expected nz x nr = " + std::to_string(bins));
+    const FieldsLayout l = layout_of(v);
+    try {
+      if (r->fields_layout && fits(*r->fields_layout, l)) {
+        FieldsLayout stored = *r->fields_layout;
+        rewrite_fields(*r, v, stored);
+      } else {
+        restructure([&](hid_t f) { build_fields(f, *r, v, l); });
+        r->fields_layout = l;
+        r->has_fields = true;
+      }
+    } catch (const std::exception& e) {
+      fail("write failed", e, "recording the fields of run " + v.run_id);
+    }
+  }
+
+  // --- closing -----------------------------------------------------------------
+
+  void release() {
+    close_handles();
+    file.close();
+    if (fd >= 0) ::close(fd);  // drops the lock
+    fd = -1;
+    closed = true;
+  }
+};
+
+// ---------------------------------------------------------------------------
+
+Recorder::Recorder(std::string path, RecordingOptions options) : impl_(std::make_unique<Impl>()) {
+  impl_->path = std::move(path);
+  impl_->opt = options;
+  if (impl_->opt.chunk == 0 || impl_->opt.snapshot_chunk == 0)
+    throw std::invalid_argument(impl_->prefix() + "chunk sizes must be > 0");
+  const QuietHdf5 quiet;
+  try {
+    impl_->open();
+  } catch (const Named& e) {
+    impl_->release();
+    throw std::runtime_error(e.what());
+  } catch (const Hdf5Error& e) {
+    impl_->release();
+    throw std::runtime_error(impl_->prefix() + e.what() + " " + reason(e));
+  } catch (const std::runtime_error& e) {
+    impl_->release();
+    throw std::runtime_error(impl_->prefix() + e.what());
+  }
+}
+
+Recorder::~Recorder() {
+  try {
+    close();
+  } catch (...) {
+    const QuietHdf5 quiet;
+    impl_->release();
+  }
+}
+
+const std::string& Recorder::path() const { return impl_->path; }
+
+void Recorder::do_write(const proto::MessageView& m) {
+  const QuietHdf5 quiet;
+  impl_->ensure_writable();
+  switch (m.kind) {
+    case proto::Kind::run_start: return impl_->on_run_start(m);
+    case proto::Kind::snapshot: return impl_->on_snapshot(m);
+    case proto::Kind::run_end: return impl_->on_run_end(m);
+    default: return;  // heartbeats, acks, field traffic: not recorded
+  }
+}
+
+void Recorder::write_fields(const Fields& fields) {
+  const QuietHdf5 quiet;
+  impl_->ensure_writable();
+  impl_->on_fields(fields);
+}
+
+void Recorder::flush() {
+  const QuietHdf5 quiet;
+  impl_->ensure_writable();
+  try {
+    impl_->commit_pending();
+  } catch (const std::exception& e) {
+    std::string where = "at flush()";
+    for (const auto& r : impl_->runs)
+      if (!r->pending.empty())
+        where = "at flush(), with snapshots up to seq " + std::to_string(r->pending.back().seq) + " of run " +
+                r->run_id + " pending";
+    impl_->fail("write failed", e, where);
+  }
+}
+
+void Recorder::close() {
+  if (impl_->closed) return;
+  const QuietHdf5 quiet;
+  if (!impl_->failed.empty()) {
+    impl_->release();
+    return;
+  }
+  try {
+    flush();
+  } catch (...) {
+    impl_->release();
+    throw;
+  }
+  impl_->close_handles();
+  const herr_t status = impl_->file.close();
+  const Cause cause = hdf5_cause();
+  impl_->release();
+  if (status < 0) throw std::runtime_error(impl_->prefix() + "cannot close the file (" + cause.text + ")");
+}
+
+std::vector<RecordedRun> Recorder::runs() const {
+  std::vector<RecordedRun> v;
+  for (const auto& r : impl_->runs) {
+    RecordedRun rec;
+    rec.run_id = r->run_id;
+    rec.info = r->info;
+    rec.snapshots = r->snapshots();
+    rec.grains = r->rows;
+    rec.last_snapshot_seq = r->last_snapshot_seq;
+    rec.last_seq = r->last_seq;
+    rec.ended = r->ended;
+    rec.has_fields = r->has_fields;
+    v.push_back(std::move(rec));
+  }
+  return v;
+}
+
+}  // namespace siloflow::collector

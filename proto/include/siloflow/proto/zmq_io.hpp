@@ -1,0 +1,69 @@
+#pragma once
+// Sending and receiving pipeline messages over ZeroMQ (cppzmq), and the rules
+// for endpoints. One zmq::context_t per process, owned by main and handed in.
+//
+// Endpoint rule: ipc://, inproc:// and tcp:// on a loopback address
+// (127.x.x.x, localhost, [::1]) stay on this machine. Binding anything else
+// (tcp://*, tcp://0.0.0.0, an interface or a routable address) requires CURVE
+// keys: the binding side (the server) has a key pair, connecting sides name the
+// server's public key. docs/protocol.md says how to make and pass them.
+#include <zmq.hpp>
+
+#include <chrono>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "siloflow/proto/message.hpp"
+
+namespace siloflow::proto {
+
+// Sends header + arrays as one multipart message. Returns false only when
+// `dontwait` is set and the socket would block (a full queue).
+bool send(zmq::socket_t& s, const MessageView& m, bool dontwait = false);
+// Sends [routing id, header, arrays...] on a ROUTER socket.
+bool send_to(zmq::socket_t& s, const zmq::message_t& routing_id, const MessageView& m);
+
+// One received multipart message: the frames (kept alive here) and their
+// decoding (views into the frames). With a routing id (ROUTER sockets) the
+// first frame is that id, not part of the message.
+struct Received {
+  std::optional<zmq::message_t> routing_id;
+  std::vector<zmq::message_t> frames;
+  Decoded decoded;
+  bool ok() const { return decoded.ok; }
+  const MessageView& message() const { return decoded.message; }
+};
+// Returns false if nothing arrived (dontwait); a malformed message returns true
+// with decoded.ok == false and the error.
+bool receive(zmq::socket_t& s, Received& out, bool routed, bool dontwait = true);
+
+// zmq::poll that returns 0 (nothing ready) when a signal interrupts it, so the
+// caller looks at its stop flag instead of failing with "Interrupted system call".
+int poll(zmq::pollitem_t* items, std::size_t n, std::chrono::milliseconds timeout);
+
+bool is_local_endpoint(std::string_view endpoint);
+
+// A CURVE key pair in Z85 text (40 characters each).
+struct CurveKeys {
+  std::string public_key;
+  std::string secret_key;
+};
+CurveKeys generate_curve_keys();
+// Key files: lines "public = <z85>" and (secret files only) "secret = <z85>".
+void write_curve_keys(const std::string& base_path, const CurveKeys& k);  // BASE.key (0600) and BASE.pub
+CurveKeys read_curve_keys(const std::string& path);  // throws naming the file and what is missing
+// A server public key given as a file path or as the 40-character Z85 text itself.
+std::string resolve_public_key(const std::string& file_or_z85);
+
+// Binds `s` to `endpoint`. A non-local endpoint is CURVE-secured with
+// `server_keys`, and without them throws std::invalid_argument saying CURVE
+// keys are needed and how to make them; local endpoints stay plain.
+void bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* server_keys,
+                   std::string_view what);
+// Connects `s`; with a server public key the connection is CURVE-encrypted
+// (an ephemeral client key pair is generated).
+void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key);
+
+}  // namespace siloflow::proto

@@ -1,0 +1,163 @@
+#include "siloflow/proto/zmq_io.hpp"
+
+#include <sys/stat.h>
+
+#include <cerrno>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace siloflow::proto {
+
+bool send(zmq::socket_t& s, const MessageView& m, bool dontwait) {
+  const std::vector<std::byte> header = encode_header(m);
+  const auto flags = dontwait ? zmq::send_flags::dontwait : zmq::send_flags::none;
+  const auto more = flags | zmq::send_flags::sndmore;
+  zmq::message_t h(header.data(), header.size());
+  if (!s.send(h, m.arrays.empty() ? flags : more)) return false;
+  // once the first part is queued the rest of the message always is (atomic delivery)
+  for (std::size_t i = 0; i < m.arrays.size(); ++i) {
+    zmq::message_t a(m.arrays[i].data, m.arrays[i].bytes());
+    s.send(a, i + 1 == m.arrays.size() ? zmq::send_flags::none : zmq::send_flags::sndmore);
+  }
+  return true;
+}
+
+bool send_to(zmq::socket_t& s, const zmq::message_t& routing_id, const MessageView& m) {
+  zmq::message_t id(routing_id.data(), routing_id.size());
+  s.send(id, zmq::send_flags::sndmore);
+  return send(s, m, false);
+}
+
+bool receive(zmq::socket_t& s, Received& out, bool routed, bool dontwait) {
+  out.frames.clear();
+  out.routing_id.reset();
+  out.decoded = Decoded{};
+  for (;;) {
+    zmq::message_t part;
+    const bool first = out.frames.empty() && !out.routing_id;
+    zmq::recv_result_t r;
+    for (;;) {
+      try {
+        r = s.recv(part, first && dontwait ? zmq::recv_flags::dontwait : zmq::recv_flags::none);
+        break;
+      } catch (const zmq::error_t& e) {
+        if (e.num() != EINTR) throw;
+        if (first) return false;  // interrupted before anything arrived
+      }
+    }
+    if (!r) return false;  // nothing waiting
+    const bool more = part.more();
+    if (routed && !out.routing_id) out.routing_id = std::move(part);
+    else out.frames.push_back(std::move(part));
+    if (!more) break;
+  }
+  std::vector<Frame> views;
+  views.reserve(out.frames.size());
+  for (const auto& f : out.frames) views.emplace_back(static_cast<const std::byte*>(f.data()), f.size());
+  out.decoded = decode(views);
+  return true;
+}
+
+int poll(zmq::pollitem_t* items, std::size_t n, std::chrono::milliseconds timeout) {
+  try {
+    return zmq::poll(items, n, timeout);
+  } catch (const zmq::error_t& e) {
+    if (e.num() == EINTR) return 0;
+    throw;
+  }
+}
+
+bool is_local_endpoint(std::string_view e) {
+  if (e.starts_with("ipc://") || e.starts_with("inproc://")) return true;
+  if (!e.starts_with("tcp://")) return false;
+  std::string_view host = e.substr(6);
+  if (host.starts_with("[")) return host.starts_with("[::1]");
+  host = host.substr(0, host.rfind(':'));
+  return host == "localhost" || host.starts_with("127.");
+}
+
+CurveKeys generate_curve_keys() {
+  char pub[41], sec[41];
+  if (zmq_curve_keypair(pub, sec) != 0)
+    throw std::runtime_error("cannot make CURVE keys: this libzmq was built without CURVE support");
+  return {pub, sec};
+}
+
+void write_curve_keys(const std::string& base, const CurveKeys& k) {
+  const std::string sec = base + ".key", pub = base + ".pub";
+  {
+    std::ofstream out(sec);
+    if (!out) throw std::runtime_error("cannot write " + sec);
+    out << "# siloflow CURVE key pair: keep this file secret\npublic = " << k.public_key << "\nsecret = " << k.secret_key
+        << "\n";
+  }
+  ::chmod(sec.c_str(), 0600);
+  std::ofstream out(pub);
+  if (!out) throw std::runtime_error("cannot write " + pub);
+  out << "# siloflow CURVE public key: give it to the clients\npublic = " << k.public_key << "\n";
+}
+
+CurveKeys read_curve_keys(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("CURVE key file " + path + ": cannot open it (make one with `siloflow keygen`)");
+  CurveKeys k;
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto eq = line.find('=');
+    if (line.empty() || line[0] == '#' || eq == std::string::npos) continue;
+    std::string key = line.substr(0, eq), val = line.substr(eq + 1);
+    auto trim = [](std::string& s) {
+      s.erase(0, s.find_first_not_of(" \t"));
+      s.erase(s.find_last_not_of(" \t\r") + 1);
+    };
+    trim(key);
+    trim(val);
+    if (val.size() != 40) throw std::invalid_argument("CURVE key file " + path + ": " + key + " is not 40 Z85 characters");
+    if (key == "public") k.public_key = val;
+    else if (key == "secret") k.secret_key = val;
+  }
+  if (k.public_key.empty()) throw std::invalid_argument("CURVE key file " + path + ": no 'public = ...' line");
+  return k;
+}
+
+std::string resolve_public_key(const std::string& v) {
+  if (v.empty()) return {};
+  struct stat st{};
+  if (::stat(v.c_str(), &st) == 0) return read_curve_keys(v).public_key;
+  if (v.size() == 40) return v;
+  throw std::invalid_argument("server key '" + v + "': neither a key file nor a 40-character Z85 key");
+}
+
+void bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* keys, std::string_view what) {
+  const bool local = is_local_endpoint(endpoint);
+  if (!local && keys && !keys->secret_key.empty()) {  // this machine's own endpoints need no keys
+    s.set(zmq::sockopt::curve_server, 1);
+    s.set(zmq::sockopt::curve_secretkey, keys->secret_key);
+  } else if (!local) {
+    throw std::invalid_argument(std::string(what) + " " + endpoint +
+                                ": binding beyond this machine needs CURVE keys; make them with `siloflow keygen "
+                                "--out NAME` and pass --curve-key NAME.key (docs/protocol.md)");
+  }
+  try {
+    s.bind(endpoint);
+  } catch (const zmq::error_t& e) {
+    throw std::runtime_error(std::string(what) + " " + endpoint + ": cannot bind (" + e.what() + ")");
+  }
+}
+
+void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key) {
+  if (!server_public_key.empty()) {
+    const CurveKeys mine = generate_curve_keys();
+    s.set(zmq::sockopt::curve_serverkey, server_public_key);
+    s.set(zmq::sockopt::curve_publickey, mine.public_key);
+    s.set(zmq::sockopt::curve_secretkey, mine.secret_key);
+  }
+  try {
+    s.connect(endpoint);
+  } catch (const zmq::error_t& e) {
+    throw std::invalid_argument("endpoint " + endpoint + ": cannot connect (" + e.what() + ")");
+  }
+}
+
+}  // namespace siloflow::proto

@@ -1,0 +1,371 @@
+// The pipeline as a user runs it: real `siloflow sim`, `collect`, `replay` and
+// `import-dump` processes talking ZeroMQ over ipc on this machine, recording real
+// HDF5 files. Processes are synchronised by handshakes (a field request that
+// the collector answers once it is up), never by sleeping.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <zmq.hpp>
+
+#include "siloflow/collector/accumulator.hpp"
+#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/collector/recording.hpp"
+#include "siloflow/proto/messages.hpp"
+#include "siloflow/proto/zmq_io.hpp"
+#include "support/process.hpp"
+
+namespace siloflow {
+namespace {
+
+namespace fs = std::filesystem;
+using test::eventually;
+using test::Process;
+
+// A fresh directory and ipc endpoints per test (tests run side by side).
+struct Place {
+  fs::path dir;
+  std::string listen, fields, requests;
+  explicit Place(const std::string& name) {
+    dir = fs::path(::testing::TempDir()) / ("siloflow_it_" + name + "_" + std::to_string(::getpid()));
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    listen = "ipc://" + (dir / "in").string();
+    fields = "ipc://" + (dir / "fields").string();
+    requests = "ipc://" + (dir / "req").string();
+  }
+  Place(const Place&) = delete;
+  ~Place() {
+    if (!::testing::Test::HasFailure()) fs::remove_all(dir);
+  }
+  std::string path(const std::string& f) const { return (dir / f).string(); }
+  std::vector<std::string> collect_args(const std::string& recording) const {
+    return {"collect", "--listen", listen, "--fields", fields, "--requests", requests, "--record", recording,
+            "--set", "collect.status_seconds=0", "--set", "binning.transient_time=0"};
+  }
+};
+
+// Asks the collector for every run's fields; nullopt if it does not answer in time.
+std::optional<std::vector<collector::FieldUpdate>> request_fields(zmq::context_t& ctx, const std::string& ep,
+                                                                  double seconds) {
+  zmq::socket_t s(ctx, zmq::socket_type::dealer);
+  s.set(zmq::sockopt::linger, 0);
+  s.connect(ep);
+  proto::send(s, proto::body_message(proto::Kind::field_request, "", ""));
+  std::vector<collector::FieldUpdate> out;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    zmq::pollitem_t it{s.handle(), 0, ZMQ_POLLIN, 0};
+    if (zmq::poll(&it, 1, std::chrono::milliseconds(50)) <= 0) continue;
+    proto::Received r;
+    while (proto::receive(s, r, false, true)) {
+      if (!r.ok()) return std::nullopt;
+      if (r.message().kind == proto::Kind::field_request_end) return out;
+      out.push_back(collector::parse_field_update(r.message()));
+    }
+  }
+  return std::nullopt;
+}
+
+bool collector_ready(zmq::context_t& ctx, const Place& p) { return request_fields(ctx, p.requests, 0.5).has_value(); }
+
+// A small quasi-2D sim streaming `every` steps to the place's collector.
+std::vector<std::string> sim_args(const std::string& endpoint, const std::string& run_id, int grains, double R_d, int every,
+                                  double discharge = 0.05) {
+  return {"sim", "--preset", "quick-2d", "--set", "particles.count=" + std::to_string(grains), "--set",
+          "geometry.silo_radius_d=12", "--set", "geometry.aperture_radius_d=" + std::to_string(R_d), "--set",
+          "run.settle_time=0.02", "--set", "run.discharge_time=" + std::to_string(discharge), "--set",
+          "run.threads=1", "--set", "io.progress_seconds=0", "--set", "stream.endpoint=" + endpoint, "--set",
+          "stream.run_id=" + run_id, "--set", "stream.snapshot_every=" + std::to_string(every)};
+}
+
+// Fields recomputed offline from a run's recorded snapshots, in a fresh accumulator.
+collector::Fields recompute(const collector::RecordingReader& rec, const std::string& id) {
+  collector::BinningSpec b;
+  b.transient_time = 0;
+  collector::RunAccumulator acc(b, rec.run_info(id));
+  for (std::uint64_t i = 0; i < rec.snapshots(id); ++i) {
+    const proto::Snapshot s = rec.snapshot(id, i);
+    acc.add(s.seq, s.header, proto::arrays_of(s));
+  }
+  return acc.fields();
+}
+
+void expect_same_doubles(const std::vector<double>& a, const std::vector<double>& b, const char* what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (!(std::isnan(a[i]) && std::isnan(b[i]))) {
+      ASSERT_EQ(a[i], b[i]) << what << " bin " << i;
+    }
+}
+
+void expect_same_fields(const collector::Fields& a, const collector::Fields& b) {
+  EXPECT_EQ(a.snapshots_total, b.snapshots_total);
+  EXPECT_EQ(a.snapshots_used, b.snapshots_used);
+  expect_same_doubles(a.vz_mean, b.vz_mean, "vz_mean");
+  expect_same_doubles(a.vz_sem, b.vz_sem, "vz_sem");
+  expect_same_doubles(a.density_mean, b.density_mean, "density_mean");
+  expect_same_doubles(a.flux_mean, b.flux_mean, "flux_mean");
+  EXPECT_EQ(a.count, b.count);
+  EXPECT_EQ(a.W, b.W);
+  EXPECT_EQ(a.W_err, b.W_err);
+}
+
+// Sequence numbers of the recorded snapshots are 1..n without a gap or a repeat.
+void expect_contiguous(const collector::RecordingReader& rec, const std::string& id) {
+  const std::uint64_t n = rec.snapshots(id);
+  for (std::uint64_t i = 0; i < n; ++i) ASSERT_EQ(rec.snapshot(id, i).seq, i + 1) << "run " << id << " snapshot " << i;
+}
+
+TEST(Pipeline, TwoSimsInterleavedIntoOneCollectorStaySeparate) {
+  Place p("two");
+  zmq::context_t ctx;
+  const std::string rec_path = p.path("rec.h5");
+  Process col(p.collect_args(rec_path), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process a(sim_args(p.listen, "run-A", 300, 3, 100), p.path("a.log"));
+  Process b(sim_args(p.listen, "run-B", 400, 5, 150), p.path("b.log"));
+  ASSERT_EQ(a.wait(120), 0) << a.output();
+  ASSERT_EQ(b.wait(120), 0) << b.output();
+  // a late joiner gets every run's fields at once
+  const auto late = request_fields(ctx, p.requests, 10);
+  ASSERT_TRUE(late.has_value());
+  ASSERT_EQ(late->size(), 2u);
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+
+  collector::RecordingReader rec(rec_path);
+  ASSERT_EQ(rec.run_ids().size(), 2u);
+  std::map<std::string, int> grains{{"run-A", 300}, {"run-B", 400}};
+  for (const auto& id : rec.run_ids()) {
+    SCOPED_TRACE(id);
+    ASSERT_TRUE(rec.run_end(id).has_value());
+    const auto n = rec.snapshots(id);
+    EXPECT_EQ(static_cast<std::int64_t>(n), rec.run_end(id)->snapshots) << "every snapshot sent is recorded";
+    EXPECT_GT(n, 5u);
+    expect_contiguous(rec, id);
+    for (std::uint64_t i = 0; i < n; ++i) ASSERT_EQ(rec.snapshot(id, i).header.count, std::uint64_t(grains[id]));
+    // the collector's fields are this run's snapshots alone
+    const auto stored = rec.fields(id);
+    ASSERT_TRUE(stored.has_value());
+    expect_same_fields(*stored, recompute(rec, id));
+    for (const auto& u : *late)
+      if (u.fields.run_id == id) expect_same_fields(u.fields, *stored);
+  }
+  EXPECT_DOUBLE_EQ(rec.run_info("run-A").aperture_radius, 3e-3);
+  EXPECT_DOUBLE_EQ(rec.run_info("run-B").aperture_radius, 5e-3);
+}
+
+TEST(Pipeline, SlowCollectorSlowsTheSimAndLosesNothing) {
+  Place p("slow");
+  zmq::context_t ctx;
+  const std::string rec_path = p.path("rec.h5");
+  Process col(p.collect_args(rec_path), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  auto args = sim_args(p.listen, "run-slow", 300, 4, 100, 0.06);
+  args.insert(args.end(), {"--set", "stream.window=2"});
+  Process sim(args, p.path("sim.log"));
+  // freeze the collector for a while once the sim streams: the sim must wait, not drop
+  ASSERT_TRUE(eventually(60, [&] { return sim.output().find("streaming run") != std::string::npos; }));
+  col.signal(SIGSTOP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the slowness itself, not a synchronisation
+  col.signal(SIGCONT);
+  ASSERT_EQ(sim.wait(120), 0) << sim.output();
+  EXPECT_NE(sim.output().find("waited for the collector"), std::string::npos) << sim.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(rec_path);
+  const auto n = rec.snapshots("run-slow");
+  ASSERT_TRUE(rec.run_end("run-slow").has_value());
+  EXPECT_EQ(static_cast<std::int64_t>(n), rec.run_end("run-slow")->snapshots);
+  expect_contiguous(rec, "run-slow");
+}
+
+TEST(Pipeline, CollectorKilledAndRestartedLosesNoSnapshot) {
+  Place p("kill");
+  zmq::context_t ctx;
+  const std::string rec_path = p.path("rec.h5");
+  auto col = std::make_unique<Process>(p.collect_args(rec_path), p.path("collect1.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col->output();
+  Process sim(sim_args(p.listen, "run-k", 300, 4, 50, 0.1), p.path("sim.log"));
+  // kill it once it has recorded (and acknowledged) a good part of the run
+  ASSERT_TRUE(eventually(90, [&] {
+    const auto f = request_fields(ctx, p.requests, 0.5);
+    return f && !f->empty() && f->front().fields.snapshots_total >= 20;
+  }));
+  col->signal(SIGKILL);
+  ASSERT_EQ(col->wait(10), 128 + SIGKILL);
+  std::int64_t before = 0;
+  {
+    collector::RecordingReader rec(rec_path);  // opens after the kill
+    before = static_cast<std::int64_t>(rec.snapshots("run-k"));
+    EXPECT_GE(before, 20);
+    expect_contiguous(rec, "run-k");
+  }
+  col = std::make_unique<Process>(p.collect_args(rec_path), p.path("collect2.log"));
+  ASSERT_EQ(sim.wait(120), 0) << sim.output();
+  col->signal(SIGTERM);
+  ASSERT_EQ(col->wait(30), 0) << col->output();
+  EXPECT_NE(col->output().find("resumed run run-k"), std::string::npos) << col->output();
+  collector::RecordingReader rec(rec_path);
+  const auto n = static_cast<std::int64_t>(rec.snapshots("run-k"));
+  ASSERT_TRUE(rec.run_end("run-k").has_value());
+  EXPECT_EQ(n, rec.run_end("run-k")->snapshots) << "every snapshot sent is recorded exactly once";
+  EXPECT_GT(n, before);
+  expect_contiguous(rec, "run-k");
+  // the restarted collector rebuilt its accumulators from the file and went on
+  ASSERT_TRUE(rec.fields("run-k").has_value());
+  expect_same_fields(*rec.fields("run-k"), recompute(rec, "run-k"));
+}
+
+TEST(Pipeline, ReplayGivesTheLiveFieldsExactly) {
+  Place p("replay");
+  zmq::context_t ctx;
+  const std::string live = p.path("live.h5"), again = p.path("again.h5");
+  {
+    Process col(p.collect_args(live), p.path("collect1.log"));
+    ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+    Process sim(sim_args(p.listen, "run-r", 300, 4, 50), p.path("sim.log"));
+    ASSERT_EQ(sim.wait(120), 0) << sim.output();
+    col.signal(SIGTERM);
+    ASSERT_EQ(col.wait(30), 0) << col.output();
+  }
+  Process col(p.collect_args(again), p.path("collect2.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process rep({"replay", live, "--to", p.listen}, p.path("replay.log"));
+  ASSERT_EQ(rep.wait(60), 0) << rep.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader a(live), b(again);
+  ASSERT_EQ(b.snapshots("run-r"), a.snapshots("run-r"));
+  ASSERT_TRUE(a.fields("run-r") && b.fields("run-r"));
+  expect_same_fields(*a.fields("run-r"), *b.fields("run-r"));
+}
+
+TEST(Pipeline, BadMessagesAreCountedAndTheCollectorGoesOn) {
+  Place p("bad");
+  zmq::context_t ctx;
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  {
+    zmq::socket_t s(ctx, zmq::socket_type::dealer);
+    s.set(zmq::sockopt::linger, 2000);
+    s.connect(p.listen);
+    std::mt19937_64 rng(7);
+    for (int i = 0; i < 500; ++i) {
+      const std::size_t parts = 1 + rng() % 4;
+      for (std::size_t k = 0; k < parts; ++k) {
+        std::vector<unsigned char> buf(rng() % 200);
+        for (auto& c : buf) c = static_cast<unsigned char>(rng());
+        if (k == 0 && buf.size() >= 4 && i % 2) std::memcpy(buf.data(), &proto::kMagic, 4);
+        zmq::message_t m(buf.data(), buf.size());
+        s.send(m, k + 1 < parts ? zmq::send_flags::sndmore : zmq::send_flags::none);
+      }
+    }
+  }
+  // still serving, and a real run still records
+  Process sim(sim_args(p.listen, "run-ok", 200, 4, 100, 0.02), p.path("sim.log"));
+  ASSERT_EQ(sim.wait(120), 0) << sim.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  EXPECT_NE(col.output().find("500 bad messages"), std::string::npos) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  EXPECT_TRUE(rec.run_end("run-ok").has_value());
+}
+
+// A LAMMPS dump with three frames: a grain falling through the aperture, one
+// re-inserted at the top, one that left, the rest at rest.
+void write_dump(const std::string& path, bool malformed) {
+  std::ofstream o(path);
+  const double zs[3][4] = {{0.002, 0.0005, 0.001, 0.01}, {0.0005, -0.0005, 0.03, 0.01}, {-0.001, -0.002, 0.029, 0.01}};
+  for (int f = 0; f < 3; ++f) {
+    const int n = f == 0 ? 4 : 3;  // grain 4 vanishes after frame 0
+    o << "ITEM: TIMESTEP\n" << 1000 * (f + 1) << "\nITEM: NUMBER OF ATOMS\n" << n
+      << "\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n-0.1 0.1\n-0.1 0.1\nITEM: ATOMS id type vz z x y vx vy\n";
+    for (int i = 0; i < n; ++i) {
+      const double z = zs[f][i] + 0.05;  // the dump's aperture plane is at z = 0.05
+      o << (i + 1) << " 1 " << -0.1 * (i + 1) << " ";
+      if (malformed && f == 1 && i == 1) o << "oops";  // line 24
+      else o << z;
+      o << " " << 0.001 * i << " 0 0 0\n";
+    }
+  }
+}
+
+TEST(Pipeline, ImportDumpStreamsLikeASim) {
+  Place p("dump");
+  zmq::context_t ctx;
+  const std::string dump = p.path("dump.txt");
+  // grain 1: above, above, below -> crosses once (frame 2); grain 2: above -> below (frame 1);
+  // grain 3: jumps up 29 mm (re-inserted, frame 1); grain 4 vanishes after frame 0 (frame 1)
+  write_dump(dump, false);
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process imp({"import-dump", dump, "--dim", "3", "--d", "1e-3", "--R", "3e-3", "--H", "0.02", "--dt", "1e-5",
+               "--center", "0", "0", "0.05", "--run-id", "lammps", "--to", p.listen},
+              p.path("import.log"));
+  ASSERT_EQ(imp.wait(60), 0) << imp.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_EQ(rec.snapshots("lammps"), 3u);
+  EXPECT_EQ(rec.run_info("lammps").source, "import-dump");
+  EXPECT_DOUBLE_EQ(rec.run_info("lammps").snapshot_interval, 1000 * 1e-5);
+  const auto s0 = rec.snapshot("lammps", 0), s1 = rec.snapshot("lammps", 1), s2 = rec.snapshot("lammps", 2);
+  EXPECT_NEAR(s0.z[0], 0.002, 1e-12);  // shifted to the aperture plane
+  EXPECT_NEAR(s0.vz[1], -0.2, 1e-12);
+  EXPECT_EQ(s0.header.crossed, 0);
+  EXPECT_EQ(s1.header.crossed, 3);  // grain 2 through, grain 3 re-inserted, grain 4 gone
+  EXPECT_EQ(s2.header.crossed, 1);  // grain 1 through
+  EXPECT_NEAR(s2.header.time, 3000 * 1e-5, 1e-15);
+
+  write_dump(dump, true);
+  Process bad({"import-dump", dump, "--dim", "3", "--R", "3e-3", "--H", "0.02", "--to", p.listen,
+               "--connect-timeout", "0.5"},
+              p.path("bad.log"));
+  EXPECT_EQ(bad.wait(60), 1);
+  EXPECT_NE(bad.output().find("dump.txt:24: z 'oops' is not a finite number"), std::string::npos) << bad.output();
+}
+
+TEST(Pipeline, RemoteBindNeedsCurveKeys) {
+  Place p("curve");
+  Process open_bind({"collect", "--listen", "tcp://0.0.0.0:0", "--no-record"}, p.path("c1.log"));
+  EXPECT_EQ(open_bind.wait(20), 1);
+  EXPECT_NE(open_bind.output().find("needs CURVE keys"), std::string::npos) << open_bind.output();
+  Process keygen({"keygen", "--out", p.path("k")}, p.path("k.log"));
+  ASSERT_EQ(keygen.wait(20), 0) << keygen.output();
+  EXPECT_TRUE(fs::exists(p.path("k.key")) && fs::exists(p.path("k.pub")));
+  EXPECT_EQ(fs::status(p.path("k.key")).permissions() & fs::perms::others_read, fs::perms::none);
+
+  // with the key the collector binds every interface, and a sim holding its public key streams to it
+  zmq::context_t ctx;
+  const int port = 20000 + ::getpid() % 20000;
+  const std::string tcp = "tcp://0.0.0.0:" + std::to_string(port);
+  Process col({"collect", "--listen", tcp, "--fields", p.fields, "--requests", p.requests, "--record",
+               p.path("rec.h5"), "--curve-key", p.path("k.key"), "--set", "collect.status_seconds=0"},
+              p.path("c2.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  const std::string remote = "tcp://127.0.0.1:" + std::to_string(port);
+  auto args = sim_args(remote, "run-curve", 200, 4, 100, 0.02);
+  args.insert(args.end(), {"--set", "stream.server_key=" + p.path("k.pub")});
+  Process sim(args, p.path("sim.log"));
+  ASSERT_EQ(sim.wait(120), 0) << sim.output();
+  // without the key the handshake fails: the sim runs on without streaming
+  auto plain = sim_args(remote, "run-plain", 200, 4, 100, 0.01);
+  plain.insert(plain.end(), {"--set", "stream.connect_timeout=0.5"});
+  Process sim2(plain, p.path("sim2.log"));
+  ASSERT_EQ(sim2.wait(120), 0) << sim2.output();
+  EXPECT_NE(sim2.output().find("running without streaming"), std::string::npos) << sim2.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  EXPECT_TRUE(rec.run_end("run-curve").has_value());
+  EXPECT_FALSE(rec.has_run("run-plain"));
+}
+
+}  // namespace
+}  // namespace siloflow
