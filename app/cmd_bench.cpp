@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "siloflow/collector/bench.hpp"
 #include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/sim/bench.hpp"
 
@@ -29,8 +30,35 @@ Command add_bench(CLI::App& app) {
   app.add_option("--stream-to", *stream_to, "stream snapshots to this collector while timing (the cost of streaming)");
   app.add_option("--snapshot-every", b->snapshot_every, "with --stream-to: steps between snapshots")
       ->capture_default_str();
-  return [b, stream_to](Env& env) {
+  auto collector_bench = std::make_shared<collector::CollectorBenchSpec>();
+  auto collector_mode = std::make_shared<bool>(false);
+  app.add_flag("--collector", *collector_mode,
+               "time the collector instead (decode, bin, record; grains per second, one core)");
+  app.add_option("--snapshots", collector_bench->snapshots, "with --collector: snapshots per stage")
+      ->capture_default_str();
+  app.add_option("--compression", collector_bench->compression, "with --collector: deflate level of the recording")
+      ->capture_default_str();
+  app.add_option("--kernel", collector_bench->kernel, "with --collector: box, lucy or gaussian")->capture_default_str();
+  return [b, stream_to, collector_bench, collector_mode](Env& env) {
     spdlog::logger& log = env.log;
+    if (*collector_mode) {
+      collector_bench->dim = b->dim;
+      collector_bench->particles = b->particles;
+      const auto r = collector::run_collector_bench(*collector_bench);
+      nlohmann::json j{{"bench", "collector"},
+                       {"dim", b->dim},
+                       {"particles", b->particles},
+                       {"snapshots", collector_bench->snapshots},
+                       {"kernel", collector_bench->kernel},
+                       {"compression", collector_bench->compression},
+                       {"bins", r.bins},
+                       {"decode_grains_per_second", r.decode_grains_per_second},
+                       {"bin_grains_per_second", r.bin_grains_per_second},
+                       {"record_grains_per_second", r.record_grains_per_second},
+                       {"total_grains_per_second", r.total_grains_per_second}};
+      std::printf("%s\n", j.dump().c_str());
+      return 0;
+    }
     std::unique_ptr<proto::StreamSink> sink;
     if (!stream_to->empty()) {
       if (b->snapshot_every <= 0) throw std::invalid_argument("--stream-to needs --snapshot-every > 0");

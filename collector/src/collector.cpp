@@ -114,7 +114,9 @@ class Service {
         runs_.emplace(id, std::move(r));
       }
     }
-    recorder_ = std::make_unique<Recorder>(path);
+    RecordingOptions ro;
+    ro.compression = spec_.compression;
+    recorder_ = std::make_unique<Recorder>(path, ro);
   }
 
   void bad(const std::string& why) {
@@ -206,9 +208,9 @@ class Service {
           return &r;
         }
         if (m.kind == proto::Kind::snapshot) {
-          const proto::Snapshot s = proto::to_snapshot(m);  // throws for inconsistent arrays: nothing recorded
+          const proto::SnapshotRef s = proto::view_snapshot(m);  // throws for inconsistent arrays: nothing recorded
           if (recorder_) recorder_->write(m);
-          r.acc.add(m.seq, s.header, proto::arrays_of(s));
+          r.acc.add(m.seq, s.header, s.arrays);
           ++r.since_update;
           ++stats_.snapshots;
           stats_.grains_binned += static_cast<std::int64_t>(s.header.count);
@@ -300,6 +302,8 @@ void validate(const CollectorSpec& s) {
   if (s.listen.empty()) throw std::invalid_argument("--listen: must name an endpoint");
   if (s.fields.empty()) throw std::invalid_argument("--fields: must name an endpoint");
   if (s.requests.empty()) throw std::invalid_argument("--requests: must name an endpoint");
+  if (s.compression < 0 || s.compression > 9)
+    throw std::invalid_argument("collect.compression = " + std::to_string(s.compression) + ": must be in [0, 9]");
   if (s.batch < 1) throw std::invalid_argument("collect.batch = " + std::to_string(s.batch) + ": must be >= 1");
   if (s.exit_after_runs < 0) throw std::invalid_argument("--exit-after-runs: must be >= 0");
   if (s.exit_when_idle < 0) throw std::invalid_argument("--exit-when-idle: must be >= 0");

@@ -63,6 +63,7 @@ const std::vector<Row>& rows() {
       row("collect.fields", "-", "field updates are published here (PUB)", [](CollectorSpec& s) -> auto& { return s.fields; }),
       row("collect.requests", "-", "analyzers ask for the current fields here (late joiners), and send controls", [](CollectorSpec& s) -> auto& { return s.requests; }),
       row("collect.recording", "-", "HDF5 recording (appended to if it exists); empty = do not record", [](CollectorSpec& s) -> auto& { return s.recording; }),
+      row("collect.compression", "-", "deflate level 0-9 of the recorded grain arrays (0: none, fastest)", [](CollectorSpec& s) -> auto& { return s.compression; }),
       row("collect.curve_key", "-", "CURVE key file (siloflow keygen) to bind beyond this machine", [](CollectorSpec& s) -> auto& { return s.curve_key; }),
       row("collect.batch", "-", "messages taken between flushes of the recording and acknowledgements", [](CollectorSpec& s) -> auto& { return s.batch; }),
       row("collect.exit_after_runs", "-", "exit once this many runs have ended; 0 = run until stopped", [](CollectorSpec& s) -> auto& { return s.exit_after_runs; }),

@@ -494,11 +494,21 @@ bool same_silo(const proto::RunInfo& a, const proto::RunInfo& b, std::string& di
 
 bool disk_full(int e) { return e == ENOSPC || e == EFBIG || e == EDQUOT; }
 
-// "(disk full? File too large)", "(Input/output error)", "(cannot extend ...)".
+// What HDF5 said about a failure: " (disk full? File too large)",
+// " (Input/output error)", " (addr overflow, ...)", or "".
+std::string detail(const Hdf5Error& e) {
+  const Cause& c = e.cause();
+  if (c.errnum != 0) return std::string(" (") + (disk_full(c.errnum) ? "disk full? " : "") + c.text + ")";
+  return c.text.empty() ? "" : " (" + c.text + ")";
+}
+
+// The cause of a failure for "write failed (...)": the system's error when
+// there is one, else what failed.
 std::string reason(const std::exception& e) {
   if (const auto* h = dynamic_cast<const Hdf5Error*>(&e)) {
     const Cause& c = h->cause();
-    if (c.errnum != 0) return std::string("(") + (disk_full(c.errnum) ? "disk full? " : "") + c.text + ")";
+    if (c.errnum != 0) return detail(*h).substr(1);
+    return "(" + std::string(e.what()) + (c.text.empty() ? "" : ": " + c.text) + ")";
   }
   return std::string("(") + e.what() + ")";
 }
@@ -661,6 +671,16 @@ struct Recorder::Impl {
 
   // --- opening ---------------------------------------------------------------
 
+  // One writer per file: a lock of the open file description (released when
+  // the process dies), ignored where the system has no such locks.
+  void lock() {
+    struct flock lk {};
+    lk.l_type = F_WRLCK;
+    lk.l_whence = SEEK_SET;
+    if (::fcntl(fd, F_OFD_SETLK, &lk) != 0 && errno != EINVAL)
+      throw std::runtime_error("another Recorder is writing this file");
+  }
+
   void open() {
     struct stat st {};
     const bool existed = ::stat(path.c_str(), &st) == 0;
@@ -668,11 +688,7 @@ struct Recorder::Impl {
     if (fd < 0)
       throw std::runtime_error(std::string(existed ? "cannot open the file for writing (" : "cannot create the file (") +
                                std::strerror(errno) + ")");
-    struct flock lock {};
-    lock.l_type = F_WRLCK;
-    lock.l_whence = SEEK_SET;
-    if (::fcntl(fd, F_OFD_SETLK, &lock) != 0 && errno != EINVAL)
-      throw std::runtime_error("another Recorder is writing this file");
+    lock();
     if (::fstat(fd, &st) != 0) throw std::runtime_error(std::string("cannot stat the file (") + std::strerror(errno) + ")");
     if (st.st_size == 0)
       create();
@@ -680,16 +696,35 @@ struct Recorder::Impl {
       resume(static_cast<std::uint64_t>(st.st_size));
   }
 
+  // The new file is built under a temporary name and renamed over the empty
+  // file at `path`, so a kill while creating leaves no half-made recording.
   void create() {
+    const std::string tmp = path + ".creating";
+    try {
+      const Hid fapl = writer_fapl(false);
+      Hid f = own(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose, "cannot create the file");
+      write_attribute<std::int64_t>(f.get(), "siloflow_recording_version", kRecordingVersion);
+      write_text_attribute(f.get(), "description",
+                           "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
+      {
+        const Hid gcpl = group_cpl(128, true);
+        const Hid runs_group =
+            own(H5Gcreate2(f.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create /runs");
+      }
+      check(f.close(), "cannot create the file");
+      if (::rename(tmp.c_str(), path.c_str()) != 0)
+        throw Hdf5Error("cannot create the file", Cause{errno, std::strerror(errno)});
+    } catch (...) {
+      ::unlink(tmp.c_str());
+      throw;
+    }
+    // the lock moves to the new file
+    const int locked = ::open(path.c_str(), O_RDWR | O_CLOEXEC);
+    if (locked < 0) throw Hdf5Error("cannot open the file for writing", Cause{errno, std::strerror(errno)});
+    ::close(std::exchange(fd, locked));
+    lock();
     const Hid fapl = writer_fapl(false);
-    file = own(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose, "cannot create the file");
-    write_attribute<std::int64_t>(file.get(), "siloflow_recording_version", kRecordingVersion);
-    write_text_attribute(file.get(), "description",
-                         "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
-    const Hid gcpl = group_cpl(128, true);
-    const Hid runs_group =
-        own(H5Gcreate2(file.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create /runs");
-    check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush the file");
+    file = own(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()), H5Fclose, "cannot open the file for writing");
     check(H5Fstart_swmr_write(file.get()), "cannot start SWMR writing");
   }
 
@@ -710,6 +745,10 @@ struct Recorder::Impl {
                                  ")");
     const Hid fapl = writer_fapl(true);
     file = own(H5Fopen(path.c_str(), H5F_ACC_RDWR, fapl.get()), H5Fclose, "cannot open the file for writing");
+    // A killed SWMR writer may have written metadata past the end of
+    // allocation its superblock records: move that end to the end of the file
+    // before anything is allocated (what h5clear --increment does).
+    check(H5Fincrement_filesize(file.get(), 0), "cannot set the end of allocation");
     const Hid all = open_group(file.get(), "runs");
     for (const RecordedRun& rec : recorded) {
       auto r = std::make_unique<RunState>();
@@ -1058,7 +1097,7 @@ Recorder::Recorder(std::string path, RecordingOptions options) : impl_(std::make
     throw std::runtime_error(e.what());
   } catch (const Hdf5Error& e) {
     impl_->release();
-    throw std::runtime_error(impl_->prefix() + e.what() + " " + reason(e));
+    throw std::runtime_error(impl_->prefix() + e.what() + detail(e));
   } catch (const std::runtime_error& e) {
     impl_->release();
     throw std::runtime_error(impl_->prefix() + e.what());

@@ -195,6 +195,44 @@ Snapshot to_snapshot(const MessageView& m) {
   return s;
 }
 
+SnapshotRef view_snapshot(const MessageView& m) {
+  if (m.kind != Kind::snapshot) throw std::invalid_argument("view_snapshot: a " + std::string(kind_name(m.kind)) + " message");
+  SnapshotRef r;
+  r.header = parse_snapshot_body(m.body);
+  const std::uint64_t n = r.header.count;
+  auto direct = [&](const char* name, bool required, std::span<const double>& out) {
+    const ArrayView* a = m.array(name);
+    if (!a) {
+      if (required) throw std::invalid_argument(std::string("snapshot: array ") + name + " missing");
+      return true;
+    }
+    if (a->width != 1 || a->count != n)
+      throw std::invalid_argument(std::string("snapshot: array ") + name + " has " + std::to_string(a->count) + " x " +
+                                  std::to_string(a->width) + " elements, the header says " + std::to_string(n));
+    if (a->dtype != DType::f64 || reinterpret_cast<std::uintptr_t>(a->data) % alignof(double) != 0) return false;
+    out = a->as<double>();
+    return true;
+  };
+  const ArrayView* id = m.array("id");
+  if (!id) throw std::invalid_argument("snapshot: array id missing");
+  if (id->dtype != DType::i64 || id->width != 1 || id->count != n)
+    throw std::invalid_argument("snapshot: array id must be " + std::to_string(n) + " x i64");
+  bool ok = reinterpret_cast<std::uintptr_t>(id->data) % alignof(std::int64_t) == 0;
+  if (ok) r.arrays.id = id->as<std::int64_t>();
+  ok = direct("x", true, r.arrays.x) && ok;
+  ok = direct("y", true, r.arrays.y) && ok;
+  ok = direct("z", true, r.arrays.z) && ok;
+  ok = direct("vx", true, r.arrays.vx) && ok;
+  ok = direct("vy", true, r.arrays.vy) && ok;
+  ok = direct("vz", true, r.arrays.vz) && ok;
+  ok = direct("radius", false, r.arrays.radius) && ok;
+  if (!ok) {  // f32 or unaligned: convert
+    r.owned = to_snapshot(m);
+    r.arrays = arrays_of(r.owned);
+  }
+  return r;
+}
+
 MessageView body_message(Kind k, std::string run_id, std::string_view body) {
   MessageView m;
   m.kind = k;

@@ -38,6 +38,7 @@ struct CollectorSpec {
   std::string fields = "tcp://127.0.0.1:5871";
   std::string requests = "tcp://127.0.0.1:5872";
   std::string recording = "siloflow-recording.h5";  // empty: do not record
+  int compression = 1;            // deflate level of the recorded grain arrays (0: none, fastest)
   std::string curve_key;          // key file (siloflow keygen) for endpoints beyond this machine
   BinningSpec binning;
   int batch = 64;                 // messages taken between flushes and acks

@@ -112,6 +112,16 @@ MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const 
 // std::invalid_argument naming the array that is missing or has a wrong length.
 Snapshot to_snapshot(const MessageView& m);
 
+// A decoded snapshot message without copying: the arrays are views into the
+// received frames when they are f64 and aligned, else (f32, or unaligned
+// frames) into converted copies held in `owned`. Validated like to_snapshot.
+struct SnapshotRef {
+  SnapshotHeader header;
+  SnapshotArrays arrays;
+  Snapshot owned;
+};
+SnapshotRef view_snapshot(const MessageView& m);
+
 // A message with a body and no arrays (run_start, heartbeat, run_end, ack, ...).
 MessageView body_message(Kind k, std::string run_id, std::string_view body);
 
