@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "text_file.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
 #include "siloflow/proto/zmq_io.hpp"
@@ -20,13 +21,6 @@ struct CollectOptions {
   bool list_keys = false;
 };
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("--config " + path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 }  // namespace
 
@@ -58,7 +52,7 @@ Command add_collect(CLI::App& app) {
       return 0;
     }
     collector::CollectorSpec spec = o->spec;
-    if (!o->config.empty()) collector::apply_toml(spec, slurp(o->config), o->config);
+    if (!o->config.empty()) collector::apply_toml(spec, read_text_file(o->config), o->config);
     for (const auto& a : o->sets) collector::apply_override(spec, a);
     if (o->no_record) spec.recording.clear();
     const auto st = collector::run_collector(env.zmq, spec, env.log, env.stop);

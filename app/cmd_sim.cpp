@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "commands.hpp"
+#include "text_file.hpp"
 #include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/spec.hpp"
@@ -23,13 +24,6 @@ struct SimOptions {
   bool print_config = false;
 };
 
-std::string read_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("--config " + path + ": cannot open the file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 }  // namespace
 
@@ -69,7 +63,7 @@ Command add_sim(CLI::App& app) {
     }
     sim::SimSpec spec;
     if (!o->preset.empty() || o->config.empty()) spec = sim::spec_from_preset(o->preset.empty() ? "quick-2d" : o->preset);
-    if (!o->config.empty()) sim::apply_toml(spec, read_file(o->config), o->config);
+    if (!o->config.empty()) sim::apply_toml(spec, read_text_file(o->config), o->config);
     for (const auto& s : o->sets) sim::apply_override(spec, s);
     sim::validate(spec);
     if (o->print_config) {

@@ -8,7 +8,7 @@ namespace siloflow::collector {
 namespace {
 [[noreturn]] void bad(const char* key, double v, const char* rule) {
   std::ostringstream s;
-  s << "collect." << key << " = " << v << ": " << rule;
+  s << "binning." << key << " = " << v << ": " << rule;
   throw std::invalid_argument(s.str());
 }
 }  // namespace
@@ -21,7 +21,7 @@ void validate(const BinningSpec& s) {
   if (!std::isfinite(s.z_min_d)) bad("z_min_d", s.z_min_d, "must be finite");
   if (!(s.z_max_d == 0 || s.z_max_d > s.z_min_d)) bad("z_max_d", s.z_max_d, "must be 0 (auto) or above z_min_d");
   if (s.kernel != "box" && s.kernel != "lucy" && s.kernel != "gaussian")
-    throw std::invalid_argument("collect.kernel = " + s.kernel + ": must be one of box, lucy, gaussian");
+    throw std::invalid_argument("binning.kernel = " + s.kernel + ": must be one of box, lucy, gaussian");
   if (!(s.kernel_width_d > 0 && s.kernel_width_d <= 20)) bad("kernel_width_d", s.kernel_width_d, "must be in (0, 20]");
   if (s.batches < 2 || s.batches > 1024) bad("batches", s.batches, "must be in [2, 1024]");
   if (!std::isfinite(s.transient_time)) bad("transient_time", s.transient_time, "must be finite (< 0 = automatic)");

@@ -191,7 +191,11 @@ Decoded decode(std::span<const Frame> frames) {
     m.arrays.push_back(std::move(a));
   }
   const std::uint64_t want = get<std::uint64_t>(p + kOffChecksum);
+#ifndef SILOFLOW_FUZZING  // the fuzzer build skips the checksum so mutations reach the body parsers
   if (checksum(h, frames.subspan(1)) != want) return fail("checksum mismatch: the message was corrupted");
+#else
+  (void)want;
+#endif
   r.ok = true;
   return r;
 }

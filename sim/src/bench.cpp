@@ -4,6 +4,8 @@
 
 #include <spdlog/logger.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -118,7 +120,8 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   // streaming while timed: run_start first (untimed), then a snapshot every snapshot_every steps
   std::unique_ptr<proto::RunStream> stream;
   if (sink && b.snapshot_every > 0) {
-    stream = std::make_unique<proto::RunStream>(*sink, "bench-" + std::to_string(b.dim) + "d-" + std::to_string(b.particles));
+    stream = std::make_unique<proto::RunStream>(
+        *sink, "bench-" + std::to_string(b.dim) + "d-" + std::to_string(b.particles) + "-" + std::to_string(::getpid()));
     stream->start(run_info(stiff, stream->run_id(), static_cast<std::int64_t>(sim->particles().size())));
   }
   std::int64_t snaps = 0;

@@ -21,7 +21,7 @@ struct BinningSpec {
   int field_every = 10;          // publish the fields every this many snapshots of a run
 };
 
-// Throws std::invalid_argument "collect.<key> = value: must be ..." for bad values.
+// Throws std::invalid_argument "binning.<key> = value: must be ..." for bad values.
 void validate(const BinningSpec& s);
 
 }  // namespace siloflow::collector
