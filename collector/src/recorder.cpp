@@ -12,11 +12,12 @@
 //   flushed, then linked into their parent, which is one small in-place write of
 //   the parent's object header (groups are created with room for their links),
 //   and SWMR writing starts again.
-// - A snapshot's grain rows are written by write(); its per-snapshot entries
-//   wait in memory for flush(), which writes them, flushes the file, then writes
-//   `seq` and flushes again. So a stored seq entry means its snapshot is whole
-//   on disk; seq's fill value (2^64 - 1) marks entries not stored. Readers count
-//   a run's snapshots from seq and ignore whatever lies past them.
+// - A snapshot's grain rows go to the file when their chunk fills or at the
+//   next flush() (see GrainState); its per-snapshot entries wait in memory for
+//   flush(), which writes them and the partial chunks, flushes the file, then
+//   writes `seq` and flushes again. So a stored seq entry means its snapshot is
+//   whole on disk; seq's fill value (2^64 - 1) marks entries not stored.
+//   Readers count a run's snapshots from seq and ignore whatever lies past.
 // - HDF5's own file locks are off (a reader's lock, h5py's included, would stop
 //   the reopen); instead an open-file-description lock (F_OFD_SETLK) on the file
 //   keeps a second Recorder out. The kernel drops it when the process dies.
@@ -24,9 +25,11 @@
 // Reopening (also after a kill): the status flags a killed writer leaves are
 // cleared with the file access property "clear_status_flags" (what h5clear -s
 // sets; it is registered on the file access class, so H5Pset reaches it from
-// the public API), a file shorter than its end of allocation is extended to it
-// (what h5clear --increment does), and the datasets are cut back to what the
-// reader counts as recorded, so appending continues exactly after it.
+// the public API), a file shorter than its end of allocation is extended to it,
+// and the end of allocation is moved to the end of the file (a killed SWMR
+// writer's superblock can lag behind metadata it wrote: what h5clear
+// --increment does), and the datasets are cut back to what the reader counts
+// as recorded, so appending continues exactly after it.
 #include <fcntl.h>
 #include <hdf5.h>
 #include <sys/stat.h>
@@ -34,8 +37,10 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <functional>
@@ -50,6 +55,9 @@ namespace siloflow::collector {
 namespace {
 
 constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::max();
+
+// Partial chunks are written as raw bytes in the stored (little-endian) types.
+static_assert(std::endian::native == std::endian::little, "the recorder writes raw little-endian chunks");
 
 // ---------------------------------------------------------------------------
 // HDF5 helpers (as in sim/src/state_io.cpp). Failures throw Hdf5Error, which
@@ -453,6 +461,28 @@ bool fits(const FieldsLayout& stored, const FieldsLayout& l) {
 
 // ---------------------------------------------------------------------------
 
+// One per-grain dataset and its last, partly filled chunk, kept in memory in
+// the stored representation. Full chunks are written through HDF5's filters
+// (H5Dwrite, compressed once); the partial chunk is written at each flush with
+// H5Dwrite_chunk, its filters marked as skipped in its chunk record, at the
+// same size every time, so HDF5 rewrites it in place. (HDF5's own "don't
+// filter partial edge chunks" option is not SIGKILL-safe under SWMR: a chunk
+// record can reach the disk compressed while the extent that makes it a full
+// chunk has not, and readers then take the compressed bytes for raw ones.)
+struct GrainState {
+  Hid set;
+  std::string name;                // in the run's group
+  std::uint64_t chunk_rows = 0;    // the dataset's chunk size, in elements
+  std::uint32_t skip_filters = 0;  // filter mask of a chunk written raw: every filter skipped
+  hid_t memory_type = -1;          // native type of the stored elements
+  std::size_t elem = 8;            // bytes per stored element
+  bool real = true;                // float (NaN padding for radius) or integer
+  std::vector<std::byte> chunk;    // the partial chunk
+  std::uint64_t base = 0;          // first row of the partial chunk (a multiple of the chunk size)
+  std::size_t filled = 0;          // rows in the partial chunk
+  bool dirty = false;              // rows added since it was last written
+};
+
 struct RunState {
   std::string run_id, link;
   proto::RunInfo info;
@@ -467,13 +497,13 @@ struct RunState {
   // open while in SWMR mode
   Hid group;
   std::array<Hid, kColumns> columns;
-  std::array<Hid, kGrains> grains;
-  Hid radius;
+  std::array<GrainState, kGrains> grains;
+  GrainState radius;
 
   std::uint64_t snapshots() const { return committed + pending.size(); }
   void close_handles() {
-    radius.close();
-    for (auto& h : grains) h.close();
+    radius.set.close();
+    for (auto& g : grains) g.set.close();
     for (auto& h : columns) h.close();
     group.close();
   }
@@ -565,8 +595,8 @@ struct Recorder::Impl {
       r->group = open_group(all.get(), r->link);
       if (!r->has_datasets) continue;
       for (std::size_t c = 0; c < kColumns; ++c) r->columns[c] = open_dataset(r->group.get(), kColumnSpecs[c].name, 8);
-      for (std::size_t g = 0; g < kGrains; ++g) r->grains[g] = open_dataset(r->group.get(), kGrainSpecs[g].name, 8);
-      if (r->has_radius) r->radius = open_dataset(r->group.get(), kRadiusSpec.name, 8);
+      for (std::size_t g = 0; g < kGrains; ++g) open_grains(*r, r->grains[g], kGrainSpecs[g].name);
+      if (r->has_radius) open_grains(*r, r->radius, kRadiusSpec.name);
     }
   }
 
@@ -574,18 +604,118 @@ struct Recorder::Impl {
     for (auto& r : runs) r->close_handles();
   }
 
+  // Opens a per-grain dataset; the first time, its partial chunk is set up
+  // (after a reopen: read back from the file) for `rows` rows.
+  void open_grains(const RunState& r, GrainState& g, const char* name) {
+    g.name = name;
+    g.set = open_dataset(r.group.get(), name, 8);
+    if (!g.chunk.empty()) return;
+    const Hid stored = own(H5Dget_type(g.set.get()), H5Tclose, std::string("cannot read the type of ") + name);
+    g.elem = H5Tget_size(stored.get());
+    g.real = H5Tget_class(stored.get()) == H5T_FLOAT;
+    g.memory_type = !g.real ? H5T_NATIVE_INT64 : g.elem == 4 ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE;
+    // the file's own chunk size and filters (it may have been made with other options)
+    const Hid dcpl = own(H5Dget_create_plist(g.set.get()), H5Pclose, std::string("cannot read the layout of ") + name);
+    hsize_t chunk = 0;
+    if (H5Pget_chunk(dcpl.get(), 1, &chunk) != 1 || chunk == 0)
+      throw std::runtime_error(std::string("dataset ") + name + " of run " + r.run_id + " is not chunked");
+    g.chunk_rows = chunk;
+    const int filters = H5Pget_nfilters(dcpl.get());
+    g.skip_filters = filters > 0 ? (1u << std::min(filters, 31)) - 1 : 0u;
+    g.chunk.assign(g.chunk_rows * g.elem, std::byte{0});
+    g.base = r.rows - r.rows % g.chunk_rows;
+    g.filled = static_cast<std::size_t>(r.rows - g.base);
+    g.dirty = false;
+    if (g.filled == 0) return;
+    const hsize_t first = g.base, n = g.filled;
+    const Hid file_space = own(H5Dget_space(g.set.get()), H5Sclose, std::string("cannot read the shape of ") + name);
+    check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &first, nullptr, &n, nullptr),
+          std::string("cannot select in ") + name);
+    const Hid memory_space = own(H5Screate_simple(1, &n, nullptr), H5Sclose, "cannot make a dataspace");
+    check(H5Dread(g.set.get(), g.memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, g.chunk.data()),
+          std::string("cannot read back the last chunk of ") + name);
+  }
+
+  // Appends n rows from `src` (elements of type `t`; nullptr: NaN) to a
+  // per-grain dataset; full chunks go to the file.
+  void append_rows(GrainState& g, const void* src, proto::DType t, std::uint64_t n, const std::string& what) {
+    const auto* in = static_cast<const std::byte*>(src);
+    const std::size_t in_elem = src ? proto::dtype_size(t) : 0;
+    while (n > 0) {
+      const std::size_t take = static_cast<std::size_t>(std::min<std::uint64_t>(n, g.chunk_rows - g.filled));
+      std::byte* out = g.chunk.data() + g.filled * g.elem;
+      if (!src) {
+        for (std::size_t i = 0; i < take; ++i) {
+          if (g.elem == 4) {
+            const float v = std::numeric_limits<float>::quiet_NaN();
+            std::memcpy(out + 4 * i, &v, 4);
+          } else {
+            const double v = std::numeric_limits<double>::quiet_NaN();
+            std::memcpy(out + 8 * i, &v, 8);
+          }
+        }
+      } else if (in_elem == g.elem) {
+        std::memcpy(out, in, take * g.elem);  // same type (ids are i64 on both sides)
+      } else if (g.elem == 8) {               // f32 into an f64 dataset
+        for (std::size_t i = 0; i < take; ++i) {
+          float f;
+          std::memcpy(&f, in + 4 * i, 4);
+          const double d = f;
+          std::memcpy(out + 8 * i, &d, 8);
+        }
+      } else {  // f64 into an f32 dataset
+        for (std::size_t i = 0; i < take; ++i) {
+          double d;
+          std::memcpy(&d, in + 8 * i, 8);
+          const float f = static_cast<float>(d);
+          std::memcpy(out + 4 * i, &f, 4);
+        }
+      }
+      if (src) in += take * in_elem;
+      g.filled += take;
+      g.dirty = true;
+      n -= take;
+      if (g.filled == g.chunk_rows) {  // full: written once, through the filters
+        const hsize_t first = g.base, count = g.chunk_rows, size = g.base + g.chunk_rows;
+        check(H5Dset_extent(g.set.get(), &size), "cannot extend dataset " + what);
+        const Hid file_space = own(H5Dget_space(g.set.get()), H5Sclose, "cannot read the shape of " + what);
+        check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &first, nullptr, &count, nullptr),
+              "cannot select in " + what);
+        const Hid memory_space = own(H5Screate_simple(1, &count, nullptr), H5Sclose, "cannot make a dataspace");
+        check(H5Dwrite(g.set.get(), g.memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, g.chunk.data()),
+              "cannot write dataset " + what);
+        g.base += g.chunk_rows;
+        g.filled = 0;
+        g.dirty = false;
+        std::fill(g.chunk.begin(), g.chunk.end(), std::byte{0});
+      }
+    }
+  }
+
+  // Writes the partial chunk as it is (unfiltered, in place).
+  void store_partial(const RunState& r, GrainState& g) {
+    if (!g.dirty || g.filled == 0) return;
+    const std::string what = r.link + "/" + g.name;
+    const hsize_t size = g.base + g.filled, offset = g.base;
+    check(H5Dset_extent(g.set.get(), &size), "cannot extend dataset " + what);
+    check(H5Dwrite_chunk(g.set.get(), H5P_DEFAULT, g.skip_filters, &offset, g.chunk.size(), g.chunk.data()),
+          "cannot write dataset " + what);
+    // HDF5 1.10 remembers the chunk with the wrong filter mask in the open
+    // dataset: reads through it (a RecordingReader in this process shares it)
+    // would try to decompress the raw chunk. A fresh handle reads the record.
+    g.set.close();
+    g.set = open_dataset(r.group.get(), g.name, g.elem);
+    g.dirty = false;
+  }
+
   // An unlinked, extendible, chunked dataset of `length` elements.
-  Hid create_extendible(hid_t f, hid_t file_type, hsize_t length, hsize_t chunk, const void* fill_double,
+  Hid create_extendible(hid_t f, hid_t file_type, hsize_t length, hsize_t chunk, bool filtered, const void* fill_double,
                         const std::uint64_t* fill_u64, const std::string& what) const {
     const hsize_t unlimited = H5S_UNLIMITED;
     const Hid space = own(H5Screate_simple(1, &length, &unlimited), H5Sclose, "cannot make the dataspace of " + what);
     const Hid dcpl = own(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot make a dataset creation property list");
     check(H5Pset_chunk(dcpl.get(), 1, &chunk), "cannot set the chunk size of " + what);
-    if (opt.compression > 0) {
-      // The last, partly filled chunk of a dataset is stored unfiltered, so
-      // each flush rewrites it in place; it is compressed once, when full.
-      check(H5Pset_chunk_opts(dcpl.get(), H5D_CHUNK_DONT_FILTER_PARTIAL_CHUNKS),
-            "cannot set the chunk options of " + what);
+    if (filtered && opt.compression > 0) {
       if (opt.shuffle) check(H5Pset_shuffle(dcpl.get()), "cannot set the shuffle filter of " + what);
       check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(std::min(opt.compression, 9))),
             "cannot set the deflate filter of " + what);
@@ -626,6 +756,11 @@ struct Recorder::Impl {
 
   // Stores the pending per-snapshot entries: all but seq, flush, then seq, flush.
   void commit_pending() {
+    for (auto& r : runs) {
+      if (!r->has_datasets) continue;
+      for (auto& g : r->grains) store_partial(*r, g);
+      if (r->has_radius) store_partial(*r, r->radius);
+    }
     bool any = false;
     for (auto& r : runs) {
       if (r->pending.empty()) continue;
@@ -823,21 +958,22 @@ struct Recorder::Impl {
     if (columns) {
       for (const auto& c : kColumnSpecs) {
         const bool is_seq = std::string_view(c.name) == "seq";
-        Hid set = create_extendible(f, c.file_type(), 0, opt.snapshot_chunk, nullptr, is_seq ? &kUncommittedSeq : nullptr,
+        Hid set = create_extendible(f, c.file_type(), 0, opt.snapshot_chunk, false, nullptr,
+                                    is_seq ? &kUncommittedSeq : nullptr,
                                     "dataset " + r.link + "/" + c.name);
         describe(set.get(), c.units, c.description);
         made.emplace_back(c.name, std::move(set));
       }
       for (std::size_t k = 0; k < kGrains; ++k) {
         const auto& s = kGrainSpecs[k];
-        Hid set = create_extendible(f, k == kId ? H5T_STD_I64LE : grain_type, 0, opt.chunk, nullptr, nullptr,
+        Hid set = create_extendible(f, k == kId ? H5T_STD_I64LE : grain_type, 0, opt.chunk, true, nullptr, nullptr,
                                     "dataset " + r.link + "/" + s.name);
         describe(set.get(), s.units, s.description);
         made.emplace_back(s.name, std::move(set));
       }
     }
     if (radius_type >= 0) {
-      Hid set = create_extendible(f, radius_type, r.rows, opt.chunk, &nan, nullptr, "dataset " + r.link + "/radius");
+      Hid set = create_extendible(f, radius_type, r.rows, opt.chunk, true, &nan, nullptr, "dataset " + r.link + "/radius");
       describe(set.get(), kRadiusSpec.units, kRadiusSpec.description);
       made.emplace_back(kRadiusSpec.name, std::move(set));
     }
@@ -972,9 +1108,6 @@ struct Recorder::Impl {
   static hid_t file_type_of(const proto::ArrayView& a) {
     return a.dtype == proto::DType::f32 ? H5T_IEEE_F32LE : H5T_IEEE_F64LE;
   }
-  static hid_t memory_type_of(const proto::ArrayView& a) {
-    return a.dtype == proto::DType::f32 ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE;
-  }
 
   void on_snapshot(const proto::MessageView& m) {
     const std::string where = prefix() + "snapshot seq " + std::to_string(m.seq) + " of run " + m.run_id;
@@ -1006,14 +1139,10 @@ struct Recorder::Impl {
         });
       }
       for (std::size_t k = 0; k < kGrains; ++k)
-        append(r->grains[k].get(), r->rows, n, k == kId ? H5T_NATIVE_INT64 : memory_type_of(*arrays[k]),
-               arrays[k]->data, r->link + "/" + kGrainSpecs[k].name);
-      if (r->has_radius) {
-        if (radius)
-          append(r->radius.get(), r->rows, n, memory_type_of(*radius), radius->data, r->link + "/radius");
-        else
-          append(r->radius.get(), r->rows + n, 0, H5T_NATIVE_DOUBLE, nullptr, r->link + "/radius");  // NaN rows
-      }
+        append_rows(r->grains[k], arrays[k]->data, arrays[k]->dtype, n, r->link + "/" + kGrainSpecs[k].name);
+      if (r->has_radius)  // NaN rows for a snapshot sent without radii
+        append_rows(r->radius, radius ? radius->data : nullptr, radius ? radius->dtype : proto::DType::f64, n,
+                    r->link + "/radius");
     } catch (const std::invalid_argument&) {
       throw;
     } catch (const std::exception& e) {
@@ -1107,7 +1236,8 @@ Recorder::Recorder(std::string path, RecordingOptions options) : impl_(std::make
 Recorder::~Recorder() {
   try {
     close();
-  } catch (...) {
+  } catch (const std::exception& e) {  // a destructor cannot throw: say it at least
+    std::fprintf(stderr, "siloflow: %s\n", e.what());
     const QuietHdf5 quiet;
     impl_->release();
   }

@@ -227,6 +227,11 @@ void Simulation::exit_and_reinsert() {
     refresh_inverses();
     return;
   }
+  // Only grains near or above the top can touch a new grain (placed at least r_max
+  // above it): gather them once, and add each grain placed here.
+  std::vector<std::size_t> near;
+  for (std::size_t j = 0; j < n; ++j)
+    if (p_.z[j] >= top - 2.0 * r_max) near.push_back(j);
   for (std::size_t i = 0; i < n; ++i) {
     if (p_.z[i] >= z_exit_) continue;
     ++counters_.left;
@@ -246,7 +251,8 @@ void Simulation::exit_and_reinsert() {
         yc = rr * std::sin(ph);
       }
       bool free = true;
-      for (std::size_t j = 0; j < n && free; ++j) {
+      for (std::size_t k = 0; k < near.size() && free; ++k) {
+        const std::size_t j = near[k];
         if (j == i || std::fabs(p_.z[j] - zc) > r + r_max) continue;
         const double dx = p_.x[j] - xc, dy = p_.y[j] - yc, dz = p_.z[j] - zc;
         const double c = r + p_.radius[j];
@@ -255,6 +261,7 @@ void Simulation::exit_and_reinsert() {
       if (free) {
         p_.x[i] = xc; p_.y[i] = yc; p_.z[i] = zc;
         placed = true;
+        near.push_back(i);
       }
     }
     if (!placed) {
