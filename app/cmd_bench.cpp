@@ -54,6 +54,8 @@ Command add_bench(CLI::App& app) {
                        {"bins", r.bins},
                        {"decode_grains_per_second", r.decode_grains_per_second},
                        {"bin_grains_per_second", r.bin_grains_per_second},
+                       {"bins_default_region", r.bins_default},
+                       {"bin_default_region_grains_per_second", r.bin_default_grains_per_second},
                        {"record_grains_per_second", r.record_grains_per_second},
                        {"total_grains_per_second", r.total_grains_per_second}};
       std::printf("%s\n", j.dump().c_str());

@@ -25,7 +25,9 @@ CollectorBenchResult run_collector_bench(const CollectorBenchSpec& b) {
   info.dim = b.dim;
   info.d = d;
   info.aperture_radius = (b.dim == 3 ? 3 : 5) * d;
-  info.silo_radius = (b.dim == 3 ? 10 : 50) * d;
+  // the silo grows with N like the sim benchmark's (bench.hpp of sim)
+  info.silo_radius = b.dim == 3 ? 10 * d * std::cbrt(static_cast<double>(b.particles) / 20000.0)
+                                : 50 * d * std::sqrt(static_cast<double>(b.particles) / 10000.0);
   info.snapshot_interval = 0.01;
   const double H = info.silo_radius, n = static_cast<double>(b.particles);
   // packed column height: N v_grain / (phi A)
@@ -86,11 +88,24 @@ CollectorBenchResult run_collector_bench(const CollectorBenchSpec& b) {
   }
   r.bin_grains_per_second = grains / seconds(t0);
 
+  // bin, with the default region (z up to max(4 R, 10 d)): most of a tall packing is outside
+  BinningSpec def = spec;
+  def.z_max_d = 0;
+  RunAccumulator acc2(def, info);
+  r.bins_default = static_cast<std::int64_t>(acc2.fields().bins());
+  t0 = Clock::now();
+  for (int k = 0; k < b.snapshots; ++k) {
+    s.header.discharge_time = 0.01 * (k + 1);
+    acc2.add(static_cast<std::uint64_t>(k + 1), s.header, proto::arrays_of(s));
+  }
+  r.bin_default_grains_per_second = grains / seconds(t0);
+
   // record
   const std::string path = (std::filesystem::path(b.dir) / ("siloflow-bench-" + std::to_string(::getpid()) + ".h5")).string();
   {
     RecordingOptions ro;
     ro.compression = b.compression;
+    ro.chunk = 0;  // as the collector
     Recorder rec(path, ro);
     const std::string start = proto::run_info_json(info);
     proto::MessageView ms = proto::body_message(proto::Kind::run_start, "bench", start);

@@ -116,6 +116,7 @@ class Service {
     }
     RecordingOptions ro;
     ro.compression = spec_.compression;
+    ro.chunk = 0;  // a chunk per snapshot
     recorder_ = std::make_unique<Recorder>(path, ro);
   }
 

@@ -951,7 +951,16 @@ struct Recorder::Impl {
     link(g.get(), all.get(), r.link);
   }
 
-  void build_datasets(hid_t f, const RunState& r, hid_t grain_type, hid_t radius_type, bool columns) {
+  // Grain chunk size: the option, or (0) the first snapshot's grain count, so that
+  // every snapshot of a run with a steady count fills whole chunks and is
+  // compressed at once (no partial chunk, no dead uncompressed copy).
+  std::uint64_t grain_chunk(std::uint64_t first_count) const {
+    if (opt.chunk > 0) return opt.chunk;
+    return std::clamp<std::uint64_t>(first_count, 1024, std::uint64_t{1} << 20);
+  }
+
+  void build_datasets(hid_t f, const RunState& r, hid_t grain_type, hid_t radius_type, bool columns,
+                      std::uint64_t chunk) {
     const Hid g = open_group(f, "runs/" + r.link);
     std::vector<std::pair<std::string, Hid>> made;
     const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -966,14 +975,14 @@ struct Recorder::Impl {
       }
       for (std::size_t k = 0; k < kGrains; ++k) {
         const auto& s = kGrainSpecs[k];
-        Hid set = create_extendible(f, k == kId ? H5T_STD_I64LE : grain_type, 0, opt.chunk, true, nullptr, nullptr,
+        Hid set = create_extendible(f, k == kId ? H5T_STD_I64LE : grain_type, 0, chunk, true, nullptr, nullptr,
                                     "dataset " + r.link + "/" + s.name);
         describe(set.get(), s.units, s.description);
         made.emplace_back(s.name, std::move(set));
       }
     }
     if (radius_type >= 0) {
-      Hid set = create_extendible(f, radius_type, r.rows, opt.chunk, true, &nan, nullptr, "dataset " + r.link + "/radius");
+      Hid set = create_extendible(f, radius_type, r.rows, chunk, true, &nan, nullptr, "dataset " + r.link + "/radius");
       describe(set.get(), kRadiusSpec.units, kRadiusSpec.description);
       made.emplace_back(kRadiusSpec.name, std::move(set));
     }
@@ -1133,7 +1142,7 @@ struct Recorder::Impl {
         const bool columns = !r->has_datasets;
         const hid_t radius_type = radius && !r->has_radius ? file_type_of(*radius) : -1;
         restructure([&](hid_t f) {
-          build_datasets(f, *r, file_type_of(*arrays[kX]), radius_type, columns);
+          build_datasets(f, *r, file_type_of(*arrays[kX]), radius_type, columns, grain_chunk(n));
           r->has_datasets = true;
           r->has_radius = r->has_radius || radius;
         });
@@ -1216,8 +1225,7 @@ struct Recorder::Impl {
 Recorder::Recorder(std::string path, RecordingOptions options) : impl_(std::make_unique<Impl>()) {
   impl_->path = std::move(path);
   impl_->opt = options;
-  if (impl_->opt.chunk == 0 || impl_->opt.snapshot_chunk == 0)
-    throw std::invalid_argument(impl_->prefix() + "chunk sizes must be > 0");
+  if (impl_->opt.snapshot_chunk == 0) throw std::invalid_argument(impl_->prefix() + "snapshot_chunk must be > 0");
   const QuietHdf5 quiet;
   try {
     impl_->open();
