@@ -127,6 +127,11 @@ TEST(Pipeline, TwoSimsInterleavedIntoOneCollectorStaySeparate) {
   const std::string rec_path = p.path("rec.h5");
   Process col(p.collect_args(rec_path), p.path("collect.log"));
   ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  // an analyzer following the field updates (subscribed long before the runs end)
+  zmq::socket_t sub(ctx, zmq::socket_type::sub);
+  sub.set(zmq::sockopt::linger, 0);
+  sub.set(zmq::sockopt::subscribe, "");
+  sub.connect(p.fields);
   Process a(sim_args(p.listen, "run-A", 300, 3, 100), p.path("a.log"));
   Process b(sim_args(p.listen, "run-B", 400, 5, 150), p.path("b.log"));
   ASSERT_EQ(a.wait(120), 0) << a.output();
@@ -135,6 +140,19 @@ TEST(Pipeline, TwoSimsInterleavedIntoOneCollectorStaySeparate) {
   const auto late = request_fields(ctx, p.requests, 10);
   ASSERT_TRUE(late.has_value());
   ASSERT_EQ(late->size(), 2u);
+  // the follower saw each run's updates, the last one saying the run ended
+  std::map<std::string, int> updates;
+  std::map<std::string, bool> ended;
+  proto::Received r;
+  while (proto::receive(sub, r, false, true)) {
+    ASSERT_TRUE(r.ok()) << r.decoded.error;
+    const auto u = collector::parse_field_update(r.message());
+    ++updates[u.fields.run_id];
+    ended[u.fields.run_id] = u.run_ended;
+  }
+  EXPECT_GE(updates["run-A"], 2);
+  EXPECT_GE(updates["run-B"], 2);
+  EXPECT_TRUE(ended["run-A"] && ended["run-B"]);
   col.signal(SIGTERM);
   ASSERT_EQ(col.wait(30), 0) << col.output();
 
