@@ -57,9 +57,9 @@ Command add_collect(CLI::App& app) {
     if (o->no_record) spec.recording.clear();
     const auto st = collector::run_collector(env.zmq, spec, env.log, env.stop);
     env.log.info("collector: {} messages, {} snapshots ({} grains binned), {} runs ({} ended), {} field updates, "
-                 "{} bad messages, {} out of order (sent again)",
+                 "{} bad messages, {} out of order (sent again), {} missing",
                  st.messages, st.snapshots, st.grains_binned, st.runs, st.runs_ended, st.field_updates,
-                 st.bad_messages, st.out_of_order);
+                 st.bad_messages, st.out_of_order, st.gaps);
     return 0;
   };
 }

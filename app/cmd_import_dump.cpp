@@ -47,6 +47,7 @@ Command add_import_dump(CLI::App& app) {
     o->dump.center = {o->center[0], o->center[1], o->center[2]};
     collector::DumpConverter conv(o->dump);
     o->stream.server_public_key = proto::resolve_public_key(o->server_key);
+    o->stream.stop = &env.stop;
     // read two frames ahead: the run_start needs the snapshot interval
     std::size_t file = 0;
     std::unique_ptr<collector::DumpReader> reader;
@@ -68,8 +69,10 @@ Command add_import_dump(CLI::App& app) {
     proto::RunStream rs(sink, o->run_id);
     rs.start(conv.run_info(o->run_id, static_cast<std::int64_t>(a.id.size()), interval));
     std::int64_t sent = 0;
+    proto::SnapshotHeader last{};
     auto emit = [&](collector::DumpFrame& f) {
       const proto::Snapshot s = conv.convert(std::move(f));
+      last = s.header;
       rs.snapshot(s.header, proto::arrays_of(s));
       ++sent;
       if (o->rate > 0) std::this_thread::sleep_for(std::chrono::duration<double>(1.0 / o->rate));
@@ -83,6 +86,11 @@ Command add_import_dump(CLI::App& app) {
     proto::RunEnd end;
     end.reason = env.stop.load() ? "interrupted" : "completed";
     end.snapshots = sent;
+    end.steps = last.step;
+    end.time = last.time;
+    end.discharge_time = last.discharge_time;
+    end.crossed = conv.crossed();
+    end.crossed_mass = conv.crossed_mass();
     rs.end(end);
     sink.flush();
     env.log.info("import-dump: {} frames from {} files streamed as run {}{}", sent, o->files.size(), o->run_id,

@@ -33,6 +33,7 @@ Command add_replay(CLI::App& app) {
     std::vector<std::string> ids = o->runs.empty() ? reader.run_ids() : o->runs;
     for (const auto& id : ids) (void)reader.run(id);  // unknown runs fail here, naming the known ones
     o->stream.server_public_key = proto::resolve_public_key(o->server_key);
+    o->stream.stop = &env.stop;
     proto::StreamSink sink(env.zmq, o->stream, env.log);
     std::uint64_t total = 0;
     for (const auto& id : ids) {

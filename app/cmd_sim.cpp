@@ -83,6 +83,7 @@ Command add_sim(CLI::App& app) {
       so.window = static_cast<int>(spec.stream.window);
       so.connect_timeout = spec.stream.connect_timeout;
       so.wait_limit = spec.stream.wait_limit;
+      so.stop = &env.stop;
       stream = std::make_unique<proto::StreamSink>(env.zmq, so, log);
       fanout.add(*stream);
       if (!spec.stream.monitor_endpoint.empty()) {
@@ -101,7 +102,6 @@ Command add_sim(CLI::App& app) {
       log.info("streamed {} snapshots ({} messages, {:.3g} MB){}{}", summary.snapshots, stream->messages(),
                stream->bytes() / 1e6, stream->resent() ? fmt::format(", {} sent again", stream->resent()) : "",
                stream->waits() ? fmt::format(", waited for the collector {} times", stream->waits()) : "");
-    if (monitor && monitor->dropped()) log.info("monitor publisher dropped {} messages", monitor->dropped());
     return summary.end_reason == "interrupted" ? 130 : 0;
   };
 }

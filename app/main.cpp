@@ -15,7 +15,12 @@
 
 namespace {
 std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop.store(true); }
+// The first SIGINT/SIGTERM asks for a clean stop (final outputs, recording
+// flushed); a second one kills at once.
+extern "C" void on_signal(int sig) {
+  g_stop.store(true);
+  std::signal(sig, SIG_DFL);
+}
 }  // namespace
 
 int main(int argc, char** argv) {

@@ -34,6 +34,7 @@ struct RunState {
   std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls)
   std::string end_reason;
   bool resend = false;  // a message arrived out of order in this batch
+  std::uint64_t asked_for = 0;  // the message that made us ask for a resend
 };
 
 class Service {
@@ -47,14 +48,15 @@ class Service {
       if (keys->secret_key.empty())
         throw std::invalid_argument("--curve-key " + spec.curve_key + ": holds no secret key (use the .key file)");
     }
-    for (auto* s : {&ingest_, &pub_, &req_}) s->set(zmq::sockopt::linger, 0);
+    for (auto* s : {&pub_, &req_}) s->set(zmq::sockopt::linger, 0);
+    ingest_.set(zmq::sockopt::linger, 2000);  // the last acks still go out when the collector exits
     ingest_.set(zmq::sockopt::router_mandatory, 0);
     pub_.set(zmq::sockopt::sndhwm, 100);
     if (!spec.recording.empty()) resume(spec.recording);
-    proto::bind_endpoint(ingest_, spec.listen, keys ? &*keys : nullptr, "--listen");
-    proto::bind_endpoint(pub_, spec.fields, keys ? &*keys : nullptr, "--fields");
-    proto::bind_endpoint(req_, spec.requests, keys ? &*keys : nullptr, "--requests");
-    log_.info("collector: snapshots on {}, fields on {}, requests on {}{}", spec.listen, spec.fields, spec.requests,
+    const auto in = proto::bind_endpoint(ingest_, spec.listen, keys ? &*keys : nullptr, "--listen");
+    const auto fi = proto::bind_endpoint(pub_, spec.fields, keys ? &*keys : nullptr, "--fields");
+    const auto rq = proto::bind_endpoint(req_, spec.requests, keys ? &*keys : nullptr, "--requests");
+    log_.info("collector: snapshots on {}, fields on {}, requests on {}{}", in, fi, rq,
               spec.recording.empty() ? ", not recording" : ", recording to " + spec.recording);
   }
 
@@ -110,7 +112,6 @@ class Service {
         log_.info("collector: resumed run {} from {}: {} snapshots, last sequence number {}{}", id, path,
                   rec.snapshots, r.last_seq, r.ended ? " (ended)" : "");
         stats_.runs++;
-        if (r.ended) stats_.runs_ended++;
         runs_.emplace(id, std::move(r));
       }
     }
@@ -128,6 +129,7 @@ class Service {
 
   void ingest_batch() {
     std::map<std::string, RunState*> touched;
+    unknown_this_batch_.clear();
     proto::Received msg;
     for (int k = 0; k < spec_.batch && proto::receive(ingest_, msg, true, true); ++k) {
       ++stats_.messages;
@@ -177,6 +179,7 @@ class Service {
         } else {
           log_.info("collector: run {} announced again (a restarted sim); continuing after sequence number {}",
                     m.run_id, it->second.last_seq);
+          it->second.ended = false;  // it goes on
         }
         RunState& r = it->second;
         if (!r.started && recorder_) recorder_->write(m);
@@ -190,7 +193,7 @@ class Service {
       case proto::Kind::snapshot:
       case proto::Kind::run_end: {
         if (it == runs_.end()) {
-          unknown_run(msg);
+          if (unknown_this_batch_.insert(m.run_id).second) unknown_run(msg);
           return nullptr;
         }
         RunState& r = it->second;
@@ -200,13 +203,28 @@ class Service {
           return &r;  // acknowledged again: it is on disk already
         }
         if (m.seq > r.last_seq + 1) {
-          // one was lost on the way (sent to a collector that died): ask for everything after the last recorded
-          ++stats_.out_of_order;
-          if (stats_.out_of_order <= 10 || stats_.out_of_order % 1000 == 0)
-            log_.warn("collector: run {}: sequence number {} came after {}; asking the sim to send again from {}",
-                      m.run_id, m.seq, r.last_seq, r.last_seq + 1);
-          r.resend = true;
-          return &r;
+          // a message is missing before this one: if the sim still holds it (it was lost on the way to a
+          // collector that died), ask for everything after the last recorded; if not (a new collector, a
+          // sim restarted from a checkpoint), record on and count the gap
+          std::int64_t retained = 0;
+          if (m.kind == proto::Kind::snapshot) retained = proto::parse_snapshot_body(m.body).retained_from;
+          // (a message sent again without the missing ones before it says the same, e.g. a run_end)
+          const bool resendable =
+              (retained <= 0 || static_cast<std::uint64_t>(retained) <= r.last_seq + 1) && r.asked_for != m.seq;
+          if (resendable) {
+            r.asked_for = m.seq;
+            ++stats_.out_of_order;
+            if (stats_.out_of_order <= 10 || stats_.out_of_order % 1000 == 0)
+              log_.warn("collector: run {}: sequence number {} came after {}; asking the sim to send again from {}",
+                        m.run_id, m.seq, r.last_seq, r.last_seq + 1);
+            r.resend = true;
+            return &r;
+          }
+          const std::uint64_t missing = m.seq - r.last_seq - 1;
+          stats_.gaps += static_cast<std::int64_t>(missing);
+          log_.warn("collector: run {}: sequence numbers {} to {} are not in this recording and the sim no longer "
+                    "has them (a new collector or recording, or a sim restarted from a checkpoint)",
+                    m.run_id, r.last_seq + 1, m.seq - 1);
         }
         if (m.kind == proto::Kind::snapshot) {
           const proto::SnapshotRef s = proto::view_snapshot(m);  // throws for inconsistent arrays: nothing recorded
@@ -283,9 +301,9 @@ class Service {
       log_.info("collector: {} {}: {} snapshots ({} used), W = {:.5g} +- {:.2g} kg/s", id,
                 r.ended ? "ended" : "running", f.snapshots_total, f.snapshots_used, f.W, f.W_err);
     }
-    if (stats_.bad_messages || stats_.out_of_order)
-      log_.warn("collector: {} bad messages dropped, {} out of order (sent again)", stats_.bad_messages,
-                stats_.out_of_order);
+    if (stats_.bad_messages || stats_.out_of_order || stats_.gaps)
+      log_.warn("collector: {} bad messages dropped, {} out of order (sent again), {} sequence numbers missing",
+                stats_.bad_messages, stats_.out_of_order, stats_.gaps);
   }
 
   CollectorSpec spec_;
@@ -293,6 +311,7 @@ class Service {
   zmq::socket_t ingest_, pub_, req_;
   std::unique_ptr<Recorder> recorder_;
   std::map<std::string, RunState> runs_;
+  std::set<std::string> unknown_this_batch_;
   CollectorStats stats_;
 };
 

@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <functional>
+#include <limits>
 #include <type_traits>
 #include <sstream>
 #include <stdexcept>
@@ -52,7 +53,12 @@ template <class Get> Row row(const char* name, const char* unit, const char* doc
   r.set = [get](CollectorSpec& s, const toml::node& n, const std::string& k) {
     if constexpr (std::is_same_v<T, std::string>) get(s) = as_string(n, k);
     else if constexpr (std::is_floating_point_v<T>) get(s) = as_float(n, k);
-    else get(s) = static_cast<T>(as_int(n, k));
+    else {
+      const std::int64_t v = as_int(n, k);
+      if (v < std::numeric_limits<T>::min() || v > std::numeric_limits<T>::max())
+        fail(k + " = " + std::to_string(v) + ": out of range");
+      get(s) = static_cast<T>(v);
+    }
   };
   return r;
 }

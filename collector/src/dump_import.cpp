@@ -72,6 +72,7 @@ bool DumpReader::next(DumpFrame& f) {
   {
     const auto w = words(l);
     if (w.size() != 1 || !parse_int(w[0], n) || n < 0) fail("number of atoms '" + l + "' is not a count");
+    if (n > 1'000'000'000) fail("number of atoms " + std::to_string(n) + " is beyond what siloflow reads (1e9)");
   }
   need_line("ITEM: BOX BOUNDS");
   expect_item("BOX BOUNDS");
@@ -146,6 +147,10 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
   std::vector<std::size_t> order(n);
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return f.id[a] < f.id[b]; });
+  for (std::size_t k = 1; k < n; ++k)
+    if (f.id[order[k]] == f.id[order[k - 1]])
+      throw std::runtime_error("dump timestep " + std::to_string(f.timestep) + ": atom id " +
+                               std::to_string(f.id[order[k]]) + " appears twice");
   proto::Snapshot s;
   s.id.resize(n);
   for (auto* v : {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz}) v->resize(n);
@@ -165,15 +170,18 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
   std::int64_t crossed = 0;
   double crossed_mass = 0;
   const double m0 = o_.density * M_PI / 6.0 * o_.d * o_.d * o_.d;
-  std::unordered_map<std::int64_t, double> now_z;
+  auto mass_of = [&](std::size_t k) {
+    return s.radius.empty() ? m0 : o_.density * 4.0 / 3.0 * M_PI * std::pow(s.radius[k], 3);
+  };
+  std::unordered_map<std::int64_t, std::pair<double, double>> now_z;  // id -> (z, mass)
   now_z.reserve(n);
-  for (std::size_t k = 0; k < n; ++k) now_z.emplace(s.id[k], s.z[k]);
+  for (std::size_t k = 0; k < n; ++k) now_z.emplace(s.id[k], std::pair{s.z[k], mass_of(k)});
   if (frames_ > 0) {
     for (std::size_t k = 0; k < n; ++k) {
       auto it = prev_z_.find(s.id[k]);
       if (it == prev_z_.end()) continue;
-      const double z0 = it->second, z1 = s.z[k];
-      const double m = s.radius.empty() ? m0 : o_.density * 4.0 / 3.0 * M_PI * std::pow(s.radius[k], 3);
+      const double z0 = it->second.first, z1 = s.z[k];
+      const double m = mass_of(k);
       const bool jumped = z1 - z0 > o_.reinsert_jump;
       int c = 0;
       if (z0 >= 0 && (z1 < 0 || jumped)) c = 1;
@@ -181,10 +189,10 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
       crossed += c;
       crossed_mass += c * m;
     }
-    for (const auto& [id, z0] : prev_z_)
-      if (z0 >= 0 && !now_z.count(id)) {
+    for (const auto& [id, zm] : prev_z_)
+      if (zm.first >= 0 && !now_z.count(id)) {
         ++crossed;
-        crossed_mass += m0;
+        crossed_mass += zm.second;
       }
   }
   prev_z_ = std::move(now_z);
@@ -197,6 +205,8 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
   s.header.crossed_mass = crossed_mass;
   last_step_ = f.timestep;
   ++frames_;
+  crossed_ += crossed;
+  crossed_mass_ += crossed_mass;
   return s;
 }
 

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 
@@ -114,10 +115,14 @@ RunInfo parse_run_info(std::string_view text) {
   field(j, "particles", r.particles, w);
   field(j, "config_toml", r.config_toml, w);
   if (r.dim != 2 && r.dim != 3) throw std::invalid_argument("run_start.dim = " + std::to_string(r.dim) + ": must be 2 or 3");
-  if (!(r.d > 0)) throw std::invalid_argument("run_start.d: must be > 0");
-  if (!(r.density > 0)) throw std::invalid_argument("run_start.density: must be > 0");
-  if (!(r.aperture_radius >= 0) || !(r.silo_radius >= 0))
-    throw std::invalid_argument("run_start.aperture_radius and silo_radius: must be >= 0");
+  if (!(r.d > 0 && r.d < 1)) throw std::invalid_argument("run_start.d: must be in (0, 1) m");
+  if (!(r.density > 0 && std::isfinite(r.density))) throw std::invalid_argument("run_start.density: must be > 0");
+  // bounded so that grids built from them stay finite: at most 1e5 grain diameters
+  if (!(r.aperture_radius >= 0 && r.aperture_radius <= 1e5 * r.d) || !(r.silo_radius >= 0 && r.silo_radius <= 1e5 * r.d))
+    throw std::invalid_argument("run_start.aperture_radius and silo_radius: must be in [0, 1e5 d]");
+  if (!std::isfinite(r.gravity) || !std::isfinite(r.dt) || !std::isfinite(r.snapshot_interval) || r.dt < 0 ||
+      r.snapshot_interval < 0)
+    throw std::invalid_argument("run_start.gravity, dt, snapshot_interval: must be finite, dt and interval >= 0");
   return r;
 }
 

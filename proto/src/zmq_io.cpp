@@ -1,6 +1,8 @@
 #include "siloflow/proto/zmq_io.hpp"
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <fstream>
@@ -87,12 +89,15 @@ CurveKeys generate_curve_keys() {
 void write_curve_keys(const std::string& base, const CurveKeys& k) {
   const std::string sec = base + ".key", pub = base + ".pub";
   {
-    std::ofstream out(sec);
-    if (!out) throw std::runtime_error("cannot write " + sec);
-    out << "# siloflow CURVE key pair: keep this file secret\npublic = " << k.public_key << "\nsecret = " << k.secret_key
-        << "\n";
+    // created private (0600) from the start, never readable by others
+    const int fd = ::open(sec.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    if (fd < 0 || ::fchmod(fd, 0600) != 0) throw std::runtime_error("cannot write " + sec);
+    const std::string text = "# siloflow CURVE key pair: keep this file secret\npublic = " + k.public_key +
+                             "\nsecret = " + k.secret_key + "\n";
+    const bool ok = ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
+    ::close(fd);
+    if (!ok) throw std::runtime_error("cannot write " + sec);
   }
-  ::chmod(sec.c_str(), 0600);
   std::ofstream out(pub);
   if (!out) throw std::runtime_error("cannot write " + pub);
   out << "# siloflow CURVE public key: give it to the clients\npublic = " << k.public_key << "\n";
@@ -129,7 +134,8 @@ std::string resolve_public_key(const std::string& v) {
   throw std::invalid_argument("server key '" + v + "': neither a key file nor a 40-character Z85 key");
 }
 
-void bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* keys, std::string_view what) {
+std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* keys,
+                          std::string_view what) {
   const bool local = is_local_endpoint(endpoint);
   if (!local && keys && !keys->secret_key.empty()) {  // this machine's own endpoints need no keys
     s.set(zmq::sockopt::curve_server, 1);
@@ -144,6 +150,7 @@ void bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKey
   } catch (const zmq::error_t& e) {
     throw std::runtime_error(std::string(what) + " " + endpoint + ": cannot bind (" + e.what() + ")");
   }
+  return s.get(zmq::sockopt::last_endpoint);
 }
 
 void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key) {

@@ -192,8 +192,12 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks) 
     if (!spec.io.state_file.empty() && (final || (spec.io.state_every > 0 && st % spec.io.state_every == 0)))
       io::write_state(final ? spec.io.state_file : with_step(spec.io.state_file, st), sim->particles());
     if (!spec.io.checkpoint_file.empty() &&
-        (final || (spec.io.checkpoint_every > 0 && st % spec.io.checkpoint_every == 0)))
+        (final || (spec.io.checkpoint_every > 0 && st % spec.io.checkpoint_every == 0))) {
+      // everything streamed so far is acknowledged first, so a run restarted from this checkpoint
+      // continues its sequence without a hole the collector cannot fill
+      if (hooks.sink) hooks.sink->flush();
       io::write_checkpoint(spec.io.checkpoint_file, Checkpoint{sim->state(), ds, to_toml(spec)});
+    }
     if (!spec.io.vtk_dir.empty() && (final || st % spec.io.vtk_every == 0)) {
       std::filesystem::create_directories(spec.io.vtk_dir);
       char name[48];

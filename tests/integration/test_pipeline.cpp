@@ -80,7 +80,8 @@ std::vector<std::string> sim_args(const std::string& endpoint, const std::string
           "geometry.silo_radius_d=12", "--set", "geometry.aperture_radius_d=" + std::to_string(R_d), "--set",
           "run.settle_time=0.02", "--set", "run.discharge_time=" + std::to_string(discharge), "--set",
           "run.threads=1", "--set", "io.progress_seconds=0", "--set", "stream.endpoint=" + endpoint, "--set",
-          "stream.run_id=" + run_id, "--set", "stream.snapshot_every=" + std::to_string(every)};
+          "stream.run_id=" + run_id, "--set", "stream.snapshot_every=" + std::to_string(every), "--set",
+          "stream.connect_timeout=30", "--set", "stream.wait_limit=60"};
 }
 
 // Fields recomputed offline from a run's recorded snapshots, in a fresh accumulator.
@@ -188,7 +189,10 @@ TEST(Pipeline, SlowCollectorSlowsTheSimAndLosesNothing) {
   args.insert(args.end(), {"--set", "stream.window=2"});
   Process sim(args, p.path("sim.log"));
   // freeze the collector for a while once the sim streams: the sim must wait, not drop
-  ASSERT_TRUE(eventually(60, [&] { return sim.output().find("streaming run") != std::string::npos; }));
+  ASSERT_TRUE(eventually(60, [&] {
+    const auto f = request_fields(ctx, p.requests, 0.5);
+    return f && !f->empty() && f->front().fields.snapshots_total >= 2;
+  }));
   col.signal(SIGSTOP);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the slowness itself, not a synchronisation
   col.signal(SIGCONT);
@@ -238,6 +242,88 @@ TEST(Pipeline, CollectorKilledAndRestartedLosesNoSnapshot) {
   // the restarted collector rebuilt its accumulators from the file and went on
   ASSERT_TRUE(rec.fields("run-k").has_value());
   expect_same_fields(*rec.fields("run-k"), recompute(rec, "run-k"));
+}
+
+TEST(Pipeline, SimRestartedFromItsCheckpointContinuesTheRun) {
+  Place p("restart");
+  zmq::context_t ctx;
+  const std::string rec_path = p.path("rec.h5"), cp = p.path("cp.h5");
+  Process col(p.collect_args(rec_path), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  auto args = sim_args(p.listen, "run-c", 300, 4, 50, 0.1);
+  args.insert(args.end(), {"--set", "io.checkpoint_file=" + cp, "--set", "io.checkpoint_every=2000"});
+  {
+    Process sim(args, p.path("sim1.log"));
+    ASSERT_TRUE(eventually(90, [&] {
+      const auto f = request_fields(ctx, p.requests, 0.5);
+      return f && !f->empty() && f->front().fields.snapshots_total >= 30 && std::filesystem::exists(cp);
+    }));
+    sim.signal(SIGKILL);
+    sim.wait(10);
+  }
+  args.insert(args.end(), {"--set", "io.restart_file=" + cp});
+  Process again(args, p.path("sim2.log"));
+  ASSERT_EQ(again.wait(120), 0) << again.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(rec_path);
+  ASSERT_TRUE(rec.run_end("run-c").has_value());
+  // the restart sends again, bit for bit, what followed its checkpoint: duplicates dropped, no hole
+  EXPECT_EQ(static_cast<std::int64_t>(rec.snapshots("run-c")), rec.run_end("run-c")->snapshots);
+  expect_contiguous(rec, "run-c");
+  EXPECT_EQ(col.output().find("not in this recording"), std::string::npos) << col.output();
+}
+
+TEST(Pipeline, NewCollectorMidRunRecordsOnAndCountsTheGap) {
+  Place p("fresh");
+  zmq::context_t ctx;
+  auto col = std::make_unique<Process>(p.collect_args(p.path("first.h5")), p.path("collect1.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col->output();
+  Process sim(sim_args(p.listen, "run-f", 300, 4, 50, 0.1), p.path("sim.log"));
+  ASSERT_TRUE(eventually(90, [&] {
+    const auto f = request_fields(ctx, p.requests, 0.5);
+    return f && !f->empty() && f->front().fields.snapshots_total >= 20;
+  }));
+  col->signal(SIGKILL);
+  col->wait(10);
+  // a collector on a new file: it knows nothing of the run; the sim announces it again and goes on
+  col = std::make_unique<Process>(p.collect_args(p.path("second.h5")), p.path("collect2.log"));
+  ASSERT_EQ(sim.wait(120), 0) << sim.output();
+  col->signal(SIGTERM);
+  ASSERT_EQ(col->wait(30), 0) << col->output();
+  EXPECT_NE(col->output().find("not in this recording"), std::string::npos) << col->output();
+  collector::RecordingReader first(p.path("first.h5")), second(p.path("second.h5"));
+  ASSERT_TRUE(second.run_end("run-f").has_value());
+  const auto n1 = first.snapshots("run-f"), n2 = second.snapshots("run-f");
+  EXPECT_GT(n2, 0u);
+  // between them the two files hold every snapshot (the sim kept what the first did not acknowledge)
+  EXPECT_GE(static_cast<std::int64_t>(n1 + n2), second.run_end("run-f")->snapshots);
+  for (std::uint64_t i = 1; i < n2; ++i) ASSERT_EQ(second.snapshot("run-f", i).seq, second.snapshot("run-f", i - 1).seq + 1);
+}
+
+TEST(Pipeline, InterruptedSimDoesNotWaitForAFrozenCollector) {
+  Place p("sigint");
+  zmq::context_t ctx;
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  auto args = sim_args(p.listen, "run-i", 300, 4, 20, 1.0);
+  args.insert(args.end(), {"--set", "stream.window=2", "--set", "io.state_file=" + p.path("end.csv")});
+  Process sim(args, p.path("sim.log"));
+  ASSERT_TRUE(eventually(60, [&] {
+    const auto f = request_fields(ctx, p.requests, 0.5);
+    return f && !f->empty() && f->front().fields.snapshots_total >= 2;
+  }));
+  col.signal(SIGSTOP);  // the sim's window fills and it waits
+  sim.signal(SIGINT);
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_EQ(sim.wait(30), 130) << sim.output();
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_LT(took, 15.0) << "stopping waits at most the ack timeout (3 s) for the collector";
+  EXPECT_TRUE(std::filesystem::exists(p.path("end.csv"))) << "the final outputs are written";
+  EXPECT_NE(sim.output().find("interrupted"), std::string::npos) << sim.output();
+  col.signal(SIGCONT);
+  col.signal(SIGTERM);
+  EXPECT_EQ(col.wait(30), 0) << col.output();
 }
 
 TEST(Pipeline, ReplayGivesTheLiveFieldsExactly) {
@@ -361,20 +447,23 @@ TEST(Pipeline, RemoteBindNeedsCurveKeys) {
 
   // with the key the collector binds every interface, and a sim holding its public key streams to it
   zmq::context_t ctx;
-  const int port = 20000 + ::getpid() % 20000;
-  const std::string tcp = "tcp://0.0.0.0:" + std::to_string(port);
-  Process col({"collect", "--listen", tcp, "--fields", p.fields, "--requests", p.requests, "--record",
+  Process col({"collect", "--listen", "tcp://0.0.0.0:*", "--fields", p.fields, "--requests", p.requests, "--record",
                p.path("rec.h5"), "--curve-key", p.path("k.key"), "--set", "collect.status_seconds=0"},
               p.path("c2.log"));
   ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
-  const std::string remote = "tcp://127.0.0.1:" + std::to_string(port);
+  // the port the collector was given by the system
+  const std::string out = col.output(), tag = "snapshots on tcp://0.0.0.0:";
+  const auto at = out.find(tag);
+  ASSERT_NE(at, std::string::npos) << out;
+  const std::string port = out.substr(at + tag.size(), out.find(',', at) - at - tag.size());
+  const std::string remote = "tcp://127.0.0.1:" + port;
   auto args = sim_args(remote, "run-curve", 200, 4, 100, 0.02);
   args.insert(args.end(), {"--set", "stream.server_key=" + p.path("k.pub")});
   Process sim(args, p.path("sim.log"));
   ASSERT_EQ(sim.wait(120), 0) << sim.output();
   // without the key the handshake fails: the sim runs on without streaming
   auto plain = sim_args(remote, "run-plain", 200, 4, 100, 0.01);
-  plain.insert(plain.end(), {"--set", "stream.connect_timeout=0.5"});
+  plain.insert(plain.end(), {"--set", "stream.connect_timeout=1"});
   Process sim2(plain, p.path("sim2.log"));
   ASSERT_EQ(sim2.wait(120), 0) << sim2.output();
   EXPECT_NE(sim2.output().find("running without streaming"), std::string::npos) << sim2.output();

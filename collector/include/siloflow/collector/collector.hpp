@@ -15,7 +15,10 @@
 // recorded sequence number, and the HDF5 recording. A run's messages are
 // recorded strictly in sequence: a duplicate is dropped and acknowledged again;
 // one that comes after a lost one is not recorded, and the ack asks the sim to
-// send again from the loss (go-back-N), so a recording has no gaps. Messages are taken in
+// send again from the loss (go-back-N), unless the snapshot says the sim no
+// longer holds the missing ones (SnapshotHeader::retained_from: a new collector
+// or recording, a sim restarted from a checkpoint): then it is recorded and the
+// gap is logged and counted. Messages are taken in
 // batches; after each batch the recording is flushed and only then are the
 // batch's messages acknowledged, so an ack means "on disk".
 //
@@ -54,8 +57,9 @@ struct CollectorStats {
   std::int64_t bad_messages = 0;   // failed decoding or validation; counted and dropped
   std::int64_t duplicates = 0;
   std::int64_t out_of_order = 0;   // messages after a lost one: not recorded, the sim sends again from the loss
+  std::int64_t gaps = 0;           // sequence numbers the sim no longer had: missing from the recording
   std::int64_t runs = 0;
-  std::int64_t runs_ended = 0;
+  std::int64_t runs_ended = 0;     // runs that ended while this collector ran
   std::int64_t field_updates = 0;
   std::int64_t requests = 0;
   std::int64_t grains_binned = 0;

@@ -64,15 +64,20 @@ struct DumpImportOptions {
 class DumpConverter {
  public:
   explicit DumpConverter(DumpImportOptions o);
-  proto::Snapshot convert(DumpFrame f);  // throws for a frame whose timestep does not increase
+  proto::Snapshot convert(DumpFrame f);  // throws for a frame whose timestep does not increase, or a repeated id
   proto::RunInfo run_info(const std::string& run_id, std::int64_t particles, double interval) const;
   std::int64_t frames() const { return frames_; }
+  std::int64_t crossed() const { return crossed_; }          // totals over the frames so far
+  double crossed_mass() const { return crossed_mass_; }
+  std::int64_t last_step() const { return last_step_; }
 
  private:
   DumpImportOptions o_;
-  std::unordered_map<std::int64_t, double> prev_z_;
+  std::unordered_map<std::int64_t, std::pair<double, double>> prev_z_;  // id -> (z, mass)
   std::int64_t last_step_ = 0;
   std::int64_t frames_ = 0;
+  std::int64_t crossed_ = 0;
+  double crossed_mass_ = 0;
 };
 
 }  // namespace siloflow::collector

@@ -39,7 +39,7 @@ struct SnapshotHeader {
   std::uint64_t count = 0;      // grains in the arrays
   std::int64_t crossed = 0;     // net grains through z = 0 downwards since the previous snapshot
   double crossed_mass = 0;      // their mass [kg]
-  std::int64_t reserved = 0;
+  std::int64_t retained_from = 0;  // the lowest sequence number the sender can still send again (0: unknown)
 };
 // The arrays of a snapshot: id (i64), x y z vx vy vz (f64 or f32, the same for
 // all six), optional radius; all of length `count`, in id order.
@@ -119,6 +119,11 @@ struct SnapshotRef {
   SnapshotHeader header;
   SnapshotArrays arrays;
   Snapshot owned;
+  SnapshotRef() = default;
+  SnapshotRef(const SnapshotRef&) = delete;  // a copy would point into the original's `owned`
+  SnapshotRef& operator=(const SnapshotRef&) = delete;
+  SnapshotRef(SnapshotRef&&) = default;      // moving keeps the vectors' buffers
+  SnapshotRef& operator=(SnapshotRef&&) = default;
 };
 SnapshotRef view_snapshot(const MessageView& m);
 

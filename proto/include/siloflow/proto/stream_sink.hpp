@@ -16,11 +16,21 @@
 // and drops everything (the run goes on as without streaming); if the collector
 // goes away mid-run and stays away past `wait_limit`, likewise.
 //
+// Every snapshot carries, in its header's `retained_from`, the lowest sequence
+// number the sink can still send again, so a collector that finds an older gap
+// (a new collector, a sim restarted from a checkpoint) records on and counts the
+// gap instead of asking for what no longer exists. While no collector is
+// connected nothing piles up in the socket (ZMQ_IMMEDIATE): the kept messages
+// are sent when one is. When the stop flag is set, waiting ends after
+// ack_timeout (what is unacknowledged is reported).
+//
 // PublishSink: the lossy path for monitors. A PUB socket; a monitor that falls
-// behind (queue past `high_water_mark`) or is not there loses messages, which
-// are counted, never waited for. Sequence numbers let a monitor see its gaps.
+// behind (queue past `high_water_mark`) or is not there loses messages without
+// the sim waiting; sequence numbers let a monitor see its gaps (ZeroMQ drops
+// them silently, so the sender cannot count them).
 #include <zmq.hpp>
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -41,7 +51,8 @@ struct StreamOptions {
   int window = 8;                 // unacknowledged messages before write() waits
   double connect_timeout = 2.0;   // [s] for the first acknowledgement
   double ack_timeout = 3.0;       // [s] without an ack before resending
-  double wait_limit = 600.0;      // [s] waiting for a vanished collector before giving up
+  double wait_limit = 600.0;      // [s] without progress from a vanished collector before giving up
+  const std::atomic<bool>* stop = nullptr;  // set (SIGINT/SIGTERM): stop waiting after ack_timeout
 };
 
 class StreamSink final : public Sink {
@@ -53,33 +64,42 @@ class StreamSink final : public Sink {
   bool active() const { return active_; }
   std::uint64_t resent() const { return resent_; }
   std::uint64_t waits() const { return waits_; }  // times write() had to wait for the window
+  std::size_t unacknowledged() const { return pending_.size(); }
   // Control messages (e.g. "stop") that came back from the collector, oldest first.
   std::vector<std::string> take_controls();
 
  private:
   struct Pending {
+    Kind kind;
     std::string run_id;
     std::uint64_t seq;
-    std::vector<std::byte> header;
-    std::vector<std::vector<std::byte>> arrays;
+    std::string body;
+    std::vector<ArrayView> meta;                 // names, types, counts (data re-pointed at send)
+    std::vector<std::vector<std::byte>> arrays;  // owned copies
+    bool sent = false;
+    std::chrono::steady_clock::time_point sent_at{};
   };
   void do_write(const MessageView& m) override;
-  void send_pending(const Pending& p);
-  bool pump(std::chrono::milliseconds wait);  // reads acks; true if any arrived
+  void send_pending(Pending& p);
+  void service();                              // (re)sends what is due
+  void pump(std::chrono::milliseconds wait);   // reads acks and controls
   bool wait_for(std::size_t max_pending, double limit_s, bool first);
   void give_up(const std::string& why);
+  bool repeated(std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>>& marks,
+                const std::string& run, std::uint64_t seq);
 
   zmq::socket_t sock_;
   StreamOptions opt_;
   spdlog::logger& log_;
   std::deque<Pending> pending_;
   std::map<std::string, Pending> run_starts_;
-  std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>> resend_marks_;
+  std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>> resend_marks_,
+      unknown_marks_;
   std::vector<std::string> controls_;
   bool active_ = true;
   bool acknowledged_once_ = false;
   std::uint64_t resent_ = 0, waits_ = 0;
-  std::chrono::steady_clock::time_point last_ack_;
+  std::chrono::steady_clock::time_point last_ack_, last_progress_;
 };
 
 struct PublishOptions {
@@ -90,12 +110,10 @@ struct PublishOptions {
 class PublishSink final : public Sink {
  public:
   PublishSink(zmq::context_t& ctx, PublishOptions opt, const CurveKeys* keys = nullptr);
-  std::uint64_t dropped() const { return dropped_; }
 
  private:
   void do_write(const MessageView& m) override;
   zmq::socket_t sock_;
-  std::uint64_t dropped_ = 0;
 };
 
 }  // namespace siloflow::proto

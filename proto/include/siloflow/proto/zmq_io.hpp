@@ -29,6 +29,9 @@ bool send_to(zmq::socket_t& s, const zmq::message_t& routing_id, const MessageVi
 // decoding (views into the frames). With a routing id (ROUTER sockets) the
 // first frame is that id, not part of the message.
 struct Received {
+  Received() = default;
+  Received(const Received&) = delete;  // the decoding points into the frames (small ones are stored inline)
+  Received& operator=(const Received&) = delete;
   std::optional<zmq::message_t> routing_id;
   std::vector<zmq::message_t> frames;
   Decoded decoded;
@@ -60,8 +63,9 @@ std::string resolve_public_key(const std::string& file_or_z85);
 // Binds `s` to `endpoint`. A non-local endpoint is CURVE-secured with
 // `server_keys`, and without them throws std::invalid_argument saying CURVE
 // keys are needed and how to make them; local endpoints stay plain.
-void bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* server_keys,
-                   std::string_view what);
+// Returns the endpoint as bound (a port given as * resolved).
+std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* server_keys,
+                          std::string_view what);
 // Connects `s`; with a server public key the connection is CURVE-encrypted
 // (an ephemeral client key pair is generated).
 void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key);
