@@ -61,7 +61,7 @@ struct Heartbeat {
 
 // run_end: why the run stopped, and its totals.
 struct RunEnd {
-  std::string reason = "completed";  // completed, interrupted, stopped, error
+  std::string reason = "completed";  // completed, interrupted (a signal), stopped (a control message)
   std::int64_t steps = 0;
   double time = 0;
   std::int64_t snapshots = 0;
