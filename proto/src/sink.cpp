@@ -3,7 +3,6 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "siloflow/proto/run_stream.hpp"
 
 namespace siloflow::proto {
 
@@ -43,35 +42,6 @@ std::vector<MessageView> MemorySink::decoded() const {
     out.push_back(std::move(d.message));
   }
   return out;
-}
-
-void RunStream::start(const RunInfo& info) {
-  const std::string body = run_info_json(info);
-  MessageView m = body_message(Kind::run_start, run_id_, body);
-  m.seq = 0;  // a restarted run announces itself again with the same number
-  if (next_ == 0) next_ = 1;
-  sink_.write(m);
-}
-
-void RunStream::snapshot(const SnapshotHeader& h, const SnapshotArrays& a) {
-  std::string body;
-  MessageView m = snapshot_message(run_id_, h, a, body);
-  m.seq = next_++;
-  sink_.write(m);
-}
-
-void RunStream::heartbeat(const Heartbeat& h) {
-  const std::string body = heartbeat_body(h);
-  MessageView m = body_message(Kind::heartbeat, run_id_, body);
-  m.seq = next_ == 0 ? 0 : next_ - 1;
-  sink_.write(m);
-}
-
-void RunStream::end(const RunEnd& e) {
-  const std::string body = run_end_json(e);
-  MessageView m = body_message(Kind::run_end, run_id_, body);
-  m.seq = next_++;
-  sink_.write(m);
 }
 
 }  // namespace siloflow::proto
