@@ -34,6 +34,8 @@ Command add_collect(CLI::App& app) {
   app.add_option("--record", s.recording, "HDF5 recording; appended to if it exists")->capture_default_str();
   app.add_flag("--no-record", o->no_record, "do not record (fields only)");
   app.add_option("--curve-key", s.curve_key, "CURVE key file (siloflow keygen), needed to bind beyond this machine");
+  app.add_option("--curve-clients", s.curve_clients,
+                 "with --curve-key: admit only clients whose public key (*.pub) is in this directory");
   app.add_option("--exit-after-runs", s.exit_after_runs, "exit once this many runs have ended (0: until Ctrl-C)")
       ->capture_default_str();
   app.add_option("--exit-when-idle", s.exit_when_idle, "exit after this many seconds without a message (0: never)")

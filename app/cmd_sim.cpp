@@ -80,6 +80,7 @@ Command add_sim(CLI::App& app) {
       proto::StreamOptions so;
       so.endpoint = spec.stream.endpoint;
       so.server_public_key = proto::resolve_public_key(spec.stream.server_key);
+      so.client_key_file = spec.stream.client_key;
       so.window = static_cast<int>(spec.stream.window);
       so.connect_timeout = spec.stream.connect_timeout;
       so.wait_limit = spec.stream.wait_limit;

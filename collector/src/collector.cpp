@@ -35,6 +35,7 @@ struct RunState {
   std::string end_reason;
   bool resend = false;  // a message arrived out of order in this batch
   std::uint64_t asked_for = 0;  // the message that made us ask for a resend
+  Clock::time_point last_heard = Clock::now();  // last message (heartbeats included) from its sim
 };
 
 class Service {
@@ -47,6 +48,11 @@ class Service {
       keys = proto::read_curve_keys(spec.curve_key);
       if (keys->secret_key.empty())
         throw std::invalid_argument("--curve-key " + spec.curve_key + ": holds no secret key (use the .key file)");
+    }
+    if (!spec.curve_clients.empty()) {
+      if (!keys) throw std::invalid_argument("--curve-clients needs --curve-key (the server's key pair)");
+      allow_ = std::make_unique<proto::CurveAllowList>(ctx, proto::read_allowed_clients(spec.curve_clients));
+      // (CURVE connections always go through the handler; plain local ones do not, having no ZAP domain)
     }
     for (auto* s : {&pub_, &req_}) s->set(zmq::sockopt::linger, 0);
     ingest_.set(zmq::sockopt::linger, 2000);  // the last acks still go out when the collector exits
@@ -63,8 +69,15 @@ class Service {
   CollectorStats run(const std::atomic<bool>& stop) {
     auto last_msg = Clock::now(), last_status = Clock::now();
     while (!stop.load()) {
-      zmq::pollitem_t items[] = {{ingest_.handle(), 0, ZMQ_POLLIN, 0}, {req_.handle(), 0, ZMQ_POLLIN, 0}};
-      proto::poll(items, 2, std::chrono::milliseconds(200));
+      zmq::pollitem_t items[] = {{ingest_.handle(), 0, ZMQ_POLLIN, 0},
+                                 {req_.handle(), 0, ZMQ_POLLIN, 0},
+                                 {allow_ ? allow_->socket().handle() : nullptr, 0, ZMQ_POLLIN, 0}};
+      proto::poll(items, allow_ ? 3 : 2, std::chrono::milliseconds(200));
+      if (allow_ && (items[2].revents & ZMQ_POLLIN)) {
+        if (const int refused = allow_->serve())
+          log_.warn("collector: refused {} connection(s) from clients whose CURVE key is not in {}", refused,
+                    spec_.curve_clients);
+      }
       if (items[0].revents & ZMQ_POLLIN) {
         ingest_batch();
         last_msg = Clock::now();
@@ -167,6 +180,7 @@ class Service {
   RunState* handle(const proto::Received& msg) {
     const proto::MessageView& m = msg.message();
     auto it = runs_.find(m.run_id);
+    if (it != runs_.end()) it->second.last_heard = Clock::now();
     switch (m.kind) {
       case proto::Kind::run_start: {
         proto::RunInfo info = proto::parse_run_info(m.body);
@@ -298,8 +312,10 @@ class Service {
     if (runs_.empty()) return;
     for (const auto& [id, r] : runs_) {
       const Fields f = r.acc.fields();
-      log_.info("collector: {} {}: {} snapshots ({} used), W = {:.5g} +- {:.2g} kg/s", id,
-                r.ended ? "ended" : "running", f.snapshots_total, f.snapshots_used, f.W, f.W_err);
+      const double silent = since(r.last_heard);
+      log_.info("collector: {} {}: {} snapshots ({} used), W = {:.5g} +- {:.2g} kg/s{}", id,
+                r.ended ? "ended" : "running", f.snapshots_total, f.snapshots_used, f.W, f.W_err,
+                !r.ended && silent > 60 ? fmt::format(" -- its sim has been silent for {:.0f} s", silent) : "");
     }
     if (stats_.bad_messages || stats_.out_of_order || stats_.gaps)
       log_.warn("collector: {} bad messages dropped, {} out of order (sent again), {} sequence numbers missing",
@@ -309,6 +325,7 @@ class Service {
   CollectorSpec spec_;
   spdlog::logger& log_;
   zmq::socket_t ingest_, pub_, req_;
+  std::unique_ptr<proto::CurveAllowList> allow_;  // admits listed CURVE clients (--curve-clients)
   std::unique_ptr<Recorder> recorder_;
   std::map<std::string, RunState> runs_;
   std::set<std::string> unknown_this_batch_;

@@ -71,6 +71,7 @@ const std::vector<Row>& rows() {
       row("collect.recording", "-", "HDF5 recording (appended to if it exists); empty = do not record", [](CollectorSpec& s) -> auto& { return s.recording; }),
       row("collect.compression", "-", "deflate level 0-9 of the recorded grain arrays (0: none, fastest)", [](CollectorSpec& s) -> auto& { return s.compression; }),
       row("collect.curve_key", "-", "CURVE key file (siloflow keygen) to bind beyond this machine", [](CollectorSpec& s) -> auto& { return s.curve_key; }),
+      row("collect.curve_clients", "-", "directory of allowed client public keys (*.pub); empty = any client holding the server key", [](CollectorSpec& s) -> auto& { return s.curve_clients; }),
       row("collect.batch", "-", "messages taken between flushes of the recording and acknowledgements", [](CollectorSpec& s) -> auto& { return s.batch; }),
       row("collect.exit_after_runs", "-", "exit once this many runs have ended; 0 = run until stopped", [](CollectorSpec& s) -> auto& { return s.exit_after_runs; }),
       row("collect.exit_when_idle", "s", "exit when no message came for this long; 0 = never", [](CollectorSpec& s) -> auto& { return s.exit_when_idle; }),

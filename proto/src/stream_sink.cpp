@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <cstring>
+#include <optional>
 #include <stdexcept>
 
 #include "siloflow/proto/messages.hpp"
@@ -22,7 +23,9 @@ StreamSink::StreamSink(zmq::context_t& ctx, StreamOptions opt, spdlog::logger& l
   sock_.set(zmq::sockopt::linger, 0);
   sock_.set(zmq::sockopt::immediate, 1);  // queue only to a connected collector: nothing piles up while it is away
   sock_.set(zmq::sockopt::sndhwm, 2 * opt_.window + 4);
-  connect_endpoint(sock_, opt_.endpoint, opt_.server_public_key);
+  std::optional<CurveKeys> mine;
+  if (!opt_.client_key_file.empty()) mine = read_curve_keys(opt_.client_key_file);
+  connect_endpoint(sock_, opt_.endpoint, opt_.server_public_key, mine ? &*mine : nullptr);
 }
 
 StreamSink::~StreamSink() = default;

@@ -5,6 +5,8 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <algorithm>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -153,9 +155,12 @@ std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const C
   return s.get(zmq::sockopt::last_endpoint);
 }
 
-void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key) {
+void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key,
+                      const CurveKeys* client) {
   if (!server_public_key.empty()) {
-    const CurveKeys mine = generate_curve_keys();
+    if (client && client->secret_key.empty())
+      throw std::invalid_argument("client CURVE key: the file holds no secret key (use the .key file)");
+    const CurveKeys mine = client ? *client : generate_curve_keys();
     s.set(zmq::sockopt::curve_serverkey, server_public_key);
     s.set(zmq::sockopt::curve_publickey, mine.public_key);
     s.set(zmq::sockopt::curve_secretkey, mine.secret_key);
@@ -165,6 +170,65 @@ void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::
   } catch (const zmq::error_t& e) {
     throw std::invalid_argument("endpoint " + endpoint + ": cannot connect (" + e.what() + ")");
   }
+}
+
+}  // namespace siloflow::proto
+
+namespace siloflow::proto {
+
+std::vector<std::string> read_allowed_clients(const std::string& where) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> keys;
+  auto take = [&](const fs::path& f) { keys.push_back(read_curve_keys(f.string()).public_key); };
+  if (fs::is_directory(where)) {
+    for (const auto& e : fs::directory_iterator(where))
+      if (e.path().extension() == ".pub") take(e.path());
+  } else {
+    take(where);
+  }
+  if (keys.empty()) throw std::invalid_argument("--curve-clients " + where + ": no client key (*.pub) found");
+  return keys;
+}
+
+CurveAllowList::CurveAllowList(zmq::context_t& ctx, std::vector<std::string> allowed)
+    : sock_(ctx, zmq::socket_type::rep), allowed_(std::move(allowed)) {
+  sock_.set(zmq::sockopt::linger, 0);
+  sock_.bind("inproc://zeromq.zap.01");
+}
+
+int CurveAllowList::serve() {
+  int refused = 0;
+  for (;;) {
+    std::vector<zmq::message_t> req;
+    zmq::message_t part;
+    try {
+      if (!sock_.recv(part, zmq::recv_flags::dontwait)) break;
+    } catch (const zmq::error_t& e) {
+      if (e.num() == EINTR) break;
+      throw;
+    }
+    req.push_back(std::move(part));
+    while (req.back().more()) {
+      zmq::message_t more;
+      (void)sock_.recv(more, zmq::recv_flags::none);
+      req.push_back(std::move(more));
+    }
+    // request: version, request id, domain, address, identity, mechanism, credentials...
+    bool ok = false;
+    if (req.size() >= 7 && req[5].to_string() == "CURVE" && req[6].size() == 32) {
+      char z85[41];
+      zmq_z85_encode(z85, static_cast<const std::uint8_t*>(req[6].data()), 32);
+      ok = std::find(allowed_.begin(), allowed_.end(), std::string(z85)) != allowed_.end();
+    }
+    refused += !ok;
+    const std::string request_id = req.size() > 1 ? req[1].to_string() : "";
+    const std::string parts[] = {"1.0", request_id, ok ? "200" : "400", ok ? "OK" : "client key not allowed", "", ""};
+    for (int i = 0; i < 6; ++i) {
+      zmq::message_t m(parts[i].data(), parts[i].size());
+      sock_.send(m, i < 5 ? zmq::send_flags::sndmore : zmq::send_flags::none);
+    }
+  }
+  return refused;
 }
 
 }  // namespace siloflow::proto

@@ -143,6 +143,7 @@ const std::vector<KeyRow>& key_rows() {
       key("stream.enabled", "-", "stream snapshots to a collector (false: run as a stand-alone sim)", [](SimSpec& s) -> auto& { return s.stream.enabled; }),
       key("stream.endpoint", "-", "the collector's ingest endpoint (lossless: the sim waits for a slow collector)", [](SimSpec& s) -> auto& { return s.stream.endpoint; }),
       key("stream.server_key", "-", "the collector's CURVE public key (file or Z85 text), for an endpoint beyond this machine", [](SimSpec& s) -> auto& { return s.stream.server_key; }),
+      key("stream.client_key", "-", "this sim's CURVE key pair file (siloflow keygen), for a collector that admits listed clients only", [](SimSpec& s) -> auto& { return s.stream.client_key; }),
       key("stream.monitor_endpoint", "-", "bind a lossy publisher here for monitors (drops when they fall behind); empty = none", [](SimSpec& s) -> auto& { return s.stream.monitor_endpoint; }),
       key("stream.snapshot_every", "steps", "steps between snapshots; 0 = from stream.snapshot_interval", [](SimSpec& s) -> auto& { return s.stream.snapshot_every; }),
       key("stream.snapshot_interval", "s", "simulated time between snapshots; 0 = the paper's (0.05 s in 3D, 0.01 s in 2D)", [](SimSpec& s) -> auto& { return s.stream.snapshot_interval; }),

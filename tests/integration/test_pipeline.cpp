@@ -469,9 +469,45 @@ TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   EXPECT_NE(sim2.output().find("running without streaming"), std::string::npos) << sim2.output();
   col.signal(SIGTERM);
   ASSERT_EQ(col.wait(30), 0) << col.output();
-  collector::RecordingReader rec(p.path("rec.h5"));
-  EXPECT_TRUE(rec.run_end("run-curve").has_value());
-  EXPECT_FALSE(rec.has_run("run-plain"));
+  {
+    collector::RecordingReader rec(p.path("rec.h5"));
+    EXPECT_TRUE(rec.run_end("run-curve").has_value());
+    EXPECT_FALSE(rec.has_run("run-plain"));
+  }
+
+  // an allow-list: only a sim whose key is listed gets in
+  fs::create_directories(p.path("clients"));
+  Process k1({"keygen", "--out", p.path("sim1")}, p.path("k1.log"));
+  Process k2({"keygen", "--out", p.path("stranger")}, p.path("k2.log"));
+  ASSERT_EQ(k1.wait(20), 0);
+  ASSERT_EQ(k2.wait(20), 0);
+  fs::copy_file(p.path("sim1.pub"), p.path("clients/sim1.pub"));  // the collector holds public keys only
+  Process col2({"collect", "--listen", "tcp://0.0.0.0:*", "--fields", p.fields, "--requests", p.requests, "--record",
+                p.path("rec2.h5"), "--curve-key", p.path("k.key"), "--curve-clients", p.path("clients"), "--set",
+                "collect.status_seconds=0"},
+               p.path("c3.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col2.output();
+  const std::string out2 = col2.output();
+  const auto at2 = out2.find(tag);
+  ASSERT_NE(at2, std::string::npos) << out2;
+  const std::string remote2 = "tcp://127.0.0.1:" + out2.substr(at2 + tag.size(), out2.find(',', at2) - at2 - tag.size());
+  auto listed = sim_args(remote2, "run-listed", 200, 4, 100, 0.01);
+  listed.insert(listed.end(), {"--set", "stream.server_key=" + p.path("k.pub"), "--set",
+                               "stream.client_key=" + p.path("sim1.key")});
+  Process s0(listed, p.path("s0.log"));
+  ASSERT_EQ(s0.wait(120), 0) << s0.output();
+  auto stranger = sim_args(remote2, "run-stranger", 200, 4, 100, 0.01);
+  stranger.insert(stranger.end(), {"--set", "stream.server_key=" + p.path("k.pub"), "--set",
+                                   "stream.client_key=" + p.path("stranger.key"), "--set", "stream.connect_timeout=1"});
+  Process s1(stranger, p.path("s1.log"));
+  ASSERT_EQ(s1.wait(120), 0) << s1.output();
+  EXPECT_NE(s1.output().find("running without streaming"), std::string::npos) << s1.output();
+  col2.signal(SIGTERM);
+  ASSERT_EQ(col2.wait(30), 0) << col2.output();
+  EXPECT_NE(col2.output().find("refused"), std::string::npos) << col2.output();
+  collector::RecordingReader rec2(p.path("rec2.h5"));
+  EXPECT_FALSE(rec2.has_run("run-stranger"));
+  EXPECT_TRUE(rec2.run_end("run-listed").has_value());
 }
 
 }  // namespace

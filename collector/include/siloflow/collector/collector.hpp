@@ -43,6 +43,7 @@ struct CollectorSpec {
   std::string recording = "siloflow-recording.h5";  // empty: do not record
   int compression = 1;            // deflate level of the recorded grain arrays (0: none, fastest)
   std::string curve_key;          // key file (siloflow keygen) for endpoints beyond this machine
+  std::string curve_clients;      // directory of allowed client public keys (*.pub); empty: any client with the server key
   BinningSpec binning;
   int batch = 64;                 // messages taken between flushes and acks
   std::int64_t exit_after_runs = 0;  // exit once this many runs have ended (0: run until stopped)

@@ -48,6 +48,7 @@ namespace siloflow::proto {
 struct StreamOptions {
   std::string endpoint = "tcp://127.0.0.1:5870";
   std::string server_public_key;  // CURVE (Z85), for a collector beyond this machine
+  std::string client_key_file;    // this client's key pair (siloflow keygen), for a collector with an allow-list
   int window = 8;                 // unacknowledged messages before write() waits
   double connect_timeout = 2.0;   // [s] for the first acknowledgement
   double ack_timeout = 3.0;       // [s] without an ack before resending

@@ -66,8 +66,29 @@ std::string resolve_public_key(const std::string& file_or_z85);
 // Returns the endpoint as bound (a port given as * resolved).
 std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* server_keys,
                           std::string_view what);
-// Connects `s`; with a server public key the connection is CURVE-encrypted
-// (an ephemeral client key pair is generated).
-void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key);
+// Connects `s`; with a server public key the connection is CURVE-encrypted,
+// with the client's own key pair `client` if given (a server with an allow-list
+// accepts only known clients), else an ephemeral one.
+void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key,
+                      const CurveKeys* client = nullptr);
+
+// The allowed client public keys: every "public = ..." line of the *.pub and
+// *.key files in a directory, or of one file.
+std::vector<std::string> read_allowed_clients(const std::string& dir_or_file);
+
+// A ZAP handler (ZeroMQ's authentication protocol) that admits CURVE clients
+// whose public key is in the allow-list. Bind it before the server sockets; the
+// owner polls socket() and calls serve() when it is readable.
+class CurveAllowList {
+ public:
+  CurveAllowList(zmq::context_t& ctx, std::vector<std::string> allowed_z85);
+  zmq::socket_t& socket() { return sock_; }
+  // Answers the waiting requests; returns how many clients were refused.
+  int serve();
+
+ private:
+  zmq::socket_t sock_;
+  std::vector<std::string> allowed_;
+};
 
 }  // namespace siloflow::proto

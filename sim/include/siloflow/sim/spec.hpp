@@ -71,6 +71,7 @@ struct StreamSpec {
   bool enabled = true;             // false: no streaming at all
   std::string endpoint = "tcp://127.0.0.1:5870";  // the collector's ingest endpoint (lossless path)
   std::string server_key;          // collector's CURVE public key (file or Z85) for a remote endpoint
+  std::string client_key;          // this sim's CURVE key pair file, for a collector with an allow-list
   std::string monitor_endpoint;    // bind a lossy PUB here for monitors; empty = none
   std::int64_t snapshot_every = 0; // steps between snapshots; 0 = from snapshot_interval
   double snapshot_interval = 0.0;  // [s] between snapshots; 0 = the paper's: 0.05 s (3D), 0.01 s (2D)
