@@ -49,6 +49,7 @@
 #include <string_view>
 #include <utility>
 
+#include "hdf5_util.hpp"
 #include "siloflow/collector/recording.hpp"
 
 namespace siloflow::collector {
@@ -60,42 +61,9 @@ constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::ma
 static_assert(std::endian::native == std::endian::little, "the recorder writes raw little-endian chunks");
 
 // ---------------------------------------------------------------------------
-// HDF5 helpers (as in sim/src/state_io.cpp). Failures throw Hdf5Error, which
-// carries the cause HDF5 recorded (the errno of a failed system call), captured
-// at once: any later HDF5 call clears the error stack.
+// HDF5 helpers: the shared ones are in hdf5_util.hpp (failures throw Hdf5Error).
 
-struct Cause {
-  int errnum = 0;    // errno of the failed system call, 0 if none was recorded
-  std::string text;  // its strerror text, or HDF5's innermost description
-};
-
-herr_t walk_error(unsigned, const H5E_error2_t* e, void* data) {
-  auto* cause = static_cast<Cause*>(data);
-  if (!e->desc) return 0;
-  const std::string_view desc = e->desc;
-  if (const auto at = desc.find("errno = "); at != std::string_view::npos) {
-    cause->errnum = std::atoi(std::string(desc.substr(at + 8, 6)).c_str());
-    cause->text = std::strerror(cause->errnum);
-  } else if (cause->errnum == 0) {
-    cause->text = desc;  // walking downward: the innermost description is the last
-  }
-  return 0;
-}
-
-Cause hdf5_cause() {
-  Cause c;
-  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, walk_error, &c);
-  return c;
-}
-
-class Hdf5Error : public std::runtime_error {
- public:
-  Hdf5Error(const std::string& what, Cause cause) : std::runtime_error(what), cause_(std::move(cause)) {}
-  const Cause& cause() const { return cause_; }
-
- private:
-  Cause cause_;
-};
+using namespace hdf5_util;
 
 // Objects cannot be created now, and nothing was changed (not a failure of the recording).
 class Busy : public std::runtime_error {
@@ -109,95 +77,8 @@ class Named : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-class Hid {
- public:
-  using Close = herr_t (*)(hid_t);
-  Hid() = default;
-  Hid(hid_t id, Close close) : id_(id), close_(close) {}
-  Hid(Hid&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
-  Hid& operator=(Hid&& o) noexcept {
-    if (this != &o) {
-      close();
-      id_ = std::exchange(o.id_, -1);
-      close_ = o.close_;
-    }
-    return *this;
-  }
-  ~Hid() { close(); }
-  hid_t get() const { return id_; }
-  explicit operator bool() const { return id_ >= 0; }
-  herr_t close() { return id_ >= 0 ? close_(std::exchange(id_, -1)) : 0; }
-
- private:
-  hid_t id_ = -1;
-  Close close_ = nullptr;
-};
-
-Hid own(hid_t id, Hid::Close close, const std::string& what) {
-  if (id < 0) throw Hdf5Error(what, hdf5_cause());
-  return Hid(id, close);
-}
-
-void check(herr_t status, const std::string& what) {
-  if (status < 0) throw Hdf5Error(what, hdf5_cause());
-}
-
-class QuietHdf5 {
- public:
-  QuietHdf5() {
-    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
-  QuietHdf5(const QuietHdf5&) = delete;
-  QuietHdf5& operator=(const QuietHdf5&) = delete;
-
- private:
-  H5E_auto2_t func_ = nullptr;
-  void* data_ = nullptr;
-};
-
-template <class T>
-struct H5Type;
-template <>
-struct H5Type<double> {
-  static hid_t file() { return H5T_IEEE_F64LE; }
-  static hid_t memory() { return H5T_NATIVE_DOUBLE; }
-};
-template <>
-struct H5Type<std::int64_t> {
-  static hid_t file() { return H5T_STD_I64LE; }
-  static hid_t memory() { return H5T_NATIVE_INT64; }
-};
-template <>
-struct H5Type<std::uint64_t> {
-  static hid_t file() { return H5T_STD_U64LE; }
-  static hid_t memory() { return H5T_NATIVE_UINT64; }
-};
-template <>
-struct H5Type<std::uint8_t> {
-  static hid_t file() { return H5T_STD_U8LE; }
-  static hid_t memory() { return H5T_NATIVE_UINT8; }
-};
-
-bool has_link(hid_t loc, const std::string& name) { return H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0; }
-
-std::string name_of(hid_t loc) {
-  char buf[512] = "";
-  H5Iget_name(loc, buf, sizeof buf);
-  return buf[0] ? buf : "/";
-}
-
 Hid open_group(hid_t loc, const std::string& name) {
   return own(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), H5Gclose, "cannot open group " + name);
-}
-
-Hid string_type(std::size_t size) {
-  Hid type = own(H5Tcopy(H5T_C_S1), H5Tclose, "cannot make a string type");
-  check(H5Tset_size(type.get(), std::max<std::size_t>(1, size)), "cannot size a string type");
-  check(H5Tset_strpad(type.get(), H5T_STR_NULLPAD), "cannot make a string type");
-  check(H5Tset_cset(type.get(), H5T_CSET_UTF8), "cannot make a string type");
-  return type;
 }
 
 std::vector<char> padded(const std::string& text, std::size_t size) {
@@ -208,7 +89,7 @@ std::vector<char> padded(const std::string& text, std::size_t size) {
 
 template <class T>
 void write_attribute(hid_t loc, const char* name, T value) {
-  const std::string what = std::string("attribute ") + name + " of " + name_of(loc);
+  const std::string what = attribute_what(loc, name);
   const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what);
   const Hid attr = own(H5Acreate2(loc, name, H5Type<T>::file(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
                        "cannot create " + what);
@@ -217,10 +98,8 @@ void write_attribute(hid_t loc, const char* name, T value) {
 
 // A variable-length UTF-8 string attribute (h5py reads it as str).
 void write_text_attribute(hid_t loc, const char* name, const std::string& text) {
-  const std::string what = std::string("attribute ") + name + " of " + name_of(loc);
-  const Hid type = own(H5Tcopy(H5T_C_S1), H5Tclose, "cannot make a string type");
-  check(H5Tset_size(type.get(), H5T_VARIABLE), "cannot make a string type");
-  check(H5Tset_cset(type.get(), H5T_CSET_UTF8), "cannot make a string type");
+  const std::string what = attribute_what(loc, name);
+  const Hid type = variable_string_type(H5T_CSET_UTF8);
   const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what);
   const Hid attr =
       own(H5Acreate2(loc, name, type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose, "cannot create " + what);

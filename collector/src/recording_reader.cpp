@@ -21,6 +21,7 @@
 #include <type_traits>
 #include <utility>
 
+#include "hdf5_util.hpp"
 #include "siloflow/collector/recording.hpp"
 
 namespace siloflow::collector {
@@ -30,83 +31,11 @@ namespace {
 constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::max();
 
 // ---------------------------------------------------------------------------
-// HDF5 helpers (as in sim/src/state_io.cpp). They throw std::runtime_error with
-// messages that do not name the file; the public functions prefix it.
+// HDF5 helpers: the shared ones are in hdf5_util.hpp. They throw
+// std::runtime_error (Hdf5Error among them) with messages that do not name the
+// file; the public functions prefix it.
 
-class Hid {
- public:
-  using Close = herr_t (*)(hid_t);
-  Hid() = default;
-  Hid(hid_t id, Close close) : id_(id), close_(close) {}
-  Hid(Hid&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
-  Hid& operator=(Hid&& o) noexcept {
-    if (this != &o) {
-      close();
-      id_ = std::exchange(o.id_, -1);
-      close_ = o.close_;
-    }
-    return *this;
-  }
-  ~Hid() { close(); }
-  hid_t get() const { return id_; }
-  explicit operator bool() const { return id_ >= 0; }
-  herr_t close() { return id_ >= 0 ? close_(std::exchange(id_, -1)) : 0; }
-
- private:
-  hid_t id_ = -1;
-  Close close_ = nullptr;
-};
-
-Hid own(hid_t id, Hid::Close close, const std::string& what) {
-  if (id < 0) throw std::runtime_error(what);
-  return Hid(id, close);
-}
-
-void check(herr_t status, const std::string& what) {
-  if (status < 0) throw std::runtime_error(what);
-}
-
-class QuietHdf5 {
- public:
-  QuietHdf5() {
-    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
-  QuietHdf5(const QuietHdf5&) = delete;
-  QuietHdf5& operator=(const QuietHdf5&) = delete;
-
- private:
-  H5E_auto2_t func_ = nullptr;
-  void* data_ = nullptr;
-};
-
-template <class T>
-struct H5Type;
-template <>
-struct H5Type<double> {
-  static hid_t memory() { return H5T_NATIVE_DOUBLE; }
-};
-template <>
-struct H5Type<std::int64_t> {
-  static hid_t memory() { return H5T_NATIVE_INT64; }
-};
-template <>
-struct H5Type<std::uint64_t> {
-  static hid_t memory() { return H5T_NATIVE_UINT64; }
-};
-template <>
-struct H5Type<std::uint8_t> {
-  static hid_t memory() { return H5T_NATIVE_UINT8; }
-};
-
-bool has_link(hid_t loc, const std::string& name) { return H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0; }
-
-std::string name_of(hid_t loc) {
-  char buf[512] = "";
-  H5Iget_name(loc, buf, sizeof buf);
-  return buf[0] ? buf : "/";
-}
+using namespace hdf5_util;
 
 std::string path_of(hid_t loc, const std::string& name) {
   const std::string base = name_of(loc);
@@ -188,20 +117,11 @@ T read_scalar(hid_t loc, const std::string& name) {
 template <class T>
 std::optional<T> read_attribute(hid_t loc, const char* name) {
   if (H5Aexists(loc, name) <= 0) return std::nullopt;
-  const std::string what = std::string("attribute ") + name + " of " + name_of(loc);
+  const std::string what = attribute_what(loc, name);
   const Hid attr = own(H5Aopen(loc, name, H5P_DEFAULT), H5Aclose, "cannot open " + what);
   T value{};
   check(H5Aread(attr.get(), H5Type<T>::memory(), &value), "cannot read " + what);
   return value;
-}
-
-// A fixed-length string type of `size` bytes.
-Hid string_type(std::size_t size) {
-  Hid type = own(H5Tcopy(H5T_C_S1), H5Tclose, "cannot make a string type");
-  check(H5Tset_size(type.get(), std::max<std::size_t>(1, size)), "cannot size a string type");
-  check(H5Tset_strpad(type.get(), H5T_STR_NULLPAD), "cannot make a string type");
-  check(H5Tset_cset(type.get(), H5T_CSET_UTF8), "cannot make a string type");
-  return type;
 }
 
 std::string text_of(const std::vector<char>& buf) {
@@ -225,14 +145,12 @@ std::string read_text(hid_t loc, const std::string& name) {
 // A string attribute, variable-length (as the recorder writes them) or fixed.
 std::optional<std::string> read_text_attribute(hid_t loc, const char* name) {
   if (H5Aexists(loc, name) <= 0) return std::nullopt;
-  const std::string what = std::string("attribute ") + name + " of " + name_of(loc);
+  const std::string what = attribute_what(loc, name);
   const Hid attr = own(H5Aopen(loc, name, H5P_DEFAULT), H5Aclose, "cannot open " + what);
   const Hid stored = own(H5Aget_type(attr.get()), H5Tclose, "cannot read the type of " + what);
   if (H5Tget_class(stored.get()) != H5T_STRING) throw std::runtime_error(what + " is not a string");
   if (H5Tis_variable_str(stored.get()) > 0) {
-    const Hid type = own(H5Tcopy(H5T_C_S1), H5Tclose, "cannot make a string type");
-    check(H5Tset_size(type.get(), H5T_VARIABLE), "cannot make a string type");
-    check(H5Tset_cset(type.get(), H5Tget_cset(stored.get())), "cannot make a string type");
+    const Hid type = variable_string_type(H5Tget_cset(stored.get()));
     char* data = nullptr;
     check(H5Aread(attr.get(), type.get(), &data), "cannot read " + what);
     std::string text = data ? data : "";
