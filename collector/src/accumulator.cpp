@@ -2,21 +2,39 @@
 //
 // Per used snapshot (after the transient):
 //   1. bin the grains. Box kernel: each grain goes to one elementary (r, z)
-//      cell (grid_rz.hpp), then each bin's sums are the sums of its cells.
-//      Smooth kernels (kernel.hpp): each grain adds phi-weighted sums to the
-//      bins within the kernel's support. A grain in no bin (box: in no window;
+//      cell (grid_rz.hpp); then each cell touched by this snapshot (found by a
+//      bitmap, in index order) adds its sums to the bins whose windows hold it,
+//      and each bin so touched is processed in step 2 (in index order); the
+//      cost is O(grains + touched cells and bins), plus a scan of the bitmaps
+//      (one bit per cell and per bin). Smooth kernels (kernel.hpp): each grain
+//      adds phi-weighted sums to the bins within the kernel's support, then
+//      every bin is processed (O(bins)). A grain in no bin (box: in no window;
 //      smooth: phi = 0 for every bin centre) counts in `outside`, once per
 //      used snapshot.
-//   2. per bin, with w = count (box) or sum(phi) (smooth):
-//        v_z      = sum(w_i v_z,i) / w                  (only if w > 0)
-//        density  = w / V             (V: box volume or V_eff)
-//        flux     = sum(w_i m_i v_z,i) / V,  m = rho pi/6 (2 radius)^3
-//        packing  = sum(w_i vol_i) / V,      vol = 4/3 pi radius^3 (3D), pi radius^2 (2D)
-//      radius from the snapshot's radius array, else d/2.
-//   3. running means (Welford, m += (x - m)/n): v_z over the snapshots where
-//      the bin had data; density, flux and packing over every used snapshot
-//      (an empty bin gives 0). Batch means (batch_means.hpp) of v_z, density
-//      and flux for the errors.
+//   2. per bin with data (w > 0; w = count (box) or sum(phi) (smooth)), the
+//      open batch (batch_means.hpp) gets plain sums:
+//        v_z:  + sum(w_i v_z,i) / w (the snapshot mean), and one more snapshot with data;
+//        W:    + w;
+//        F:    + sum(w_i R_i^3 v_z,i);
+//        P:    + sum(w_i R_i^3) (3D) or sum(w_i R_i^2) (2D),
+//      R the grain radius from the snapshot's radius array, else d/2. An empty
+//      bin adds nothing (a snapshot value of 0 for W, F, P). P is only kept from
+//      the first snapshot with radii on; before it P = (d/2)^3 W (3D) or
+//      (d/2)^2 W (2D), written into P's sums then.
+//   3. the means (fields()), with n_used the used snapshots and V the box
+//      volume or V_eff of the bin's r:
+//        v_z      = (sum of the snapshot means) / (snapshots with data)
+//        density  = W_total / (V n_used)
+//        flux     = rho 4/3 pi F_total / (V n_used)          (m = rho pi/6 (2R)^3)
+//        packing  = c P_total / (V n_used),  c = 4/3 pi (3D), pi (2D)
+//      i.e. the means over snapshots of the per-snapshot v_z (over the
+//      snapshots where the bin had data), number density w / V, mass-flux
+//      density sum(w_i m_i v_z,i) / V and packing sum(w_i vol_i) / V (over
+//      every used snapshot, an empty bin giving 0). The totals are the sums of
+//      the batch sums (complete batches and the open one; batch sums are
+//      merged pairwise as batches double). Errors: batch means of v_z, W and F
+//      (density and flux errors scale those of W and F by 1/V and rho 4/3 pi / V).
+//      count = W_total (box) or the phi > 0 visits (smooth).
 //   4. flow rate: dt = discharge_time - previous snapshot's discharge_time
 //      (when sequence numbers were skipped just before this snapshot and
 //      RunInfo::snapshot_interval > 0, dt = snapshot_interval instead, because
@@ -36,11 +54,13 @@
 #include "siloflow/collector/accumulator.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 
 #include "siloflow/collector/batch_means.hpp"
 #include "siloflow/collector/grid_rz.hpp"
@@ -55,6 +75,9 @@ constexpr double kPi = std::numbers::pi;
 
 struct Sums {
   double n, vz, mvz, vol;  // count; sum v_z; sum radius^3 v_z; sum radius^3 (3D) or radius^2 (2D)
+};
+struct Sums2 {
+  double n, vz;  // count; sum v_z (snapshots without radii)
 };
 struct SmoothSums {
   double n, w, vz, mvz, vol;  // visits; sum phi; phi-weighted sums as in Sums
@@ -80,18 +103,25 @@ struct RunAccumulator::Impl {
   int nr = 0, nz = 0;
   std::size_t nbins = 0;
   std::vector<double> inv_vol;  // per r index: 1 / (box volume or V_eff)
-  double m0 = 0, vol0 = 0;      // mass, volume (3D) or area (2D) of a grain of diameter d
   double mass_coef = 0, vol_coef = 0;  // m = mass_coef r^3; vol = vol_coef r^3 (3D) or r^2 (2D)
+  double r03 = 0, r0p = 0;             // (d/2)^3; (d/2)^3 (3D) or (d/2)^2 (2D)
 
-  // per-snapshot scratch (box: cells, rows; both: bin sums)
-  std::vector<Sums> cells, rows, bsum;
+  // per-snapshot scratch. Box: elementary cells and bins, each with a bitmap
+  // (one row of 64-bit words per z index) of the entries touched in this
+  // snapshot; every entry is zero again when the snapshot is done.
+  std::vector<Sums2> cells2;       // cells, snapshots without radii (half the memory traffic)
+  std::vector<Sums> cells4, bsum;  // cells4: snapshots with radii (allocated at the first)
+  std::vector<std::uint64_t> cell_bits, bin_bits;
+  std::size_t cell_words = 0, bin_words = 0;  // words per row
+  std::vector<int> rw_begin, rw_end, zw_begin, zw_end;  // covered cell -> windows [begin, end) holding it
   std::vector<SmoothSums> ssum;
   std::vector<double> dr2_scratch, er_scratch;  // smooth kernels: per-grain r factors
 
-  // running state
-  std::vector<double> vz_mean, den_mean, flux_mean, pack_mean;
-  std::vector<std::int64_t> count, with_data;
-  BatchMeans bm;    // series [0, nbins) v_z, [nbins, 2 nbins) density, [2 nbins, 3 nbins) flux
+  // running state: batch sums (batch_means.hpp), the open batch included
+  BatchMeans vzb;   // v_z: series b, one value per used snapshot with data in bin b
+  BatchMeans sumb;  // dense: [0, N) sum w, [N, 2N) flux sum, [2N, 3N) packing sum (see pack_live)
+  bool pack_live = false;           // packing sums kept (from the first snapshot with radii on)
+  std::vector<std::int64_t> count;  // smooth kernels: grain visits (box: the w sums)
   BatchMeans rate;  // series 0: mass rate, 1: grain rate
   TransientDetector detector;
 
@@ -107,9 +137,12 @@ struct RunAccumulator::Impl {
   void use(const proto::SnapshotHeader& h, const proto::SnapshotArrays& a, bool gap_before);
   template <int Dim, bool Radius>
   void bin_box(const proto::SnapshotArrays& a);
+  template <bool Radius>
+  void box_to_batch();
   template <int Dim, bool Radius>
   void bin_smooth(const proto::SnapshotArrays& a);
-  void finalize(bool radius);
+  template <bool Radius>
+  void smooth_to_batch();
 };
 
 RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
@@ -156,9 +189,26 @@ RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
   inv_vol.resize(nr);
   if (kind == KernelKind::box) {
     for (int i = 0; i < nr; ++i) inv_vol[i] = 1.0 / box_bin_volume(dim, ax_r.centres()[i], h_r, h_z);
-    cells.assign(static_cast<std::size_t>(ax_r.cells()) * ax_z.cells(), Sums{});
-    rows.assign(static_cast<std::size_t>(ax_z.cells()) * nr, Sums{});
+    const int ncr = ax_r.cells(), ncz = ax_z.cells();
+    cells2.assign(static_cast<std::size_t>(ncr) * ncz, Sums2{});
     bsum.assign(nbins, Sums{});
+    cell_words = (static_cast<std::size_t>(ncr) + 63) / 64;
+    bin_words = (static_cast<std::size_t>(nr) + 63) / 64;
+    cell_bits.assign(cell_words * static_cast<std::size_t>(ncz), 0);
+    bin_bits.assign(bin_words * static_cast<std::size_t>(nz), 0);
+    // the windows holding each covered cell: contiguous, as the windows' cell
+    // ranges are non-decreasing in the window index
+    auto invert = [](const BinAxis& ax, std::vector<int>& wb, std::vector<int>& we) {
+      wb.assign(ax.cells(), ax.size());
+      we.assign(ax.cells(), 0);
+      for (int i = 0; i < ax.size(); ++i)
+        for (int j = ax.cell_begin(i); j < ax.cell_end(i); ++j) {
+          wb[j] = std::min(wb[j], i);
+          we[j] = std::max(we[j], i + 1);
+        }
+    };
+    invert(ax_r, rw_begin, rw_end);
+    invert(ax_z, zw_begin, zw_end);
   } else {
     sk = SmoothKernel(kind, spec.kernel_width_d * d);
     for (int i = 0; i < nr; ++i) inv_vol[i] = 1.0 / effective_volume(sk, ax_r.centres()[i], dim);
@@ -166,20 +216,16 @@ RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
     const std::size_t span = static_cast<std::size_t>(std::ceil(2 * sk.support * inv_s)) + 4;
     dr2_scratch.assign(span, 0.0);
     er_scratch.assign(span, 0.0);
+    count.assign(nbins, 0);
   }
   const double rad = d / 2;
   mass_coef = run.density * 4.0 / 3.0 * kPi;
   vol_coef = dim == 3 ? 4.0 / 3.0 * kPi : kPi;
-  m0 = mass_coef * rad * rad * rad;
-  vol0 = dim == 3 ? vol_coef * rad * rad * rad : vol_coef * rad * rad;
+  r03 = rad * rad * rad;
+  r0p = dim == 3 ? r03 : rad * rad;
 
-  vz_mean.assign(nbins, 0.0);
-  den_mean.assign(nbins, 0.0);
-  flux_mean.assign(nbins, 0.0);
-  pack_mean.assign(nbins, 0.0);
-  count.assign(nbins, 0);
-  with_data.assign(nbins, 0);
-  bm = BatchMeans(3 * nbins, spec.batches);
+  vzb = BatchMeans(nbins, spec.batches);
+  sumb = BatchMeans(3 * nbins, spec.batches, true);
   rate = BatchMeans(2, spec.batches);
 }
 
@@ -206,9 +252,16 @@ void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
   const double* Z = a.z.data();
   const double* VZ = a.vz.data();
   const double* RAD = a.radius.data();
-  Sums* C = cells.data();
+  using Cell = std::conditional_t<Radius, Sums, Sums2>;
+  Cell* C;
+  if constexpr (Radius) {
+    if (cells4.empty()) cells4.assign(cells2.size(), Sums{});
+    C = cells4.data();
+  } else {
+    C = cells2.data();
+  }
+  std::uint64_t* CB = cell_bits.data();
   const std::size_t ncr = static_cast<std::size_t>(ax_r.cells());
-  std::fill(cells.begin(), cells.end(), Sums{});
   std::int64_t out = 0;
   for (std::size_t g = 0; g < n; ++g) {
     double r;
@@ -223,7 +276,9 @@ void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
       ++out;
       continue;
     }
-    Sums& c = C[static_cast<std::size_t>(jz) * ncr + static_cast<std::size_t>(jr)];
+    const std::size_t ur = static_cast<std::size_t>(jr), uz = static_cast<std::size_t>(jz);
+    CB[uz * cell_words + (ur >> 6)] |= std::uint64_t{1} << (ur & 63);
+    Cell& c = C[uz * ncr + ur];
     const double v = VZ[g];
     c.n += 1.0;
     c.vz += v;
@@ -235,38 +290,71 @@ void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
   }
   outside += out;
 
-  // cells -> rows (sum over each r window's cells) -> bins (over each z window's rows)
+  // touched cells (in index order) -> the bins whose windows hold them
   const int ncz = ax_z.cells();
+  Sums* BS = bsum.data();
+  std::uint64_t* BB = bin_bits.data();
   for (int k = 0; k < ncz; ++k) {
-    const Sums* crow = C + static_cast<std::size_t>(k) * ncr;
-    Sums* rrow = rows.data() + static_cast<std::size_t>(k) * nr;
-    for (int i = 0; i < nr; ++i) {
-      Sums t{0, 0, 0, 0};
-      for (int j = ax_r.cell_begin(i), je = ax_r.cell_end(i); j < je; ++j) {
-        t.n += crow[j].n;
-        t.vz += crow[j].vz;
-        if constexpr (Radius) {
-          t.mvz += crow[j].mvz;
-          t.vol += crow[j].vol;
+    std::uint64_t* row_bits = CB + static_cast<std::size_t>(k) * cell_words;
+    Cell* crow = C + static_cast<std::size_t>(k) * ncr;
+    const int lb = zw_begin[k], le = zw_end[k];
+    for (std::size_t w = 0; w < cell_words; ++w) {
+      std::uint64_t m = row_bits[w];
+      if (m == 0) continue;
+      row_bits[w] = 0;
+      do {
+        const int j = static_cast<int>(w * 64) + std::countr_zero(m);
+        m &= m - 1;
+        const Cell c = crow[j];
+        crow[j] = Cell{};
+        const int ib = rw_begin[j], ie = rw_end[j];
+        for (int l = lb; l < le; ++l) {
+          Sums* brow = BS + static_cast<std::size_t>(l) * nr;
+          std::uint64_t* bbits = BB + static_cast<std::size_t>(l) * bin_words;
+          for (int i = ib; i < ie; ++i) {
+            brow[i].n += c.n;
+            brow[i].vz += c.vz;
+            if constexpr (Radius) {
+              brow[i].mvz += c.mvz;
+              brow[i].vol += c.vol;
+            }
+            bbits[static_cast<unsigned>(i) >> 6] |= std::uint64_t{1} << (i & 63);
+          }
         }
-      }
-      rrow[i] = t;
+      } while (m != 0);
     }
   }
+  box_to_batch<Radius>();
+}
+
+// Touched bins (index order) -> the open batch's sums; the bins' scratch is zeroed.
+template <bool Radius>
+void RunAccumulator::Impl::box_to_batch() {
+  double* VS = vzb.open_sums();
+  std::int32_t* VN = vzb.open_counts();
+  double* SW = sumb.open_sums();
+  double* SF = SW + nbins;
+  double* SP = SF + nbins;
+  Sums* BS = bsum.data();
+  const bool pack = pack_live;
   for (int l = 0; l < nz; ++l) {
-    Sums* brow = bsum.data() + static_cast<std::size_t>(l) * nr;
-    const int kb = ax_z.cell_begin(l), ke = ax_z.cell_end(l);
-    for (int i = 0; i < nr; ++i) brow[i] = Sums{0, 0, 0, 0};
-    for (int k = kb; k < ke; ++k) {
-      const Sums* rrow = rows.data() + static_cast<std::size_t>(k) * nr;
-      for (int i = 0; i < nr; ++i) {
-        brow[i].n += rrow[i].n;
-        brow[i].vz += rrow[i].vz;
-        if constexpr (Radius) {
-          brow[i].mvz += rrow[i].mvz;
-          brow[i].vol += rrow[i].vol;
-        }
-      }
+    std::uint64_t* row_bits = bin_bits.data() + static_cast<std::size_t>(l) * bin_words;
+    const std::size_t row = static_cast<std::size_t>(l) * nr;
+    for (std::size_t w = 0; w < bin_words; ++w) {
+      std::uint64_t m = row_bits[w];
+      if (m == 0) continue;
+      row_bits[w] = 0;
+      do {
+        const std::size_t b = row + w * 64 + static_cast<std::size_t>(std::countr_zero(m));
+        m &= m - 1;
+        const Sums t = BS[b];
+        BS[b] = Sums{0, 0, 0, 0};
+        VS[b] += t.vz / t.n;  // t.n >= 1: touched
+        ++VN[b];
+        SW[b] += t.n;
+        SF[b] += Radius ? t.mvz : r03 * t.vz;
+        if (pack) SP[b] += Radius ? t.vol : r0p * t.n;
+      } while (m != 0);
     }
   }
 }
@@ -340,38 +428,27 @@ void RunAccumulator::Impl::bin_smooth(const proto::SnapshotArrays& a) {
   outside += out;
 }
 
-void RunAccumulator::Impl::finalize(bool radius) {
-  const double inv_used = 1.0 / static_cast<double>(used);
-  const bool box = kind == KernelKind::box;
-  for (int l = 0; l < nz; ++l)
-    for (int i = 0; i < nr; ++i) {
-      const std::size_t b = static_cast<std::size_t>(l) * nr + i;
-      double n, w, svz, smvz, svol;
-      if (box) {
-        const Sums& t = bsum[b];
-        n = t.n, w = t.n, svz = t.vz, smvz = t.mvz, svol = t.vol;
-      } else {
-        const SmoothSums& t = ssum[b];
-        n = t.n, w = t.w, svz = t.vz, smvz = t.mvz, svol = t.vol;
-      }
-      count[b] += static_cast<std::int64_t>(n);
-      if (w > 0) {
-        const double vz = svz / w;
-        const std::int64_t k = ++with_data[b];
-        vz_mean[b] += (vz - vz_mean[b]) / static_cast<double>(k);
-        bm.add(b, vz);
-      }
-      const double iv = inv_vol[i];
-      const double den = w * iv;
-      const double flux = (radius ? smvz * mass_coef : svz * m0) * iv;
-      const double pack = (radius ? svol * vol_coef : w * vol0) * iv;
-      den_mean[b] += (den - den_mean[b]) * inv_used;
-      flux_mean[b] += (flux - flux_mean[b]) * inv_used;
-      pack_mean[b] += (pack - pack_mean[b]) * inv_used;
-      bm.add(nbins + b, den);
-      bm.add(2 * nbins + b, flux);
+// Smooth kernels: every bin's sums -> the open batch's sums (O(bins)).
+template <bool Radius>
+void RunAccumulator::Impl::smooth_to_batch() {
+  double* VS = vzb.open_sums();
+  std::int32_t* VN = vzb.open_counts();
+  double* SW = sumb.open_sums();
+  double* SF = SW + nbins;
+  double* SP = SF + nbins;
+  const bool pack = pack_live;
+  for (std::size_t b = 0; b < nbins; ++b) {
+    const SmoothSums& t = ssum[b];
+    if (!(t.n > 0)) continue;
+    count[b] += static_cast<std::int64_t>(t.n);
+    if (t.w > 0) {
+      VS[b] += t.vz / t.w;
+      ++VN[b];
     }
-  bm.end_snapshot();
+    SW[b] += t.w;
+    SF[b] += Radius ? t.mvz : r03 * t.vz;
+    if (pack) SP[b] += Radius ? t.vol : r0p * t.w;
+  }
 }
 
 void RunAccumulator::Impl::use(const proto::SnapshotHeader& h, const proto::SnapshotArrays& a, bool gap_before) {
@@ -389,6 +466,15 @@ void RunAccumulator::Impl::use(const proto::SnapshotHeader& h, const proto::Snap
   rate.end_snapshot();
 
   const bool radius = !a.radius.empty();
+  if (radius && !pack_live) {
+    // until now every packing sum was r0p times the w sum: write those out
+    // (every slot, the open one included) and keep packing sums from here on
+    pack_live = true;
+    for (int k = 0; k <= sumb.batches(); ++k) {
+      double* S = sumb.sums(k);
+      for (std::size_t b = 0; b < nbins; ++b) S[2 * nbins + b] = r0p * S[b];
+    }
+  }
   if (kind == KernelKind::box) {
     if (dim == 3)
       radius ? bin_box<3, true>(a) : bin_box<3, false>(a);
@@ -399,8 +485,10 @@ void RunAccumulator::Impl::use(const proto::SnapshotHeader& h, const proto::Snap
       radius ? bin_smooth<3, true>(a) : bin_smooth<3, false>(a);
     else
       radius ? bin_smooth<2, true>(a) : bin_smooth<2, false>(a);
+    radius ? smooth_to_batch<true>() : smooth_to_batch<false>();
   }
-  finalize(radius);
+  vzb.end_snapshot();
+  sumb.end_snapshot();
 }
 
 RunAccumulator::RunAccumulator(const BinningSpec& spec, const proto::RunInfo& run)
@@ -472,18 +560,27 @@ Fields RunAccumulator::fields() const {
   f.packing_mean.resize(N);
   f.flux_mean.resize(N);
   f.flux_sem.resize(N);
+  f.count.resize(N);
+  f.snapshots_with_data.resize(N);
   const bool any_used = m.used > 0;
+  const double inv_used = any_used ? 1.0 / static_cast<double>(m.used) : kNaN;
+  const bool box = m.kind == KernelKind::box;
   for (std::size_t b = 0; b < N; ++b) {
-    f.vz_mean[b] = m.with_data[b] > 0 ? m.vz_mean[b] : kNaN;
-    f.vz_sem[b] = m.bm.sem(b);
-    f.density_mean[b] = any_used ? m.den_mean[b] : kNaN;
-    f.density_sem[b] = m.bm.sem(N + b);
-    f.packing_mean[b] = any_used ? m.pack_mean[b] : kNaN;
-    f.flux_mean[b] = any_used ? m.flux_mean[b] : kNaN;
-    f.flux_sem[b] = m.bm.sem(2 * N + b);
+    const double iv = m.inv_vol[b % static_cast<std::size_t>(m.nr)];
+    const BatchMeans::Summary v = m.vzb.summary(b);
+    const BatchMeans::Summary w = m.sumb.summary(b);
+    const BatchMeans::Summary fl = m.sumb.summary(N + b);
+    const double psum = m.pack_live ? m.sumb.summary(2 * N + b).sum : m.r0p * w.sum;
+    f.vz_mean[b] = v.n > 0 ? v.sum / static_cast<double>(v.n) : kNaN;
+    f.vz_sem[b] = v.sem;
+    f.density_mean[b] = iv * w.sum * inv_used;
+    f.density_sem[b] = iv * w.sem;
+    f.packing_mean[b] = m.vol_coef * iv * psum * inv_used;
+    f.flux_mean[b] = m.mass_coef * iv * fl.sum * inv_used;
+    f.flux_sem[b] = std::fabs(m.mass_coef * iv) * fl.sem;
+    f.count[b] = box ? static_cast<std::int64_t>(w.sum) : m.count[b];
+    f.snapshots_with_data[b] = v.n;
   }
-  f.count = m.count;
-  f.snapshots_with_data = m.with_data;
   f.snapshots_total = m.total;
   f.snapshots_used = m.used;
   f.transient_done = m.transient_done;
@@ -496,8 +593,8 @@ Fields RunAccumulator::fields() const {
   f.W_grains_err = m.rate.sem(1);
   f.crossed = m.crossed;
   f.outside = m.outside;
-  f.batch_size = m.bm.batch_size();
-  f.batches = m.bm.batches();
+  f.batch_size = m.vzb.batch_size();
+  f.batches = m.vzb.batches();
   f.last_seq = static_cast<std::int64_t>(m.last_seq);
   f.gaps = m.gaps;
   return f;

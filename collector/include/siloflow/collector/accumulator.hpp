@@ -4,8 +4,9 @@
 // For every snapshot after the transient, each bin's grains give one snapshot
 // mean of v_z (box kernel: the grains with centre in r-h_r <= r' < r+h_r and
 // z-h_z <= z' < z+h_z; the bins overlap), its number density and mass-flux
-// density; the run's means are the means over snapshots of these (Welford
-// updates, no sum of squares). Standard errors come from batch means: the
+// density; the run's means are the means over snapshots of these (from plain
+// sums kept per batch: sum of the snapshot means of v_z over the snapshots with
+// data; sums of counts and flux for the others; no sum of squares). Standard errors come from batch means: the
 // snapshots are grouped in consecutive batches, and when 2K complete batches
 // exist adjacent pairs are merged, so between K and 2K batches are kept and the
 // batch length grows with the run (consistent batch means); the error of a mean
@@ -32,7 +33,10 @@
 //   one out of order) is ignored; skipped numbers add to Fields::gaps.
 // - add() throws std::invalid_argument when the arrays' lengths disagree; the
 //   constructor when the spec or the RunInfo cannot give a grid.
-// Cost per used snapshot: O(grains + bins); memory O(K) per bin.
+// Cost per used snapshot: box kernel O(grains + bins touched by the snapshot)
+// (plus a bitmap scan, one bit per bin and per elementary cell); smooth kernels
+// O(grains x support + bins). A batch closes in O(1); merging batches is
+// O(K bins) once per doubling; fields() is O(K bins). Memory O(K) per bin.
 #include <memory>
 
 #include "siloflow/collector/binning_spec.hpp"
