@@ -64,10 +64,11 @@ Command add_import_dump(CLI::App& app) {
     collector::DumpFrame a, b;
     if (!next(a)) throw std::runtime_error("no frame in " + o->files.front() + ": not a LAMMPS dump?");
     const bool has_b = next(b);
+    if (!has_b) throw std::runtime_error("one frame only: import-dump needs two or more (crossings are counted between frames)");
     const double interval = has_b ? (o->dump.dt > 0 ? o->dump.dt : 1.0) * static_cast<double>(b.timestep - a.timestep) : 0;
     proto::StreamSink sink(env.zmq, o->stream, env.log);
     proto::RunStream rs(sink, o->run_id);
-    rs.start(conv.run_info(o->run_id, static_cast<std::int64_t>(a.id.size()), interval));
+    rs.start(conv.run_info(o->run_id, static_cast<std::int64_t>(b.id.size()), interval));
     std::int64_t sent = 0;
     proto::SnapshotHeader last{};
     auto emit = [&](collector::DumpFrame& f) {
@@ -77,7 +78,9 @@ Command add_import_dump(CLI::App& app) {
       ++sent;
       if (o->rate > 0) std::this_thread::sleep_for(std::chrono::duration<double>(1.0 / o->rate));
     };
-    emit(a);
+    // the first frame is the reference for the crossings only: the crossings of a first snapshot
+    // would cover an interval of unknown start, so it is not streamed
+    (void)conv.convert(std::move(a));
     if (has_b) {
       emit(b);
       collector::DumpFrame f;
@@ -93,7 +96,9 @@ Command add_import_dump(CLI::App& app) {
     end.crossed_mass = conv.crossed_mass();
     rs.end(end);
     sink.flush();
-    env.log.info("import-dump: {} frames from {} files streamed as run {}{}", sent, o->files.size(), o->run_id,
+    env.log.info("import-dump: {} frames from {} files streamed as run {} (the first is the reference for the "
+                 "crossings){}",
+                 sent, o->files.size(), o->run_id,
                  sink.active() ? "" : " (no collector took them)");
     return sink.active() ? 0 : 1;
   };

@@ -416,13 +416,13 @@ TEST(Pipeline, ImportDumpStreamsLikeASim) {
   col.signal(SIGTERM);
   ASSERT_EQ(col.wait(30), 0) << col.output();
   collector::RecordingReader rec(p.path("rec.h5"));
-  ASSERT_EQ(rec.snapshots("lammps"), 3u);
+  // the first frame is the reference for the crossings; the two after it are streamed
+  ASSERT_EQ(rec.snapshots("lammps"), 2u);
   EXPECT_EQ(rec.run_info("lammps").source, "import-dump");
   EXPECT_DOUBLE_EQ(rec.run_info("lammps").snapshot_interval, 1000 * 1e-5);
-  const auto s0 = rec.snapshot("lammps", 0), s1 = rec.snapshot("lammps", 1), s2 = rec.snapshot("lammps", 2);
-  EXPECT_NEAR(s0.z[0], 0.002, 1e-12);  // shifted to the aperture plane
-  EXPECT_NEAR(s0.vz[1], -0.2, 1e-12);
-  EXPECT_EQ(s0.header.crossed, 0);
+  const auto s1 = rec.snapshot("lammps", 0), s2 = rec.snapshot("lammps", 1);
+  EXPECT_NEAR(s1.z[0], 0.0005, 1e-12);  // shifted to the aperture plane
+  EXPECT_NEAR(s1.vz[1], -0.2, 1e-12);
   EXPECT_EQ(s1.header.crossed, 3);  // grain 2 through, grain 3 re-inserted, grain 4 gone
   EXPECT_EQ(s2.header.crossed, 1);  // grain 1 through
   EXPECT_NEAR(s2.header.time, 3000 * 1e-5, 1e-15);

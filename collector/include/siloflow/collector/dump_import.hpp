@@ -14,7 +14,9 @@
 // frames by id: a grain above z = 0 in one frame counts as crossed downward when
 // in the next it is below z = 0, has vanished (left the domain), or has jumped
 // up by more than `reinsert_jump` (re-inserted at the top); a grain below z = 0
-// that is above it in the next frame, without such a jump, counts -1.
+// that is above it in the next frame, without such a jump, counts -1. The
+// first frame is therefore only the reference: `siloflow import-dump` streams
+// the frames after it.
 #include <array>
 #include <cstdint>
 #include <fstream>
