@@ -143,10 +143,10 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks) 
   if (hooks.sink) {
     if (ds.run_id.empty()) ds.run_id = make_run_id(spec);
     stream = std::make_unique<proto::RunStream>(*hooks.sink, ds.run_id, ds.stream_seq);
+    log.info("run {}: a snapshot every {} steps ({:.4g} s) while discharging, to the collector", ds.run_id,
+             snap_every, static_cast<double>(snap_every) * dt);
     stream->start(run_info(spec, ds.run_id, static_cast<std::int64_t>(sim->particles().size())));
     ds.stream_seq = stream->next_seq();
-    log.info("streaming run {} to the collector, a snapshot every {} steps ({:.4g} s)", ds.run_id, snap_every,
-             static_cast<double>(snap_every) * dt);
   }
   auto last_heartbeat = Clock::now();
   auto maybe_snapshot = [&] {
