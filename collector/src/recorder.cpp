@@ -982,17 +982,6 @@ struct Recorder::Impl {
     }
   }
 
-  static const proto::ArrayView& real_array(const proto::MessageView& m, const char* name, std::uint64_t n,
-                                            const std::string& where) {
-    const proto::ArrayView* a = m.array(name);
-    if (!a) throw std::invalid_argument(where + ": array " + name + " missing");
-    if (a->width != 1 || a->count != n || (a->dtype != proto::DType::f64 && a->dtype != proto::DType::f32))
-      throw std::invalid_argument(where + ": array " + name + " must be " + std::to_string(n) + " x f64 or f32, is " +
-                                  std::to_string(a->count) + " x " + std::to_string(a->width) + " " +
-                                  std::string(proto::dtype_name(a->dtype)));
-    return *a;
-  }
-
   static hid_t file_type_of(const proto::ArrayView& a) {
     return a.dtype == proto::DType::f32 ? H5T_IEEE_F32LE : H5T_IEEE_F64LE;
   }
@@ -1001,19 +990,17 @@ struct Recorder::Impl {
     const std::string where = prefix() + "snapshot seq " + std::to_string(m.seq) + " of run " + m.run_id;
     RunState* r = find(m.run_id);
     if (!r) throw std::invalid_argument(where + ": no run_start recorded for this run");
-    proto::SnapshotHeader h;
+    proto::SnapshotLayout layout;
     try {
-      h = proto::parse_snapshot_body(m.body);
+      layout = proto::snapshot_layout(m);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(where + ": " + e.what());
     }
+    const proto::SnapshotHeader& h = layout.header;
     const std::uint64_t n = h.count;
-    const proto::ArrayView* id = m.array("id");
-    if (!id || id->dtype != proto::DType::i64 || id->width != 1 || id->count != n)
-      throw std::invalid_argument(where + ": array id must be " + std::to_string(n) + " x i64");
-    std::array<const proto::ArrayView*, kGrains> arrays{id};
-    for (std::size_t k = kX; k < kGrains; ++k) arrays[k] = &real_array(m, kGrainSpecs[k].name, n, where);
-    const proto::ArrayView* radius = m.array(kRadiusSpec.name) ? &real_array(m, kRadiusSpec.name, n, where) : nullptr;
+    std::array<const proto::ArrayView*, kGrains> arrays{layout.id};
+    for (std::size_t k = kX; k < kGrains; ++k) arrays[k] = layout.real[k - kX];
+    const proto::ArrayView* radius = layout.radius;
     if (m.seq == kUncommittedSeq) throw std::invalid_argument(where + ": seq 2^64-1 is reserved");
     if (r->last_snapshot_seq && m.seq <= *r->last_snapshot_seq) return;  // recorded already
     try {

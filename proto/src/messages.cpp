@@ -44,35 +44,25 @@ template <class T> void field(const json& j, const char* key, T& out, const char
   }
 }
 
-// f64 arrays, or f32 widened; a wrong or missing array names itself.
-std::vector<double> real_array(const MessageView& m, const char* name, std::uint64_t n, bool required) {
-  const ArrayView* a = m.array(name);
-  if (!a) {
-    if (required) throw std::invalid_argument(std::string("snapshot: array ") + name + " missing");
-    return {};
-  }
-  if (a->width != 1 || a->count != n)
-    throw std::invalid_argument(std::string("snapshot: array ") + name + " has " + std::to_string(a->count) + " x " +
-                                std::to_string(a->width) + " elements, the header says " + std::to_string(n));
+// An f64 or f32 array (checked by snapshot_layout) as owned doubles.
+std::vector<double> widened(const ArrayView* a) {
+  if (!a) return {};
+  const std::size_t n = a->count;
+  std::vector<double> v(n);
+  const auto* bytes = static_cast<const std::byte*>(a->data);
   if (a->dtype == DType::f64) {
-    auto s = a->as<double>();
-    std::vector<double> v(n);
-    if (n) std::memcpy(v.data(), s.data(), n * sizeof(double));
-    return v;
-  }
-  if (a->dtype == DType::f32) {
-    auto s = a->as<float>();
-    std::vector<double> v(n);
+    if (n) std::memcpy(v.data(), bytes, n * sizeof(double));
+  } else {
     for (std::size_t i = 0; i < n; ++i) {
       float f;
-      std::memcpy(&f, reinterpret_cast<const std::byte*>(s.data()) + 4 * i, 4);
+      std::memcpy(&f, bytes + 4 * i, 4);
       v[i] = f;
     }
-    return v;
   }
-  throw std::invalid_argument(std::string("snapshot: array ") + name + " is " + std::string(dtype_name(a->dtype)) +
-                              ", expected f64 or f32");
+  return v;
 }
+
+constexpr const char* kRealNames[6] = {"x", "y", "z", "vx", "vy", "vz"};
 
 }  // namespace
 
@@ -177,64 +167,67 @@ MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const 
   return m;
 }
 
-Snapshot to_snapshot(const MessageView& m) {
-  if (m.kind != Kind::snapshot) throw std::invalid_argument("to_snapshot: a " + std::string(kind_name(m.kind)) + " message");
-  Snapshot s;
-  s.run_id = m.run_id;
-  s.seq = m.seq;
-  s.header = parse_snapshot_body(m.body);
-  const std::uint64_t n = s.header.count;
-  const ArrayView* id = m.array("id");
-  if (!id) throw std::invalid_argument("snapshot: array id missing");
-  if (id->dtype != DType::i64 || id->width != 1 || id->count != n)
+SnapshotLayout snapshot_layout(const MessageView& m) {
+  if (m.kind != Kind::snapshot) throw std::invalid_argument("snapshot_layout: a " + std::string(kind_name(m.kind)) + " message");
+  SnapshotLayout l;
+  l.header = parse_snapshot_body(m.body);
+  const std::uint64_t n = l.header.count;
+  l.id = m.array("id");
+  if (!l.id) throw std::invalid_argument("snapshot: array id missing");
+  if (l.id->dtype != DType::i64 || l.id->width != 1 || l.id->count != n)
     throw std::invalid_argument("snapshot: array id must be " + std::to_string(n) + " x i64");
-  s.id.resize(n);
-  if (n) std::memcpy(s.id.data(), id->data, n * sizeof(std::int64_t));
-  s.x = real_array(m, "x", n, true);
-  s.y = real_array(m, "y", n, true);
-  s.z = real_array(m, "z", n, true);
-  s.vx = real_array(m, "vx", n, true);
-  s.vy = real_array(m, "vy", n, true);
-  s.vz = real_array(m, "vz", n, true);
-  s.radius = real_array(m, "radius", n, false);
-  return s;
-}
-
-SnapshotRef view_snapshot(const MessageView& m) {
-  if (m.kind != Kind::snapshot) throw std::invalid_argument("view_snapshot: a " + std::string(kind_name(m.kind)) + " message");
-  SnapshotRef r;
-  r.header = parse_snapshot_body(m.body);
-  const std::uint64_t n = r.header.count;
-  auto direct = [&](const char* name, bool required, std::span<const double>& out) {
+  auto real = [&](const char* name, bool required) -> const ArrayView* {
     const ArrayView* a = m.array(name);
     if (!a) {
       if (required) throw std::invalid_argument(std::string("snapshot: array ") + name + " missing");
-      return true;
+      return nullptr;
     }
     if (a->width != 1 || a->count != n)
       throw std::invalid_argument(std::string("snapshot: array ") + name + " has " + std::to_string(a->count) + " x " +
                                   std::to_string(a->width) + " elements, the header says " + std::to_string(n));
-    if (a->dtype != DType::f64 || reinterpret_cast<std::uintptr_t>(a->data) % alignof(double) != 0) return false;
-    out = a->as<double>();
-    return true;
+    if (a->dtype != DType::f64 && a->dtype != DType::f32)
+      throw std::invalid_argument(std::string("snapshot: array ") + name + " is " + std::string(dtype_name(a->dtype)) +
+                                  ", expected f64 or f32");
+    return a;
   };
-  const ArrayView* id = m.array("id");
-  if (!id) throw std::invalid_argument("snapshot: array id missing");
-  if (id->dtype != DType::i64 || id->width != 1 || id->count != n)
-    throw std::invalid_argument("snapshot: array id must be " + std::to_string(n) + " x i64");
-  bool ok = reinterpret_cast<std::uintptr_t>(id->data) % alignof(std::int64_t) == 0;
-  if (ok) r.arrays.id = id->as<std::int64_t>();
-  ok = direct("x", true, r.arrays.x) && ok;
-  ok = direct("y", true, r.arrays.y) && ok;
-  ok = direct("z", true, r.arrays.z) && ok;
-  ok = direct("vx", true, r.arrays.vx) && ok;
-  ok = direct("vy", true, r.arrays.vy) && ok;
-  ok = direct("vz", true, r.arrays.vz) && ok;
-  ok = direct("radius", false, r.arrays.radius) && ok;
-  if (!ok) {  // f32 or unaligned: convert
+  for (std::size_t k = 0; k < 6; ++k) l.real[k] = real(kRealNames[k], true);
+  l.radius = real("radius", false);
+  return l;
+}
+
+Snapshot to_snapshot(const MessageView& m) {
+  const SnapshotLayout l = snapshot_layout(m);
+  Snapshot s;
+  s.run_id = m.run_id;
+  s.seq = m.seq;
+  s.header = l.header;
+  s.id.resize(l.header.count);
+  if (l.header.count) std::memcpy(s.id.data(), l.id->data, l.header.count * sizeof(std::int64_t));
+  std::vector<double>* out[6] = {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz};
+  for (std::size_t k = 0; k < 6; ++k) *out[k] = widened(l.real[k]);
+  s.radius = widened(l.radius);
+  return s;
+}
+
+SnapshotRef view_snapshot(const MessageView& m) {
+  const SnapshotLayout l = snapshot_layout(m);
+  SnapshotRef r;
+  r.header = l.header;
+  auto aligned = [](const ArrayView* a, std::size_t align) {
+    return reinterpret_cast<std::uintptr_t>(a->data) % align == 0;
+  };
+  bool direct = aligned(l.id, alignof(std::int64_t));
+  for (const ArrayView* a : l.real) direct = direct && a->dtype == DType::f64 && aligned(a, alignof(double));
+  if (l.radius) direct = direct && l.radius->dtype == DType::f64 && aligned(l.radius, alignof(double));
+  if (!direct) {  // f32 or unaligned: convert
     r.owned = to_snapshot(m);
     r.arrays = arrays_of(r.owned);
+    return r;
   }
+  r.arrays.id = l.id->as<std::int64_t>();
+  std::span<const double>* out[6] = {&r.arrays.x, &r.arrays.y, &r.arrays.z, &r.arrays.vx, &r.arrays.vy, &r.arrays.vz};
+  for (std::size_t k = 0; k < 6; ++k) *out[k] = l.real[k]->as<double>();
+  if (l.radius) r.arrays.radius = l.radius->as<double>();
   return r;
 }
 

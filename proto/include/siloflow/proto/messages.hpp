@@ -3,6 +3,7 @@
 // (message.hpp). Binary bodies are little-endian packed structs of fixed size;
 // run_start, run_end, field_update and control carry a JSON object. Every
 // field is SI (m, s, kg). docs/protocol.md lists each body byte by byte.
+#include <array>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -108,6 +109,18 @@ SnapshotArrays arrays_of(const Snapshot& s);
 // A snapshot message over `a` (which must outlive it); `body` receives the body bytes.
 MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const SnapshotArrays& a,
                              std::string& body);
+// The arrays of a snapshot message checked against its header: `id` (i64) and
+// x y z vx vy vz (f64 or f32), optional `radius`, each `count` elements of width
+// 1. The one place these rules live (to_snapshot, view_snapshot and the HDF5
+// recorder use it); throws std::invalid_argument naming the array.
+struct SnapshotLayout {
+  SnapshotHeader header;
+  const ArrayView* id = nullptr;
+  std::array<const ArrayView*, 6> real{};  // x y z vx vy vz
+  const ArrayView* radius = nullptr;       // nullptr when not sent
+};
+SnapshotLayout snapshot_layout(const MessageView& m);
+
 // A decoded snapshot message into owned arrays (f32 widened to f64); throws
 // std::invalid_argument naming the array that is missing or has a wrong length.
 Snapshot to_snapshot(const MessageView& m);
