@@ -26,24 +26,12 @@ Snapshot make_snapshot(std::size_t n, std::uint64_t seed) {
   return s;
 }
 
-struct Encoded {
-  std::vector<std::byte> header;
-  std::vector<std::vector<std::byte>> arrays;
-  std::vector<Frame> frames() const {
-    std::vector<Frame> f{Frame(header)};
-    for (const auto& a : arrays) f.emplace_back(a);
-    return f;
-  }
-};
-
+// A message encoded as it travels: header frame plus owned array frames.
+using Encoded = MemorySink::Stored;
 Encoded encode(const MessageView& m) {
-  Encoded e;
-  e.header = encode_header(m);
-  for (const auto& a : m.arrays) {
-    auto p = static_cast<const std::byte*>(a.data);
-    e.arrays.emplace_back(p, p + a.bytes());
-  }
-  return e;
+  MemorySink sink;
+  sink.write(m);
+  return sink.stored().front();
 }
 
 TEST(Codec, SnapshotRoundTrip) {

@@ -68,10 +68,8 @@ class DumpConverter {
   explicit DumpConverter(DumpImportOptions o);
   proto::Snapshot convert(DumpFrame f);  // throws for a frame whose timestep does not increase, or a repeated id
   proto::RunInfo run_info(const std::string& run_id, std::int64_t particles, double interval) const;
-  std::int64_t frames() const { return frames_; }
   std::int64_t crossed() const { return crossed_; }          // totals over the frames so far
   double crossed_mass() const { return crossed_mass_; }
-  std::int64_t last_step() const { return last_step_; }
 
  private:
   DumpImportOptions o_;

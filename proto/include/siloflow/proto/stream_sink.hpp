@@ -65,7 +65,6 @@ class StreamSink final : public Sink {
   bool active() const { return active_; }
   std::uint64_t resent() const { return resent_; }
   std::uint64_t waits() const { return waits_; }  // times write() had to wait for the window
-  std::size_t unacknowledged() const { return pending_.size(); }
   // Control messages (e.g. "stop") that came back from the collector, oldest first.
   std::vector<std::string> take_controls();
 
