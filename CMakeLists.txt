@@ -43,6 +43,7 @@ pkg_check_modules(ZMQ REQUIRED IMPORTED_TARGET libzmq)
 add_subdirectory(proto)
 add_subdirectory(sim)
 add_subdirectory(collector)
+add_subdirectory(analyzer)
 add_subdirectory(app)
 
 enable_testing()

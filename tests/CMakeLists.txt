@@ -2,7 +2,7 @@ include(GoogleTest)
 # Unit and integration tests (CI): tests/sim/*.cpp ...
 file(GLOB SILOFLOW_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/proto/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/collector/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/integration/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/integration/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/analyzer/*.cpp)
 add_executable(siloflow_tests ${SILOFLOW_TEST_SOURCES})
 # ... and long physics validations (label `long`, not run by CI): tests/long/*.cpp
 file(GLOB SILOFLOW_LONG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/long/*.cpp)
@@ -12,7 +12,7 @@ if(SILOFLOW_LONG_SOURCES)
   list(APPEND targets siloflow_long_tests)
 endif()
 foreach(t ${targets})
-  target_link_libraries(${t} PRIVATE siloflow_sim siloflow_collector siloflow_proto GTest::gtest_main ${HDF5_C_LIBRARIES})
+  target_link_libraries(${t} PRIVATE siloflow_sim siloflow_collector siloflow_analyzer siloflow_proto GTest::gtest_main ${HDF5_C_LIBRARIES})
   target_include_directories(${t} PRIVATE ${HDF5_C_INCLUDE_DIRS} ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${t} PRIVATE SILOFLOW_BINARY="$<TARGET_FILE:siloflow>")
   add_dependencies(${t} siloflow)
