@@ -7,3 +7,4 @@ target_link_libraries(siloflow_analyzer PUBLIC siloflow_collector siloflow_proto
                       PRIVATE tomlplusplus::tomlplusplus spdlog::spdlog)
 # The plot script travels with the binary: build/share/siloflow/siloflow_plots.py
 configure_file(plots/siloflow_plots.py ${PROJECT_BINARY_DIR}/share/siloflow/siloflow_plots.py COPYONLY)
+target_compile_definitions(siloflow_analyzer PRIVATE SILOFLOW_PLOT_SCRIPT_SOURCE="${CMAKE_CURRENT_SOURCE_DIR}/plots/siloflow_plots.py")

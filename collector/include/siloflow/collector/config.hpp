@@ -1,23 +1,39 @@
 #pragma once
 // The collector's configuration keys: `[collect]` (endpoints, recording, exit
-// rules) and `[binning]` (BinningSpec), from TOML and `--set key=value`. Unknown
-// keys and wrong types throw std::invalid_argument naming the key.
-#include <functional>
-#include <string>
+// rules) and `[binning]` (BinningSpec), from TOML and `--set key=value`
+// (key_table.hpp: unknown keys and wrong types throw naming the key).
 #include <string_view>
 #include <vector>
 
 #include "siloflow/collector/collector.hpp"
+#include "siloflow/collector/key_table.hpp"
 
 namespace siloflow::collector {
 
-struct CollectorKey {
-  std::string name, type, unit, doc;
-  std::function<std::string(const CollectorSpec&)> show;  // value as TOML
-};
+using CollectorKey = ConfigKey<CollectorSpec>;
 const std::vector<CollectorKey>& collector_keys();
 
 void apply_toml(CollectorSpec& spec, std::string_view toml_text, std::string_view origin);
 void apply_override(CollectorSpec& spec, std::string_view assignment);
+
+// The [binning] keys of any spec that holds a BinningSpec (the collector's, and
+// the analyzer's for rebuilding fields from a recording).
+template <class Spec, class Get>
+std::vector<ConfigKey<Spec>> binning_keys(Get get) {
+  return {
+      config_key<Spec>("binning.spacing_d", "d", "distance between bin centres in r and z", [get](Spec& s) -> auto& { return get(s).spacing_d; }),
+      config_key<Spec>("binning.r_window_d", "d", "full width of a bin in r (paper: 1)", [get](Spec& s) -> auto& { return get(s).r_window_d; }),
+      config_key<Spec>("binning.z_window_d", "d", "full height of a bin in z; 0 = paper: 1 (3D), 1.5 (2D)", [get](Spec& s) -> auto& { return get(s).z_window_d; }),
+      config_key<Spec>("binning.r_max_d", "d", "last r centre; 0 = the silo radius H", [get](Spec& s) -> auto& { return get(s).r_max_d; }),
+      config_key<Spec>("binning.z_min_d", "d", "first z centre (z = 0: the aperture plane)", [get](Spec& s) -> auto& { return get(s).z_min_d; }),
+      config_key<Spec>("binning.z_max_d", "d", "last z centre; 0 = max(4 R, 10 d)", [get](Spec& s) -> auto& { return get(s).z_max_d; }),
+      config_key<Spec>("binning.kernel", "-", "box (the paper's bins), lucy or gaussian (smooth coarse-graining)", [get](Spec& s) -> auto& { return get(s).kernel; }),
+      config_key<Spec>("binning.kernel_width_d", "d", "lucy: support radius; gaussian: sigma (cut at 3 sigma)", [get](Spec& s) -> auto& { return get(s).kernel_width_d; }),
+      config_key<Spec>("binning.batches", "-", "batch means keep between this many and twice as many batches", [get](Spec& s) -> auto& { return get(s).batches; }),
+      config_key<Spec>("binning.transient_time", "s", "time after opening left out; < 0 = detected from the flow rate", [get](Spec& s) -> auto& { return get(s).transient_time; }),
+      config_key<Spec>("binning.transient_window", "-", "snapshots per window of the automatic transient detection", [get](Spec& s) -> auto& { return get(s).transient_window; }),
+      config_key<Spec>("binning.field_every", "-", "publish and record a run's fields every this many of its snapshots", [get](Spec& s) -> auto& { return get(s).field_every; })
+  };
+}
 
 }  // namespace siloflow::collector

@@ -1,0 +1,68 @@
+#pragma once
+// The analyzer behind `siloflow analyze`: live from a collector, or once from a
+// recording.
+//
+// Live: a SUB socket on the collector's field publisher and a DEALER on its
+// request socket. At start (and again when no update came for a while) it sends
+// field_request and gets every run's current fields at once, so it may start
+// before, with or after the collector. It keeps each run's latest fields (by
+// snapshots received), and at most every `update_seconds` re-analyses the runs
+// that changed and the study, prints the table and rewrites the report. With
+// `stop_converged`, a run whose estimates reached the precision asked for
+// (AnalysisSpec) is sent a control {"command": "stop"} through the collector,
+// once; the sim ends its run with reason "stopped". Off by default.
+//
+// From a recording: every run's fields are rebuilt from its recorded snapshots
+// with the collector's own accumulator (binning from `binning.*`, the same
+// defaults as the collector, so a recording gives the live report), or taken as
+// recorded (`stored_fields`).
+//
+// Either way the outputs are report.json and fields.json in `out` (report.hpp)
+// and, with `plots`, the figures made by siloflow_plots.py (Python 3 with
+// numpy and matplotlib; their absence is a warning, the report stands).
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "siloflow/analyzer/analysis_spec.hpp"
+#include "siloflow/analyzer/study.hpp"
+#include "siloflow/collector/binning_spec.hpp"
+
+namespace spdlog { class logger; }
+namespace zmq { class context_t; }
+
+namespace siloflow::analyzer {
+
+struct AnalyzerSpec {
+  std::string fields = "tcp://127.0.0.1:5871";    // the collector's field publisher
+  std::string requests = "tcp://127.0.0.1:5872";  // the collector's request socket
+  std::string server_key;                         // the collector's CURVE public key (file or Z85), for a remote one
+  std::string client_key;                         // this analyzer's CURVE key pair, for a collector with an allow-list
+  std::string out = "siloflow-analysis";          // output directory ("" = none)
+  bool plots = true;
+  std::string python = "";                        // interpreter for the plots; "" = /usr/bin/python3, else python3
+  double update_seconds = 2.0;                    // re-analysis at most this often [s]
+  bool stop_converged = false;                    // tell converged runs' sims to stop
+  std::int64_t exit_after_runs = 0;               // exit once this many runs have ended (0: until stopped)
+  double exit_when_idle = 0;                      // exit after this long without an update [s] (0: never)
+  std::string code_version;
+  AnalysisSpec analysis;
+  collector::BinningSpec binning;                 // --from: how to rebuild the fields
+  bool stored_fields = false;                     // --from: use the recorded fields instead
+};
+void validate(const AnalyzerSpec& s);
+
+// Live; returns the last analysis when stopped or an exit rule is met.
+StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::logger& log, const std::atomic<bool>& stop);
+// Once, from a recording (std::runtime_error for a missing or unreadable file).
+StudyAnalysis run_from_recording(const std::string& path, const AnalyzerSpec& spec, spdlog::logger& log,
+                                 const std::atomic<bool>& stop);
+
+// The table `siloflow analyze` prints (one line per run, then the study).
+std::string summary_table(const StudyAnalysis& s);
+
+// Makes the figures in `dir` from its report.json and fields.json; returns
+// false (and logs why) when the plotting script cannot run.
+bool make_plots(const std::string& dir, const AnalyzerSpec& spec, spdlog::logger& log);
+
+}  // namespace siloflow::analyzer

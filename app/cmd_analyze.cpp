@@ -1,0 +1,70 @@
+#include <spdlog/logger.h>
+
+#include <cstdio>
+
+#include "commands.hpp"
+#include "text_file.hpp"
+#include "siloflow/analyzer/config.hpp"
+#include "siloflow/analyzer/service.hpp"
+
+namespace siloflow::app {
+namespace {
+
+struct AnalyzeOptions {
+  analyzer::AnalyzerSpec spec;
+  std::string from, config;
+  std::vector<std::string> sets;
+  bool no_plots = false;
+  bool list_keys = false;
+};
+
+}  // namespace
+
+Command add_analyze(CLI::App& app) {
+  auto o = std::make_shared<AnalyzeOptions>();
+  auto& s = o->spec;
+  app.add_option("--fields", s.fields, "the collector's field publisher")->capture_default_str();
+  app.add_option("--requests", s.requests, "the collector's request socket (late join; stop controls)")
+      ->capture_default_str();
+  app.add_option("--from", o->from, "analyse this HDF5 recording once instead of listening to a collector");
+  app.add_option("--out", s.out, "directory for report.json, fields.json and the plots")->capture_default_str();
+  app.add_flag("--no-plots", o->no_plots, "write the report only");
+  app.add_flag("--stop-converged", s.stop_converged,
+               "tell each run's sim to stop once its estimates have converged (thresholds: analyze.*_err keys)");
+  app.add_option("--exit-after-runs", s.exit_after_runs, "exit once this many runs have ended (0: until Ctrl-C)")
+      ->capture_default_str();
+  app.add_option("--exit-when-idle", s.exit_when_idle, "exit after this many seconds without a field update (0: never)")
+      ->capture_default_str();
+  app.add_option("--server-key", s.server_key, "the collector's CURVE public key (file or Z85), for a remote collector");
+  app.add_option("--client-key", s.client_key, "this analyzer's CURVE key pair file, for a collector with an allow-list");
+  app.add_option("--config", o->config, "TOML file with [analyze] and [binning] keys");
+  app.add_option("--set", o->sets, "override one key: --set analyze.v0_rel_err=0.01 (repeatable; --list-keys)");
+  app.add_flag("--list-keys", o->list_keys, "print every [analyze] and [binning] key with its default and meaning");
+  app.footer(
+      "Live (default): prints a table of every run (v_z(0,0), W, a_eff(0,0)/g with errors, convergence) and the\n"
+      "study (g lambda, k2, collapse, flow-rate laws) as field updates arrive, and rewrites OUT/report.json.\n"
+      "Ctrl-C writes the report and the plots and exits. --from RECORDING.h5 rebuilds every run's fields with\n"
+      "the collector's binning (binning.* keys) and writes the same outputs. docs/report.md lists every key.\n");
+  return [o](Env& env) {
+    if (o->list_keys) {
+      analyzer::AnalyzerSpec defaults;
+      for (const auto& k : analyzer::analyzer_keys())
+        std::printf("%-28s %-8s %-5s default %-24s %s\n", k.name.c_str(), k.type.c_str(), ("[" + k.unit + "]").c_str(),
+                    k.show(defaults).c_str(), k.doc.c_str());
+      return 0;
+    }
+    analyzer::AnalyzerSpec spec = o->spec;
+    if (!o->config.empty()) analyzer::apply_toml(spec, read_text_file(o->config), o->config);
+    for (const auto& a : o->sets) analyzer::apply_override(spec, a);
+    if (o->no_plots) spec.plots = false;
+    spec.code_version = SILOFLOW_VERSION;
+    analyzer::validate(spec);
+    const auto study = o->from.empty() ? analyzer::run_live(env.zmq, spec, env.log, env.stop)
+                                       : analyzer::run_from_recording(o->from, spec, env.log, env.stop);
+    if (!o->from.empty()) std::fputs(analyzer::summary_table(study).c_str(), stdout);
+    if (!spec.out.empty()) env.log.info("analyzer: report in {}/report.json", spec.out);
+    return 0;
+  };
+}
+
+}  // namespace siloflow::app
