@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
       siloflow::app::add_sim);
   add("collect", "receive snapshots from sims: average the fields online, record HDF5, publish field updates",
       siloflow::app::add_collect);
+  add("study", "a whole study: collector, analyzer and one sim per aperture radius as processes; report and plots", siloflow::app::add_study);
   add("analyze", "a_eff, lambda, k2, the collapse and the flow-rate laws, live or from a recording", siloflow::app::add_analyze);
   add("replay", "play a recording (HDF5) back into a collector", siloflow::app::add_replay);
   add("import-dump", "stream LAMMPS/LIGGGHTS text dumps (dump custom) into a collector", siloflow::app::add_import_dump);

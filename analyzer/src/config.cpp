@@ -27,7 +27,7 @@ const std::vector<AnalyzerKey>& analyzer_keys() {
         config_key<S>("analyze.aeff_r_max", "R", "a_eff field computed for r up to this", [](S& s) -> auto& { return s.analysis.aeff_r_max; }),
         config_key<S>("analyze.nu_x_max", "R_r", "radial profile (1 - (r/R_r)^2)^nu fitted for 0 < r/R_r <= this", [](S& s) -> auto& { return s.analysis.nu_x_max; }),
         config_key<S>("analyze.collapse_r_max", "R_r", "collapse: bins with r/R_r up to this", [](S& s) -> auto& { return s.analysis.collapse_r_max; }),
-        config_key<S>("analyze.collapse_z_max", "R_z", "collapse: bins with z/R_z up to this (R_z at the lowest k2 scanned)", [](S& s) -> auto& { return s.analysis.collapse_z_max; }),
+        config_key<S>("analyze.collapse_z_max", "R", "collapse: bins with z/R up to this", [](S& s) -> auto& { return s.analysis.collapse_z_max; }),
         config_key<S>("analyze.collapse_degree_r", "-", "master curve: polynomial degree in (r/R_r)^2", [](S& s) -> auto& { return s.analysis.collapse_degree_r; }),
         config_key<S>("analyze.collapse_degree_z", "-", "master curve: polynomial degree in z/R_z", [](S& s) -> auto& { return s.analysis.collapse_degree_z; }),
         config_key<S>("analyze.k2_scan_min", "-", "k2 scan of the collapse: lowest value", [](S& s) -> auto& { return s.analysis.k2_scan_min; }),

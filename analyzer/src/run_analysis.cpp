@@ -42,7 +42,7 @@ std::optional<LocalFit> column_fit(const RunAnalysis& a, int ir, double z0, doub
     t(i) = f.z[bins[i] / nr] - z0;
     y(i) = f.vz_mean[bins[i]];
     for (int j = 0; j <= i; ++j)
-      S(i, j) = S(j, i) = a.error_model.correlation(bins[i], bins[j]) * f.vz_sem[bins[i]] * f.vz_sem[bins[j]];
+      S(i, j) = S(j, i) = a.error_model.bin_cov(bins[i], bins[j]);
   }
   const auto fit = polynomial_fit(t, y, S, degree);
   if (!fit) return std::nullopt;
@@ -126,7 +126,6 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
   a.averaged_time = F.averaged_time;
   a.ended = u.run_ended;
   a.fields = F;
-  a.error_model = BinCovariance(F);
   const int nr = static_cast<int>(F.r.size()), nz = static_cast<int>(F.z.size());
   const std::size_t nb = F.bins();
   a.f.assign(nb, kNaN);
@@ -154,6 +153,7 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
     return a;
   }
   const int b00 = a.k0 * nr;
+  a.error_model = BinCovariance(F, b00);
   if (F.snapshots_used == 0) {
     a.v0 = Estimate::none(a.W.note);
   } else if (!std::isfinite(F.vz_mean[b00])) {

@@ -41,16 +41,16 @@ Collapse make_collapse(const std::vector<const RunAnalysis*>& runs, const Analys
     const double dr = nr > 1 ? F.r[1] - F.r[0] : 1, dz = nz > 1 ? F.z[1] - F.z[0] : 1;
     const int sr = std::max(1, static_cast<int>(std::lround(2 * F.r_half / dr)));
     const int sz = std::max(1, static_cast<int>(std::lround(2 * F.z_half / dz)));
-    const double zmax = spec.collapse_z_max * R_z(*r, c.k2_lo);
+    const double zmax = spec.collapse_z_max * r->R;  // fixed for the scan (y = z / R_z moves with k2)
     std::vector<Collapse::Pt> pts;
-    const double v0 = r->v0.value, s0 = r->v0.err;
+    const double v0 = r->v0.value, s0 = r->error_model.noise_sd(r->k0 * static_cast<int>(r->fields.r.size()));
     for (int k = r->k0; k < nz && F.z[k] <= zmax + 1e-9 * r->d; k += sz)
       for (int i = 0; i < nr && F.r[i] <= spec.collapse_r_max * r->R_r + 1e-9 * r->d; i += sr) {
         if (i == 0 && k == r->k0) continue;  // f(0,0) = 1 by definition
         const int b = k * nr + i;
         const auto v = r->f_bin(b);
         if (!v) continue;
-        const double own = F.vz_sem[b] / v0;
+        const double own = r->error_model.noise_sd(b) / v0;  // the common mode cancels in f (bin_covariance.hpp)
         pts.push_back({F.r[i] / r->R_r, F.z[k], v->value, own * own, -v->value * s0 / v0});
       }
     c.points += pts.size();
@@ -73,7 +73,7 @@ struct MasterFit {
 MasterFit evaluate(const Collapse& c, double k2) {
   MasterFit m;
   const int p = (c.px + 1) * (c.pz + 1) - 1;
-  if (c.runs.size() < 2 || static_cast<int>(c.points) <= p) return m;
+  if (c.runs.size() < 2 || static_cast<int>(c.points) < 2 * p) return m;  // at least as many dof as parameters
   Eigen::MatrixXd M = Eigen::MatrixXd::Zero(p, p);
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(p);
   std::vector<Eigen::MatrixXd> Xs;
@@ -205,7 +205,9 @@ StudyAnalysis analyze_study(std::vector<RunAnalysis> runs, const AnalysisSpec& s
       const auto q = evaluate(col, s.k2.value).q;
       s.collapse_dof = q.dof;
       s.collapse_chi2_per_dof = q.dof > 0 ? Estimate{q.per_dof(), kNaN, {}}
-                                          : Estimate::none("too few bins with data for the master curve");
+                                          : Estimate::none(fmt::format(
+                                                "too few bins with data for the master curve ({} for {} parameters)",
+                                                col.points, (spec.collapse_degree_r + 1) * (spec.collapse_degree_z + 1) - 1));
     } else {
       s.collapse_chi2_per_dof = Estimate::none("k2 is not known: " + s.k2.note);
     }
@@ -306,8 +308,8 @@ StudyAnalysis analyze_study(std::vector<RunAnalysis> runs, const AnalysisSpec& s
       if (!s.k2.ok()) s.lambda_from_slope.note = "k2 unknown: R_z = R assumed";
       if (s.lambda.ok()) {
         const double e = std::hypot(s.lambda.err, s.lambda_from_slope.err);
-        s.boundary_condition_pull = Estimate{(s.lambda_from_slope.value - s.lambda.value) / e, kNaN,
-                                             "(lambda from the slope - g lambda / g) / combined error"};
+        // (lambda from the slope - g lambda / g) / combined error
+        s.boundary_condition_pull = Estimate{(s.lambda_from_slope.value - s.lambda.value) / e, kNaN, {}};
       } else {
         s.boundary_condition_pull = Estimate::none("g lambda is not known: " + s.g_lambda.note);
       }

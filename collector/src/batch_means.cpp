@@ -36,6 +36,22 @@ void BatchMeans::close_batch() {
   batch_size_ *= 2;
 }
 
+double BatchMeans::cov_of_means(std::size_t i, std::size_t j) const {
+  int B = 0;
+  double ma = 0, mc = 0;
+  for (int b = 0; b < nb_; ++b)
+    if (batch_n(b, i) > 0 && batch_n(b, j) > 0) {
+      ++B;
+      ma += (batch_mean(b, i) - ma) / B;
+      mc += (batch_mean(b, j) - mc) / B;
+    }
+  if (B < 2) return std::numeric_limits<double>::quiet_NaN();
+  double s = 0;
+  for (int b = 0; b < nb_; ++b)
+    if (batch_n(b, i) > 0 && batch_n(b, j) > 0) s += (batch_mean(b, i) - ma) * (batch_mean(b, j) - mc);
+  return s / (B - 1) / B;
+}
+
 BatchMeans::Summary BatchMeans::summary(std::size_t i) const {
   Summary out{0.0, 0, std::numeric_limits<double>::quiet_NaN()};
   int B = 0;

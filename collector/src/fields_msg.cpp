@@ -74,6 +74,7 @@ proto::MessageView field_update_message(const FieldUpdate& u, std::string& body)
               ArrayView::of<double>("flux_sem", f.flux_sem),
               ArrayView::of<std::int64_t>("count", f.count),
               ArrayView::of<std::int64_t>("snaps_with_data", f.snapshots_with_data)};
+  if (!f.vz_cov00.empty()) m.arrays.push_back(ArrayView::of<double>("vz_cov00", f.vz_cov00));
   return m;
 }
 
@@ -124,6 +125,7 @@ FieldUpdate parse_field_update(const proto::MessageView& m) {
   f.flux_sem = array_of<double>(m, "flux_sem", n);
   f.count = array_of<std::int64_t>(m, "count", n);
   f.snapshots_with_data = array_of<std::int64_t>(m, "snaps_with_data", n);
+  if (m.array("vz_cov00")) f.vz_cov00 = array_of<double>(m, "vz_cov00", n);  // optional
   return u;
 }
 

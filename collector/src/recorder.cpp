@@ -305,6 +305,7 @@ constexpr FlagField kFlagFields[] = {{"transient_done", &Fields::transient_done}
 constexpr RealBins kRealBins[] = {
     {"vz_mean", &Fields::vz_mean, "m/s"},
     {"vz_sem", &Fields::vz_sem, "m/s"},
+    {"vz_cov00", &Fields::vz_cov00, "m^2/s^2"},
     {"density_mean", &Fields::density_mean, "1/m^3 (3D) or 1/m^2 (2D)"},
     {"density_sem", &Fields::density_sem, "1/m^3 (3D) or 1/m^2 (2D)"},
     {"packing_mean", &Fields::packing_mean, "1"},

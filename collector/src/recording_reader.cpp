@@ -239,7 +239,8 @@ constexpr IntField kIntFields[] = {
 constexpr FlagField kFlagFields[] = {{"transient_done", &Fields::transient_done},
                                      {"transient_auto", &Fields::transient_auto}};
 constexpr RealBins kRealBins[] = {
-    {"vz_mean", &Fields::vz_mean},           {"vz_sem", &Fields::vz_sem},           {"density_mean", &Fields::density_mean},
+    {"vz_mean", &Fields::vz_mean},           {"vz_sem", &Fields::vz_sem},           {"vz_cov00", &Fields::vz_cov00},
+    {"density_mean", &Fields::density_mean},
     {"density_sem", &Fields::density_sem},   {"packing_mean", &Fields::packing_mean}, {"flux_mean", &Fields::flux_mean},
     {"flux_sem", &Fields::flux_sem},
 };

@@ -7,7 +7,9 @@
 // so f(0,0) = 1, f_z'(0,0) = -1/lambda, a_eff(0,0) = -g, and the radial profile
 // at the aperture is (1 - x^2)^nu. Grains sit uniformly (independently in every
 // snapshot) in the box |x| <= X, -dh/2 <= z <= Z (2D) or the cylinder r <= X (3D)
-// with number density n (the field continues below z = 0 by the same formula), and each has v_z = v_true + Gaussian noise of
+// with number density n (the field continues below z = 0 by the same formula),
+// and the whole field of a snapshot may fluctuate together, v_true (1 + eps),
+// eps ~ N(0, common) (the flow's common mode; the crossings follow it), and each has v_z = v_true + Gaussian noise of
 // `noise * |v0|`. The crossings of each snapshot interval are Poisson with mean
 // W dt / m, W = m n |v0| int f(x,0) dA (the flux the grains carry through the
 // aperture row, so W from the crossings and W from the profiles share one
@@ -65,6 +67,7 @@ struct SyntheticStudy {
   double g_lambda = 48.7, k2 = 0.1, nu = 0.5;
   double n = 0.9;        // grains per d^2 (2D) or per d^3 (3D)
   double noise = 0.25;   // per-grain v_z noise / |v0|
+  double common = 0.0;   // sd of the common fluctuation eps of each snapshot: v = v_true (1 + eps) + noise
   double dt = 0.01;      // s between snapshots
   int snapshots = 200;
   double lambda() const { return g_lambda / g; }
@@ -128,7 +131,9 @@ struct SyntheticStudy {
     const double vol = dim == 2 ? 2 * Xr * (Zt + hz) : 4 * Xr * Xr * (Zt + hz);
     const long N = rng.poisson(density() * vol);
     out.id.clear(), out.x.clear(), out.y.clear(), out.z.clear(), out.vz.clear();
-    const double v0R = v0(R), a = std::fabs(v0R) * noise, iRr = 1 / R_r(R), iRz = 1 / R_z(R), l2 = 2 * lambda();
+    const double eps = common > 0 ? common * rng.normal() : 0.0;
+    const double v0R = v0(R) * (1 + eps), a = std::fabs(v0(R)) * noise, iRr = 1 / R_r(R), iRz = 1 / R_z(R),
+                 l2 = 2 * lambda();
     for (long i = 0; i < N; ++i) {
       const double x = Xr * (2 * rng.uniform() - 1), y = dim == 2 ? 0.0 : Xr * (2 * rng.uniform() - 1);
       const double r2 = x * x + y * y;
@@ -152,7 +157,7 @@ struct SyntheticStudy {
     h.time = h.discharge_time = s * dt;
     h.count = out.z.size();
     if (s > 0) {
-      h.crossed = rng.poisson(W(R) * dt / mass());
+      h.crossed = rng.poisson(std::max(0.0, W(R) * (1 + eps) * dt / mass()));
       h.crossed_mass = h.crossed * mass();
     }
     return h;

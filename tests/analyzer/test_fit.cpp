@@ -84,7 +84,7 @@ TEST(BinCovariance, OverlapCorrelationMatchesIndependentGrains) {
     F.z = {0.0, 0.5};
     F.r_half = 0.5 * d;
     F.z_half = hz;
-    const BinCovariance model(F);
+    const BinCovariance model(F, -1);
     const int nr = 5;
     // pairs: (r 0, r 0.5), (r 3, r 3.5), (z 0, z 0.5) at r 3, diagonal (r 3 z 0, r 3.5 z 0.5)
     const std::vector<std::pair<int, int>> pairs{{0, 1}, {3, 4}, {3, nr + 3}, {3, nr + 4}, {0, 2}};
@@ -127,7 +127,7 @@ TEST(BinCovariance, OverlapCorrelationMatchesIndependentGrains) {
   F.z = {0, 0.5};
   F.r_half = 0.5;
   F.z_half = 0.75;
-  const BinCovariance m(F);
+  const BinCovariance m(F, -1);
   EXPECT_NEAR(m.correlation(2, 3), 0.5, 1e-12);
   EXPECT_NEAR(m.correlation(2, 4 + 2), 2.0 / 3, 1e-12);
   EXPECT_NEAR(m.correlation(0, 1), 0.5 / std::sqrt(0.5), 1e-12);

@@ -100,6 +100,17 @@ TEST(AnalyzerPulls, QuasiTwoDimensional) {
   run_pulls(st, {8, 14, 22}, 60, 3.0);
 }
 
+// The flow's common mode: every snapshot's field scaled by (1 + eps), eps with
+// sd 0.1. The errors of v0, W and g lambda grow with it (batch means see it);
+// the scaled field f, the collapse and the slope are immune, and their errors
+// must say so (bin_covariance.hpp).
+TEST(AnalyzerPulls, QuasiTwoDimensionalWithCommonFluctuations) {
+  SyntheticStudy st;
+  st.noise = 0.15;
+  st.common = 0.1;
+  run_pulls(st, {8, 14, 22}, 60, 3.0);
+}
+
 TEST(AnalyzerPulls, ThreeDimensional) {
   SyntheticStudy st;
   st.dim = 3;

@@ -14,9 +14,9 @@ struct AnalysisSpec {
   double nu_x_max = 0.8;
   // the collapse (study.hpp): a master curve in (r/R_r, z/R_z) through every run's bins
   double collapse_r_max = 0.8;      // bins with r / R_r <= this (the profile is steep at the aperture edge)
-  double collapse_z_max = 2.0;      // and z / R_z <= this (R_z at the lowest k2 of the scan)
-  int collapse_degree_r = 4;        // master curve: polynomial of this degree in (r/R_r)^2
-  int collapse_degree_z = 4;        // and of this degree in z/R_z
+  double collapse_z_max = 2.0;      // and z / R <= this
+  int collapse_degree_r = 3;        // master curve: polynomial of this degree in (r/R_r)^2
+  int collapse_degree_z = 3;        // and of this degree in z/R_z
   double k2_scan_min = -3.0, k2_scan_max = 3.0, k2_scan_step = 0.05;
   // convergence
   double v0_rel_err = 0.02;         // a run has converged when err(v_z(0,0)) / |v_z(0,0)| is below this,

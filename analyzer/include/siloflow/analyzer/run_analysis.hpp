@@ -77,7 +77,7 @@ struct RunAnalysis {
   std::optional<Linearized> f_at(double r, double z) const;
   // f at bin b (nullopt as above).
   std::optional<Linearized> f_bin(int b) const;
-  double cov(const LinearForm& a, const LinearForm& b) const { return error_model.cov(a, b, fields.vz_sem); }
+  double cov(const LinearForm& a, const LinearForm& b) const { return error_model.cov(a, b); }
 
   BinCovariance error_model;
 };

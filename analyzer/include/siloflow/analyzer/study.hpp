@@ -10,9 +10,9 @@
 // g lambda / g. Goodness of fit: chi2 / dof, dof = runs - 2.
 //
 // The collapse at a given k2 (a master-curve fit): every run's f = v_z / v0
-// at its bins with r/R_r <= collapse_r_max and z <= collapse_z_max R_z(k2_lo)
-// (k2_lo: the lowest k2 scanned, so the set of bins is the same for every k2
-// of the scan and the quality is a smooth function of k2), taking per run only
+// at its bins with r/R_r <= collapse_r_max and z <= collapse_z_max R (the set of
+// bins is the same for every k2 of the scan, so the quality is a smooth
+// function of k2; y = z / R_z moves with k2), taking per run only
 // the sublattice of bins whose windows are disjoint (r = 0, d, 2d ...; z = 0,
 // dh, 2dh ...), so their own errors are independent; (0, 0), where f = 1 by
 // definition, is left out. One smooth master curve
@@ -22,8 +22,9 @@
 // one run's f is diagonal (the bins' own errors / |v0|) plus a rank-one part:
 // the error of v0 moves all of that run's f together (df = -f dv0 / v0); it is
 // inverted by Sherman-Morrison. The collapse quality is chi2 / dof of this fit
-// (dof = bins - parameters): about 1 when all runs lie on one curve within their
-// errors, larger when they spread (or when the polynomial cannot follow f).
+// (dof = bins - parameters, at least as many as the parameters or no estimate):
+// about 1 when all runs lie on one curve within their errors, larger when they
+// spread (or when the polynomial cannot follow f).
 //
 // k2 from the collapse: the k2 of the scan [k2_scan_min, k2_scan_max] (step
 // k2_scan_step) with the least chi2, refined by a parabola through its

@@ -83,6 +83,10 @@ class BatchMeans {
   };
   Summary summary(std::size_t i) const;
   double sem(std::size_t i) const { return summary(i).sem; }
+  // Covariance of the means of series i and j by the same estimator: over the
+  // B complete batches where both have data, sum (a_b - a)(c_b - c) / ((B - 1) B);
+  // NaN when B < 2. cov(i, i) = sem(i)^2 when i has data in every batch.
+  double cov_of_means(std::size_t i, std::size_t j) const;
 
  private:
   void close_batch();

@@ -19,6 +19,9 @@ struct Fields {
   double kernel_width = 0;         // [m]
   // per bin
   std::vector<double> vz_mean, vz_sem;                 // v_z [m/s]: mean over snapshots of the per-snapshot bin mean
+  std::vector<double> vz_cov00;                        // [m^2/s^2] covariance of each bin's v_z mean with that of the bin at
+                                                       // r = 0, z = 0 (batch means; the flow's common fluctuations); empty if
+                                                       // the grid has no such bin or the source predates it
   std::vector<double> density_mean, density_sem;       // grains per m^3 (3D) or per m^2 (2D, the y = 0 plane)
   std::vector<double> packing_mean;                    // solid (3D) or area (2D) fraction
   std::vector<double> flux_mean, flux_sem;             // mass flux density sum(m v_z)/V [kg/m^2/s] (3D) or [kg/m/s] (2D)

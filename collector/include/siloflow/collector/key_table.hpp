@@ -44,8 +44,14 @@ inline bool as_bool(const toml::node& n, const std::string& k) {
   if (auto v = n.as_boolean()) return v->get();
   fail(k + ": expected true or false");
 }
+template <class T> struct is_vector : std::false_type {};
+template <class T> struct is_vector<std::vector<T>> : std::true_type {};
 template <class T> std::string show_value(const T& v) {
-  if constexpr (std::is_same_v<T, std::string>) return "\"" + v + "\"";
+  if constexpr (is_vector<T>::value) {
+    std::string o = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) o += (i ? ", " : "") + show_value(v[i]);
+    return o + "]";
+  } else if constexpr (std::is_same_v<T, std::string>) return "\"" + v + "\"";
   else if constexpr (std::is_same_v<T, bool>) return v ? "true" : "false";
   else if constexpr (std::is_floating_point_v<T>) {
     std::ostringstream o;
@@ -60,14 +66,25 @@ template <class Spec, class Get>
 ConfigKey<Spec> config_key(const char* name, const char* unit, const char* doc, Get get) {
   using namespace key_detail;
   using T = std::remove_cvref_t<decltype(get(std::declval<Spec&>()))>;
-  const char* type = std::is_same_v<T, std::string> ? "string"
+  const char* type = std::is_same_v<T, std::vector<double>>        ? "floats"
+                     : std::is_same_v<T, std::vector<std::string>> ? "strings"
+                     : std::is_same_v<T, std::string>              ? "string"
                      : std::is_same_v<T, bool>      ? "bool"
                      : std::is_floating_point_v<T>  ? "float"
                                                     : "integer";
   ConfigKey<Spec> r{name, type, unit, doc, {}, {}};
   r.show = [get](const Spec& s) { return show_value(get(const_cast<Spec&>(s))); };
   r.set = [get](Spec& s, const toml::node& n, const std::string& k) {
-    if constexpr (std::is_same_v<T, std::string>) get(s) = as_string(n, k);
+    if constexpr (is_vector<T>::value) {
+      const auto* arr = n.as_array();
+      if (!arr) fail(k + ": expected an array [...]");
+      T out;
+      for (const auto& e : *arr) {
+        if constexpr (std::is_same_v<T, std::vector<double>>) out.push_back(as_float(e, k));
+        else out.push_back(as_string(e, k));
+      }
+      get(s) = std::move(out);
+    } else if constexpr (std::is_same_v<T, std::string>) get(s) = as_string(n, k);
     else if constexpr (std::is_same_v<T, bool>) get(s) = as_bool(n, k);
     else if constexpr (std::is_floating_point_v<T>) get(s) = as_float(n, k);
     else {

@@ -1,0 +1,71 @@
+#pragma once
+// A stage started by `siloflow study`: this same binary with a subcommand, its
+// output in a log file, in its own process group (so a Ctrl-C on the terminal
+// reaches only the supervisor, which stops the stages in order).
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace siloflow::app {
+
+class ChildProcess {
+ public:
+  ChildProcess(std::vector<std::string> args, std::string log_path) : log_(std::move(log_path)) {
+    std::error_code ec;
+    const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
+    if (ec) throw std::runtime_error("cannot find this executable (/proc/self/exe): " + ec.message());
+    args.insert(args.begin(), self.string());
+    pid_ = ::fork();
+    if (pid_ < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
+    if (pid_ == 0) {
+      ::setpgid(0, 0);
+      const int fd = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (fd >= 0) ::dup2(fd, 1), ::dup2(fd, 2);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+  }
+  ~ChildProcess() {
+    if (running()) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+
+  bool running() {
+    if (done_) return false;
+    int st = 0;
+    if (::waitpid(pid_, &st, WNOHANG) == pid_) {
+      done_ = true;
+      status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    }
+    return !done_;
+  }
+  // exit status, 128 + signal when killed; -1 while running
+  int status() { return running() ? -1 : status_; }
+  void signal(int sig) {
+    if (running()) ::kill(pid_, sig);
+  }
+  const std::string& log() const { return log_; }
+
+ private:
+  std::string log_;
+  pid_t pid_ = -1;
+  bool done_ = false;
+  int status_ = -1;
+};
+
+}  // namespace siloflow::app
