@@ -1,7 +1,8 @@
 #pragma once
-// A stage started by `siloflow study`: this same binary with a subcommand, its
-// output in a log file, in its own process group (so a Ctrl-C on the terminal
-// reaches only the supervisor, which stops the stages in order).
+// A stage started by `siloflow study`: this same binary (or `exe`) with a
+// subcommand, its output in a log file, in its own process group (so a Ctrl-C on
+// the terminal reaches only the supervisor, which stops the stages in order).
+// The integration tests start their processes with it too.
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -18,11 +19,13 @@ namespace siloflow::app {
 
 class ChildProcess {
  public:
-  ChildProcess(std::vector<std::string> args, std::string log_path) : log_(std::move(log_path)) {
-    std::error_code ec;
-    const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
-    if (ec) throw std::runtime_error("cannot find this executable (/proc/self/exe): " + ec.message());
-    args.insert(args.begin(), self.string());
+  ChildProcess(std::vector<std::string> args, std::string log_path, std::string exe = {}) : log_(std::move(log_path)) {
+    if (exe.empty()) {
+      std::error_code ec;
+      exe = std::filesystem::read_symlink("/proc/self/exe", ec).string();
+      if (ec) throw std::runtime_error("cannot find this executable (/proc/self/exe): " + ec.message());
+    }
+    args.insert(args.begin(), exe);
     pid_ = ::fork();
     if (pid_ < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
     if (pid_ == 0) {
@@ -59,6 +62,7 @@ class ChildProcess {
   void signal(int sig) {
     if (running()) ::kill(pid_, sig);
   }
+  pid_t pid() const { return pid_; }
   const std::string& log() const { return log_; }
 
  private:

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "commands.hpp"
+#include "list_keys.hpp"
 #include "text_file.hpp"
 #include "siloflow/analyzer/config.hpp"
 #include "siloflow/analyzer/service.hpp"
@@ -47,10 +48,7 @@ Command add_analyze(CLI::App& app) {
       "the collector's binning (binning.* keys) and writes the same outputs. docs/report.md lists every key.\n");
   return [o](Env& env) {
     if (o->list_keys) {
-      analyzer::AnalyzerSpec defaults;
-      for (const auto& k : analyzer::analyzer_keys())
-        std::printf("%-28s %-8s %-5s default %-24s %s\n", k.name.c_str(), k.type.c_str(), ("[" + k.unit + "]").c_str(),
-                    k.show(defaults).c_str(), k.doc.c_str());
+      print_keys(analyzer::analyzer_keys(), analyzer::AnalyzerSpec{});
       return 0;
     }
     analyzer::AnalyzerSpec spec = o->spec;

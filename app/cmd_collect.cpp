@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "list_keys.hpp"
 #include "text_file.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
@@ -47,10 +48,7 @@ Command add_collect(CLI::App& app) {
              "centres 0.5 d apart). Ctrl-C flushes the recording and exits.\n");
   return [o](Env& env) {
     if (o->list_keys) {
-      collector::CollectorSpec defaults;
-      for (const auto& k : collector::collector_keys())
-        std::printf("%-26s %-8s %-5s default %-26s %s\n", k.name.c_str(), k.type.c_str(), ("[" + k.unit + "]").c_str(),
-                    k.show(defaults).c_str(), k.doc.c_str());
+      print_keys(collector::collector_keys(), collector::CollectorSpec{});
       return 0;
     }
     collector::CollectorSpec spec = o->spec;

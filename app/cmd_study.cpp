@@ -18,6 +18,7 @@
 
 #include "child_process.hpp"
 #include "commands.hpp"
+#include "list_keys.hpp"
 #include "text_file.hpp"
 #include "siloflow/collector/key_table.hpp"
 #include "siloflow/proto/messages.hpp"
@@ -34,7 +35,7 @@ struct StudySpec {
   std::string sim_preset = "quick-2d";   // the sim preset every run starts from
   std::string sim_config;                // or a sim TOML file (instead of the preset)
   std::vector<double> radii_d{4, 5, 6, 7, 8};
-  double discharge_time = 1.0;           // [s] each run's time limit after the aperture opens
+  double discharge_time = 1.5;           // [s] each run's time limit after the aperture opens
   int parallel = 0;                      // sims at once; 0 = cores / threads_per_sim
   int threads_per_sim = 1;
   bool stop_converged = true;            // stop a run once its estimates have converged
@@ -133,15 +134,12 @@ Command add_study(CLI::App& app) {
   app.add_option("--set", o->sets, "override one key: --set study.radii_d=[4,6,8] (repeatable)");
   app.add_flag("--list-keys", o->list_keys, "print every [study] key with its default and meaning");
   app.footer(
-      "Default: the quick-2d sim at R = 4, 5, 6, 7, 8 d, 1 s of discharge each, as many at once as there are\n"
+      "Default: the quick-2d sim at R = 4, 5, 6, 7, 8 d, up to 1.5 s of discharge each, as many at once as there are\n"
       "cores. Prints progress every study.status_seconds and, at the end, g lambda and k2 with their errors.\n"
       "Ctrl-C stops the sims, then the analyzer (which writes the report) and the collector.\n");
   return [o](Env& env) {
     if (o->list_keys) {
-      StudySpec defaults;
-      for (const auto& k : study_keys())
-        std::printf("%-22s %-8s %-4s default %-22s %s\n", k.name.c_str(), k.type.c_str(), ("[" + k.unit + "]").c_str(),
-                    k.show(defaults).c_str(), k.doc.c_str());
+      print_keys(study_keys(), StudySpec{});
       return 0;
     }
     StudySpec spec = o->spec;

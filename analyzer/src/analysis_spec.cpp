@@ -29,6 +29,7 @@ void validate(const AnalysisSpec& s) {
   require(s.v0_rel_err > 0, "v0_rel_err", s.v0_rel_err, "> 0");
   require(s.W_rel_err > 0, "W_rel_err", s.W_rel_err, "> 0");
   require(s.min_batches >= 2, "min_batches", static_cast<double>(s.min_batches), ">= 2");
+  require(s.min_snapshots >= 2, "min_snapshots", static_cast<double>(s.min_snapshots), ">= 2");
   require(s.g_lambda_rel_err > 0, "g_lambda_rel_err", s.g_lambda_rel_err, "> 0");
   require(s.k2_abs_err > 0, "k2_abs_err", s.k2_abs_err, "> 0");
 }

@@ -36,6 +36,7 @@ const std::vector<AnalyzerKey>& analyzer_keys() {
         config_key<S>("analyze.v0_rel_err", "-", "a run has converged when err v_z(0,0) / |v_z(0,0)| is below this", [](S& s) -> auto& { return s.analysis.v0_rel_err; }),
         config_key<S>("analyze.W_rel_err", "-", "... and err W / W is below this", [](S& s) -> auto& { return s.analysis.W_rel_err; }),
         config_key<S>("analyze.min_batches", "-", "... and its errors come from at least this many batches", [](S& s) -> auto& { return s.analysis.min_batches; }),
+        config_key<S>("analyze.min_snapshots", "-", "... and at least this many snapshots were averaged (batches longer than the correlation time)", [](S& s) -> auto& { return s.analysis.min_snapshots; }),
         config_key<S>("analyze.g_lambda_rel_err", "-", "the study has converged when err(g lambda) / g lambda is below this", [](S& s) -> auto& { return s.analysis.g_lambda_rel_err; }),
         config_key<S>("analyze.k2_abs_err", "-", "... and err(k2) is below this", [](S& s) -> auto& { return s.analysis.k2_abs_err; }),
     };

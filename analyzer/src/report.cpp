@@ -134,7 +134,7 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
                    {"collapse_z_max", spec.collapse_z_max},         {"collapse_degree_r", spec.collapse_degree_r},
                    {"collapse_degree_z", spec.collapse_degree_z},   {"k2_scan", {spec.k2_scan_min, spec.k2_scan_max, spec.k2_scan_step}},
                    {"v0_rel_err", spec.v0_rel_err},                 {"W_rel_err", spec.W_rel_err},
-                   {"min_batches", spec.min_batches},               {"g_lambda_rel_err", spec.g_lambda_rel_err},
+                   {"min_batches", spec.min_batches},               {"min_snapshots", spec.min_snapshots},               {"g_lambda_rel_err", spec.g_lambda_rel_err},
                    {"k2_abs_err", spec.k2_abs_err}};
   return j;
 }

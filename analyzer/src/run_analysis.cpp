@@ -269,6 +269,8 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
   if (!(a.W.rel_err() < spec.W_rel_err))
     short_of.push_back(a.W.has_err() ? fmt::format("err W {:.2g}% (want < {:.2g}%)", 100 * a.W.rel_err(), 100 * spec.W_rel_err)
                                      : std::string("no error of W yet"));
+  if (a.snapshots_used < spec.min_snapshots)
+    short_of.push_back(fmt::format("{} snapshots averaged (want >= {})", a.snapshots_used, spec.min_snapshots));
   if (a.batches < spec.min_batches)
     short_of.push_back(fmt::format("{} batches (want >= {})", a.batches, spec.min_batches));
   a.converged = short_of.empty();

@@ -161,7 +161,7 @@ TEST(AnalyzePipeline, ConvergedRunIsToldToStop) {
   ASSERT_TRUE(eventually(30, [&] { return collector_ready(ctx, p); })) << col.output();
   Process an({"analyze", "--fields", p.fields, "--requests", p.requests, "--out", "", "--stop-converged",
               "--exit-after-runs", "1", "--set", "analyze.update_seconds=0.2", "--set", "analyze.v0_rel_err=10",
-              "--set", "analyze.W_rel_err=10", "--set", "analyze.min_batches=2"},
+              "--set", "analyze.W_rel_err=10", "--set", "analyze.min_batches=2", "--set", "analyze.min_snapshots=2"},
              p.path("analyze.log"));
   Process sim(test::sim_args(p.listen, "run-stop", 300, 4, 50, 20.0), p.path("sim.log"));
   ASSERT_EQ(sim.wait(300), 0) << sim.output();
@@ -174,6 +174,40 @@ TEST(AnalyzePipeline, ConvergedRunIsToldToStop) {
   ASSERT_TRUE(end);
   EXPECT_EQ(end->reason, "stopped");
   EXPECT_LT(end->discharge_time, 10.0) << "stopped long before the 20 s asked for";
+}
+
+}  // namespace
+}  // namespace siloflow
+
+namespace siloflow {
+namespace {
+
+// `siloflow study` end to end on two tiny silos: the supervisor starts the
+// collector, the analyzer and both sims, and leaves the report, the plots and
+// the recording in its directory.
+TEST(Study, TwoTinyRunsEndToEnd) {
+  Place p("study");
+  const std::string out = p.path("study");
+  Process st({"study", "--out", out, "--set", "study.radii_d=[3, 4]", "--set", "study.discharge_time=0.2", "--set",
+              "study.name=tiny", "--set", R"(study.collect_set=["binning.transient_time=0"])", "--set",
+              R"(study.sim_set=["particles.count=300", "geometry.silo_radius_d=12", "run.settle_time=0.02", "io.progress_seconds=0"])"},
+             p.path("study.log"));
+  ASSERT_EQ(st.wait(300), 0) << st.output();
+  const std::string log = st.output();
+  EXPECT_NE(log.find("g lambda ="), std::string::npos) << log;
+  const json r = read_json(out + "/report.json");
+  expect_no_nan(r, "report");
+  ASSERT_EQ(r["runs"].size(), 2u);
+  for (const auto& run : r["runs"]) {
+    EXPECT_LT(run["v0"].get<double>(), 0) << run.dump();
+    EXPECT_GT(run["W"].get<double>(), 0) << run.dump();
+    EXPECT_TRUE(run["ended"].get<bool>());
+  }
+  EXPECT_TRUE(r["g_lambda"].is_number()) << r["notes"].dump();
+  for (const char* f : {"v0sq_vs_R.png", "W_vs_R.svg", "recording.h5", "logs/tiny-R3.log", "logs/collect.log"})
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  collector::RecordingReader rec(out + "/recording.h5");
+  EXPECT_EQ(rec.run_ids().size(), 2u);
 }
 
 }  // namespace

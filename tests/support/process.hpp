@@ -14,44 +14,14 @@
 #include <thread>
 #include <vector>
 
+#include "child_process.hpp"
+
 namespace siloflow::test {
 
-class Process {
+class Process : public app::ChildProcess {
  public:
-  Process(std::vector<std::string> args, std::string log_path) : log_(std::move(log_path)) {
-    args.insert(args.begin(), SILOFLOW_BINARY);
-    pid_ = ::fork();
-    if (pid_ < 0) throw std::runtime_error("fork failed");
-    if (pid_ == 0) {
-      const int fd = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      ::dup2(fd, 1);
-      ::dup2(fd, 2);
-      ::setenv("OMP_WAIT_POLICY", "passive", 1);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-  }
-  ~Process() {
-    if (running()) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-  }
-  Process(const Process&) = delete;
-  Process& operator=(const Process&) = delete;
-
-  bool running() {
-    if (done_) return false;
-    int st = 0;
-    if (::waitpid(pid_, &st, WNOHANG) == pid_) {
-      done_ = true;
-      status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-    }
-    return !done_;
-  }
+  Process(std::vector<std::string> args, std::string log_path)
+      : ChildProcess(std::move(args), truncated(std::move(log_path)), SILOFLOW_BINARY) {}
   // Exit status (128 + signal if killed), or -1 if still running at the deadline.
   int wait(double seconds) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
@@ -59,22 +29,20 @@ class Process {
       if (std::chrono::steady_clock::now() > end) return -1;
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
-    return status_;
+    return status();
   }
-  void signal(int sig) { ::kill(pid_, sig); }
-  pid_t pid() const { return pid_; }
   std::string output() const {
-    std::ifstream in(log_);
+    std::ifstream in(log());
     std::stringstream ss;
     ss << in.rdbuf();
     return ss.str();
   }
 
  private:
-  std::string log_;
-  pid_t pid_ = -1;
-  bool done_ = false;
-  int status_ = -1;
+  static std::string truncated(std::string path) {
+    std::ofstream(path, std::ios::trunc);
+    return path;
+  }
 };
 
 // Polls `pred` every 20 ms until it holds or `seconds` pass.

@@ -22,6 +22,8 @@ struct AnalysisSpec {
   double v0_rel_err = 0.02;         // a run has converged when err(v_z(0,0)) / |v_z(0,0)| is below this,
   double W_rel_err = 0.03;          // err(W) / W below this,
   std::int64_t min_batches = 16;    // and its errors come from at least this many batches
+  std::int64_t min_snapshots = 100; // of at least this many snapshots used (batch means need batches longer
+                                    // than the correlation time: 100 snapshots make batches of >= 3)
   double g_lambda_rel_err = 0.05;   // the study: err(g lambda) / g lambda below this
   double k2_abs_err = 0.5;          // and err(k2) below this
 };
