@@ -214,6 +214,7 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
         Estimate::none("the r windows do not tile the aperture (box windows whose width is a multiple of the spacing needed)");
   } else {
     double W1 = 0, v1 = 0, W2 = 0, v2 = 0;
+    LinearForm vform;  // the v_z part, through the error model (the common mode adds coherently)
     bool err_ok = true;
     for (int i = 0; i < nr && F.r[i] - hr < a.R; i += stride) {
       const int b = a.k0 * nr + i;
@@ -222,11 +223,13 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
       const double v = std::isfinite(F.vz_mean[b]) ? F.vz_mean[b] : 0.0;
       const double sv = std::isfinite(F.vz_sem[b]) ? F.vz_sem[b] : (n > 0 ? kNaN : 0.0);
       W1 += m * n * v * A;
-      v1 += m * m * A * A * (v * v * sn * sn + n * n * sv * sv);
+      v1 += m * m * A * A * v * v * sn * sn;
+      if (std::isfinite(F.vz_mean[b]) && n > 0) vform.emplace_back(b, m * n * A);
       W2 += F.flux_mean[b] * A;
       v2 += F.flux_sem[b] * F.flux_sem[b] * A * A;
       err_ok = err_ok && std::isfinite(sn) && std::isfinite(sv) && std::isfinite(F.flux_sem[b]);
     }
+    v1 += a.error_model.var(vform);
     // W is positive downwards (grains leaving): v_z < 0 there
     a.W_profile = Estimate{-W1, err_ok ? std::sqrt(v1) : kNaN, err_ok ? "" : "an aperture bin has no error yet"};
     a.W_flux = Estimate{-W2, err_ok ? std::sqrt(v2) : kNaN, a.W_profile.note};

@@ -30,9 +30,11 @@
 //                                          = 2((r_i+h_r) - max(r_i-h_r,0)) (2D),
 // with n the number density, v_z the mean velocity, m the mass of a grain of
 // diameter d. This is the discrete form of W = int rho v_z S_{D-1} r^{D-2} dr over
-// the aperture. The tiles are disjoint, so their errors add in quadrature
-// (var(n v) = v^2 var n + n^2 var v). W_flux is the same sum over the mass-flux
-// field (the mean of per-snapshot n v, so no product bias).
+// the aperture. The tiles are disjoint: the density errors add in quadrature;
+// the v_z part goes through BinCovariance, where the common mode adds coherently
+// (var = sum (m A v)^2 var n + var(sum m A n v_z)). W_flux is the same sum over
+// the mass-flux field (the mean of per-snapshot n v, so no product bias; its
+// errors in quadrature).
 //
 // Radial profile: v_z(r,0)/v0 = (1 - (r/R_r)^2)^nu, i.e. ln f = nu ln(1 - x^2),
 // x = r/R_r, fitted through the origin on the bins 0 < x <= nu_x_max with f > 0
