@@ -147,6 +147,10 @@ Command add_study(CLI::App& app) {
     for (const auto& a : o->sets) collector::apply_override(study_keys(), spec, a);
     validate(spec);
     const fs::path out(o->out);
+    if (fs::exists(out / "recording.h5"))
+      throw std::invalid_argument(fmt::format(
+          "{}: a study was already run there (its recording is kept); give another --out, or move it away",
+          (out / "recording.h5").string()));
     fs::create_directories(out / "logs");
     const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
     const int parallel = spec.parallel > 0 ? spec.parallel : std::max(1, static_cast<int>(cores) / spec.threads_per_sim);

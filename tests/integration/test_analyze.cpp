@@ -208,6 +208,11 @@ TEST(Study, TwoTinyRunsEndToEnd) {
     EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
   collector::RecordingReader rec(out + "/recording.h5");
   EXPECT_EQ(rec.run_ids().size(), 2u);
+  // a second study into the same directory is refused, and the first one's recording stays
+  Process again({"study", "--out", out}, p.path("again.log"));
+  EXPECT_EQ(again.wait(30), 1);
+  EXPECT_NE(again.output().find("a study was already run there"), std::string::npos) << again.output();
+  EXPECT_EQ(collector::RecordingReader(out + "/recording.h5").run_ids().size(), 2u);
 }
 
 }  // namespace
