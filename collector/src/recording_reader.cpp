@@ -21,6 +21,7 @@
 #include <type_traits>
 #include <utility>
 
+#include "fields_table.hpp"
 #include "hdf5_util.hpp"
 #include "siloflow/collector/recording.hpp"
 
@@ -203,48 +204,8 @@ std::vector<std::string> links_of(hid_t group) {
 }
 
 // ---------------------------------------------------------------------------
-// Fields: every member with its dataset (the same table as recorder.cpp's).
-
-struct RealField {
-  const char* name;
-  double Fields::*member;
-};
-struct IntField {
-  const char* name;
-  std::int64_t Fields::*member;
-};
-struct FlagField {
-  const char* name;
-  bool Fields::*member;
-};
-struct RealBins {
-  const char* name;
-  std::vector<double> Fields::*member;
-};
-struct IntBins {
-  const char* name;
-  std::vector<std::int64_t> Fields::*member;
-};
-constexpr RealField kRealFields[] = {
-    {"r_half", &Fields::r_half},       {"z_half", &Fields::z_half},     {"kernel_width", &Fields::kernel_width},
-    {"transient_end", &Fields::transient_end}, {"averaged_time", &Fields::averaged_time}, {"W", &Fields::W},
-    {"W_err", &Fields::W_err},         {"W_grains", &Fields::W_grains}, {"W_grains_err", &Fields::W_grains_err},
-};
-constexpr IntField kIntFields[] = {
-    {"snapshots_total", &Fields::snapshots_total}, {"snapshots_used", &Fields::snapshots_used},
-    {"crossed", &Fields::crossed},                 {"outside", &Fields::outside},
-    {"batch_size", &Fields::batch_size},           {"batches", &Fields::batches},
-    {"last_seq", &Fields::last_seq},               {"gaps", &Fields::gaps},
-};
-constexpr FlagField kFlagFields[] = {{"transient_done", &Fields::transient_done},
-                                     {"transient_auto", &Fields::transient_auto}};
-constexpr RealBins kRealBins[] = {
-    {"vz_mean", &Fields::vz_mean},           {"vz_sem", &Fields::vz_sem},           {"vz_cov00", &Fields::vz_cov00},
-    {"density_mean", &Fields::density_mean},
-    {"density_sem", &Fields::density_sem},   {"packing_mean", &Fields::packing_mean}, {"flux_mean", &Fields::flux_mean},
-    {"flux_sem", &Fields::flux_sem},
-};
-constexpr IntBins kIntBins[] = {{"count", &Fields::count}, {"snapshots_with_data", &Fields::snapshots_with_data}};
+// Fields: every member with its dataset (fields_table.hpp, shared with the recorder).
+using namespace fields_table;
 
 template <class T>
 std::vector<T> read_bins(hid_t g, const char* name, std::size_t nz, std::size_t nr) {
@@ -265,10 +226,10 @@ Fields read_fields(hid_t run_group, const std::string& run_id) {
   f.r = read_1d<double>(g.get(), "r");
   f.z = read_1d<double>(g.get(), "z");
   f.kernel = read_text(g.get(), "kernel");
-  for (const auto& [name, member] : kRealFields) f.*member = read_scalar<double>(g.get(), name);
-  for (const auto& [name, member] : kIntFields) f.*member = read_scalar<std::int64_t>(g.get(), name);
+  for (const auto& [name, member, units] : kRealFields) f.*member = read_scalar<double>(g.get(), name);
+  for (const auto& [name, member, units] : kIntFields) f.*member = read_scalar<std::int64_t>(g.get(), name);
   for (const auto& [name, member] : kFlagFields) f.*member = read_scalar<std::uint8_t>(g.get(), name) != 0;
-  for (const auto& [name, member] : kRealBins) f.*member = read_bins<double>(g.get(), name, f.z.size(), f.r.size());
+  for (const auto& [name, member, units] : kRealBins) f.*member = read_bins<double>(g.get(), name, f.z.size(), f.r.size());
   for (const auto& [name, member] : kIntBins)
     f.*member = read_bins<std::int64_t>(g.get(), name, f.z.size(), f.r.size());
   return f;
