@@ -24,6 +24,7 @@
 
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
+#include "support/temp_dir.hpp"
 
 namespace siloflow::collector {
 namespace {
@@ -33,29 +34,7 @@ namespace fs = std::filesystem;
 // ---------------------------------------------------------------------------
 // Support
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-    std::string name =
-        std::string("siloflow_") + test->test_suite_name() + "_" + test->name() + "_" + std::to_string(::getpid());
-    for (char& c : name)
-      if (c == '/') c = '_';
-    path_ = fs::temp_directory_path() / name;
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using test::TempDir;
 
 proto::RunInfo make_info(const std::string& run_id, double R) {
   proto::RunInfo i;

@@ -20,6 +20,7 @@
 #include "siloflow/sim/simulation.hpp"
 #include "siloflow/sim/spec.hpp"
 #include "siloflow/sim/state_io.hpp"
+#include "support/temp_dir.hpp"
 
 namespace siloflow::sim {
 namespace {
@@ -29,30 +30,7 @@ namespace fs = std::filesystem;
 // ---------------------------------------------------------------------------
 // Support
 
-// A fresh directory under the system temp directory, removed with its contents.
-class TempDir {
- public:
-  TempDir() {
-    const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
-    std::string name =
-        std::string("siloflow_") + test->test_suite_name() + "_" + test->name() + "_" + std::to_string(::getpid());
-    for (char& c : name)
-      if (c == '/') c = '_';
-    path_ = fs::temp_directory_path() / name;
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using test::TempDir;
 
 void write_file(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
