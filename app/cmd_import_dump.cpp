@@ -15,9 +15,7 @@ struct ImportOptions {
   collector::DumpImportOptions dump;
   std::vector<double> center{0, 0, 0};
   std::string run_id = "import";
-  proto::StreamOptions stream;
-  std::string server_key;
-  double rate = 0;
+  SourceOptions source;
 };
 }  // namespace
 
@@ -39,15 +37,11 @@ Command add_import_dump(CLI::App& app) {
                  "an upward jump larger than this [m] is a re-insertion (counts as a crossing); 0 = 10 d")
       ->capture_default_str();
   app.add_option("--run-id", o->run_id, "the run's id in the collector")->capture_default_str();
-  app.add_option("--rate", o->rate, "snapshots per second (0: as fast as the collector takes them)")
-      ->capture_default_str();
-  add_stream_options(app, o->stream, o->server_key);
+  add_source_options(app, o->source);
   app.footer("Example: siloflow import-dump dump.*.txt --dim 3 --d 1e-3 --R 5e-3 --H 3e-2 --dt 5e-7 --center 0 0 0\n");
   return [o](Env& env) {
     o->dump.center = {o->center[0], o->center[1], o->center[2]};
     collector::DumpConverter conv(o->dump);
-    o->stream.server_public_key = proto::resolve_public_key(o->server_key);
-    o->stream.stop = &env.stop;
     // read two frames ahead: the run_start needs the snapshot interval
     std::size_t file = 0;
     std::unique_ptr<collector::DumpReader> reader;
@@ -66,7 +60,8 @@ Command add_import_dump(CLI::App& app) {
     const bool has_b = next(b);
     if (!has_b) throw std::runtime_error("one frame only: import-dump needs two or more (crossings are counted between frames)");
     const double interval = has_b ? (o->dump.dt > 0 ? o->dump.dt : 1.0) * static_cast<double>(b.timestep - a.timestep) : 0;
-    proto::StreamSink sink(env.zmq, o->stream, env.log);
+    proto::StreamSink sink(env.zmq, o->source.resolved(env.stop), env.log);
+    const Pacer pace(o->source.rate);
     proto::RunStream rs(sink, o->run_id);
     rs.start(conv.run_info(o->run_id, static_cast<std::int64_t>(b.id.size()), interval));
     std::int64_t sent = 0;
@@ -75,8 +70,7 @@ Command add_import_dump(CLI::App& app) {
       const proto::Snapshot s = conv.convert(std::move(f));
       last = s.header;
       rs.snapshot(s.header, proto::arrays_of(s));
-      ++sent;
-      if (o->rate > 0) std::this_thread::sleep_for(std::chrono::duration<double>(1.0 / o->rate));
+      pace.after(static_cast<std::uint64_t>(sent++));
     };
     // the first frame is the reference for the crossings only: the crossings of a first snapshot
     // would cover an interval of unknown start, so it is not streamed
