@@ -28,6 +28,13 @@ void put(json& j, json& notes, const std::string& key, const Estimate& e, bool w
   if (!e.note.empty()) notes.push_back(key + ": " + e.note);
 }
 
+json unique(const json& lines) {
+  json out = json::array();
+  for (const auto& n : lines)
+    if (std::find(out.begin(), out.end(), n) == out.end()) out.push_back(n);
+  return out;
+}
+
 std::string now_utc() {
   const std::time_t t = std::time(nullptr);
   char buf[32];
@@ -90,11 +97,7 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
     put(o, rn, "nu", r.nu);
     o["converged"] = r.converged;
     o["convergence"] = r.converged ? "converged" : r.convergence;
-    // deduplicate the notes (an estimate's note may repeat a run note)
-    json uniq = json::array();
-    for (const auto& n : rn)
-      if (std::find(uniq.begin(), uniq.end(), n) == uniq.end()) uniq.push_back(n);
-    o["notes"] = uniq;
+    o["notes"] = unique(rn);  // an estimate's note may repeat a run note
     runs.push_back(o);
   }
   j["runs"] = runs;
@@ -125,10 +128,7 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
   put(j, notes, "nu", s.nu);
   j["converged"] = s.converged;
   j["convergence"] = s.converged ? "converged" : s.convergence;
-  json uniq = json::array();
-  for (const auto& n : notes)
-    if (std::find(uniq.begin(), uniq.end(), n) == uniq.end()) uniq.push_back(n);
-  j["notes"] = uniq;
+  j["notes"] = unique(notes);
   j["settings"] = {{"derivative_window", spec.derivative_window},   {"derivative_degree", spec.derivative_degree},
                    {"nu_x_max", spec.nu_x_max},                     {"collapse_r_max", spec.collapse_r_max},
                    {"collapse_z_max", spec.collapse_z_max},         {"collapse_degree_r", spec.collapse_degree_r},

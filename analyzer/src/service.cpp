@@ -200,10 +200,12 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
       if (m.kind != proto::Kind::field_update) continue;  // field_request_end and others
       try {
         auto u = collector::parse_field_update(m);
-        auto& e = runs[u.fields.run_id];
-        const bool newer = !e.a || u.run_ended || u.fields.snapshots_total > e.u.fields.snapshots_total ||
-                           (u.fields.snapshots_total == e.u.fields.snapshots_total && !e.u.run_ended);
-        if (newer && !(e.u.run_ended && !u.run_ended && u.fields.snapshots_total <= e.u.fields.snapshots_total)) {
+        const auto [it, fresh] = runs.try_emplace(u.fields.run_id);
+        Entry& e = it->second;
+        // keep the latest: more snapshots, or as many and (now) ended; a late
+        // request's answer may be older than what the publisher already sent
+        const auto have = e.u.fields.snapshots_total, got = u.fields.snapshots_total;
+        if (fresh || got > have || (got == have && (u.run_ended || !e.u.run_ended))) {
           e.u = std::move(u);
           e.dirty = any_dirty = true;
         }

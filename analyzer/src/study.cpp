@@ -348,42 +348,39 @@ StudyAnalysis analyze_study(std::vector<RunAnalysis> runs, const AnalysisSpec& s
         s.beverloo_dof = l->dof;
       }
     }
-    // the paper's law at k2
-    auto c1_at = [&](double k2, double* chi2, int* dof) -> double {
-      double swx2 = 0, swxw = 0;
+    // the paper's law at k2: least squares through the origin, W = C1 X
+    struct C1Fit {
+      double c = kNaN, sum_wx2 = 0, chi2 = 0;
+    };
+    auto c1_at = [&](double k2) {
+      C1Fit f;
+      double swxw = 0;
       std::vector<double> X;
       for (auto* r : wr) {
         const double rz = R_z(*r, k2);
-        if (!(rz > 0)) return kNaN;
+        if (!(rz > 0)) return C1Fit{};
         const double xi = std::pow(r->R_r, D - 1) * std::sqrt(rz) * scale;
         X.push_back(xi);
         const double w = 1 / (r->W.err * r->W.err);
-        swx2 += w * xi * xi;
+        f.sum_wx2 += w * xi * xi;
         swxw += w * xi * r->W.value;
       }
-      const double c = swxw / swx2;
-      if (chi2) {
-        *chi2 = 0;
-        for (std::size_t i = 0; i < wr.size(); ++i) *chi2 += std::pow((wr[i]->W.value - c * X[i]) / wr[i]->W.err, 2);
-        *dof = static_cast<int>(wr.size()) - 1;
-      }
-      return c;
+      f.c = swxw / f.sum_wx2;
+      for (std::size_t i = 0; i < wr.size(); ++i) f.chi2 += std::pow((wr[i]->W.value - f.c * X[i]) / wr[i]->W.err, 2);
+      return f;
     };
     if (wr.empty()) {
       s.C1 = Estimate::none("no run with a measured flow rate");
     } else if (!s.k2.ok()) {
       s.C1 = Estimate::none("C1 needs k2 (R_z = R + k2 d): " + s.k2.note);
     } else {
-      double swx2 = 0;
-      for (auto* r : wr) {
-        const double xi = std::pow(r->R_r, D - 1) * std::sqrt(R_z(*r, s.k2.value)) * scale;
-        swx2 += xi * xi / (r->W.err * r->W.err);
-      }
-      const double c = c1_at(s.k2.value, &s.C1_chi2, &s.C1_dof);
+      const C1Fit f = c1_at(s.k2.value);
       const double h = 0.01;
-      const double dc = (c1_at(s.k2.value + h, nullptr, nullptr) - c1_at(s.k2.value - h, nullptr, nullptr)) / (2 * h);
-      s.C1 = Estimate::of(c, std::sqrt(1 / swx2 + dc * dc * s.k2.err * s.k2.err));
-      if (!std::isfinite(s.C1.value)) s.C1 = Estimate::none("R_z = R + k2 d is not positive for every run");
+      const double dc = (c1_at(s.k2.value + h).c - c1_at(s.k2.value - h).c) / (2 * h);
+      s.C1 = std::isfinite(f.c) ? Estimate::of(f.c, std::sqrt(1 / f.sum_wx2 + dc * dc * s.k2.err * s.k2.err))
+                                : Estimate::none("R_z = R + k2 d is not positive for every run");
+      s.C1_chi2 = f.chi2;
+      s.C1_dof = static_cast<int>(wr.size()) - 1;
     }
   }
 
