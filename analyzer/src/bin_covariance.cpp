@@ -56,11 +56,11 @@ BinCovariance::BinCovariance(const collector::Fields& f, int b00)
   }
   if (!(den > 0)) return;
   const double s2 = std::clamp(num / den, 0.0, 0.95 * var[b00]);
-  s_ = std::sqrt(s2);
+  const double s = std::sqrt(s2);
   for (std::size_t b = 0; b < n; ++b) {
     const double fb = f.vz_mean[b] / v0;
     if (!std::isfinite(fb) || !(var[b] > 0)) continue;
-    c_[b] = fb * s_;
+    c_[b] = fb * s;
     sn_[b] = std::sqrt(std::max(var[b] - c_[b] * c_[b], 0.05 * var[b]));
   }
 }

@@ -67,48 +67,6 @@ std::optional<Linearized> RunAnalysis::f_bin(int b) const {
   return Linearized{v / u, {{b, 1.0 / u}, {b00, -v / (u * u)}}};
 }
 
-std::optional<Linearized> RunAnalysis::f_at(double r, double z) const {
-  if (!flowing) return std::nullopt;
-  const auto& F = fields;
-  const int nr = static_cast<int>(F.r.size()), nz = static_cast<int>(F.z.size());
-  if (nr < 1 || nz < 1) return std::nullopt;
-  // locate r in the r centres and z in the z centres (uniform grids)
-  auto locate = [](const std::vector<double>& c, double x, int& i, double& t) {
-    const int n = static_cast<int>(c.size());
-    const double tol = 1e-9 * (n > 1 ? c[1] - c[0] : 1.0);
-    if (x < c.front() - tol || x > c.back() + tol) return false;
-    if (n == 1) {
-      i = 0, t = 0;
-      return true;
-    }
-    const double s = c[1] - c[0];
-    i = std::clamp(static_cast<int>(std::floor((x - c.front()) / s)), 0, n - 2);
-    t = std::clamp((x - c[i]) / s, 0.0, 1.0);
-    if (t > 1 - 1e-9) ++i, t = 0;  // on a centre: one corner
-    if (t < 1e-9) t = 0;
-    return true;
-  };
-  int ir, iz;
-  double tr, tz;
-  if (!locate(F.r, r, ir, tr) || !locate(F.z, z, iz, tz)) return std::nullopt;
-  double L = 0;
-  LinearForm form;
-  const int b00 = k0 * nr;
-  for (int di = 0; di < 2; ++di)
-    for (int dk = 0; dk < 2; ++dk) {
-      const double c = (di ? tr : 1 - tr) * (dk ? tz : 1 - tz);
-      if (c == 0) continue;
-      const int b = (iz + dk) * nr + ir + di;
-      if (ir + di >= nr || iz + dk >= nz || !valid_bin(F, b)) return std::nullopt;
-      L += c * F.vz_mean[b];
-      form.emplace_back(b, c);
-    }
-  const double u = v0.value;
-  for (auto& [b, c] : form) c /= u;
-  form.emplace_back(b00, -L / (u * u));
-  return Linearized{L / u, std::move(form)};
-}
-
 RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spec) {
   RunAnalysis a;
   const auto& F = u.fields;

@@ -58,9 +58,7 @@ class BinCovariance {
   double bin_cov(int a, int b) const;              // of the two bins' means, both parts
   double cov(const LinearForm& a, const LinearForm& b) const;
   double var(const LinearForm& a) const { return cov(a, a); }
-  double noise_sd(int b) const { return sn_[b]; }   // sn_b
-  double common_sd() const { return s_; }           // s
-  double common_coef(int b) const { return c_[b]; } // f_b s
+  double noise_sd(int b) const { return sn_[b]; }   // sn_b, the grain-noise part of the bin's error
 
  private:
   double rho_r(int i, int j) const;
@@ -69,7 +67,6 @@ class BinCovariance {
   std::vector<double> r_, z_;
   double hr_ = 0, hz_ = 0;
   std::vector<double> sn_, c_;
-  double s_ = 0;
 };
 
 }  // namespace siloflow::analyzer

@@ -73,11 +73,7 @@ struct RunAnalysis {
   int k0 = -1;               // z index of the aperture plane (-1: none)
   std::vector<double> f, f_err, a_eff, a_eff_err;  // per bin; NaN where not estimable
 
-  // v_z(r, z)/v0 at any point of the grid's range by bilinear interpolation of the
-  // four surrounding bins; nullopt outside the grid, next to an empty bin, or
-  // when the run is not flowing.
-  std::optional<Linearized> f_at(double r, double z) const;
-  // f at bin b (nullopt as above).
+  // v_z / v0 at bin b; nullopt for an empty bin or a run that is not flowing.
   std::optional<Linearized> f_bin(int b) const;
   double cov(const LinearForm& a, const LinearForm& b) const { return error_model.cov(a, b); }
 
