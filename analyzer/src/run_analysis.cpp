@@ -102,15 +102,14 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
   }
 
   // the aperture centre bin
-  for (int k = 0; k < nz; ++k)
-    if (std::fabs(F.z[k]) < 0.25 * (nz > 1 ? F.z[1] - F.z[0] : a.d)) a.k0 = k;
-  if (nr == 0 || nz == 0 || a.k0 < 0 || std::fabs(F.r[0]) > 1e-9 * a.d) {
+  const int b00 = collector::aperture_centre_bin(F.r, F.z);
+  if (b00 < 0) {
     a.v0 = Estimate::none("the grid has no bin at r = 0, z = 0 (binning.z_min_d must be a multiple of spacing_d <= 0)");
     a.notes.push_back(a.v0.note);
     a.convergence = a.v0.note;
     return a;
   }
-  const int b00 = a.k0 * nr;
+  a.k0 = b00 / nr;
   a.error_model = BinCovariance(F, b00);
   if (F.snapshots_used == 0) {
     a.v0 = Estimate::none(a.W.note);

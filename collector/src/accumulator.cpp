@@ -581,14 +581,11 @@ Fields RunAccumulator::fields() const {
     f.count[b] = box ? static_cast<std::int64_t>(w.sum) : m.count[b];
     f.snapshots_with_data[b] = v.n;
   }
-  // covariance with the aperture-centre bin (r index 0, the z centre at 0)
-  const auto& zc = m.ax_z.centres();
-  for (std::size_t k = 0; k < zc.size(); ++k)
-    if (m.ax_r.size() > 0 && m.ax_r.centres()[0] == 0.0 && std::fabs(zc[k]) < 0.25 * m.ax_z.spacing()) {
-      const std::size_t b00 = k * static_cast<std::size_t>(m.nr);
-      f.vz_cov00.resize(N);
-      for (std::size_t b = 0; b < N; ++b) f.vz_cov00[b] = m.vzb.cov_of_means(b, b00);
-    }
+  // covariance with the aperture-centre bin
+  if (const int b00 = aperture_centre_bin(f.r, f.z); b00 >= 0) {
+    f.vz_cov00.resize(N);
+    for (std::size_t b = 0; b < N; ++b) f.vz_cov00[b] = m.vzb.cov_of_means(b, static_cast<std::size_t>(b00));
+  }
   f.snapshots_total = m.total;
   f.snapshots_used = m.used;
   f.transient_done = m.transient_done;

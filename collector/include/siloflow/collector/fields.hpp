@@ -46,4 +46,15 @@ struct Fields {
   std::size_t bins() const { return r.size() * z.size(); }
 };
 
+// The bin at r = 0, z = 0 (the aperture centre, v_z(0,0)) of a grid with these
+// centres: index k * nr with z[k] the centre within a quarter spacing of 0, and
+// r[0] = 0; -1 when the grid has no such bin.
+inline int aperture_centre_bin(const std::vector<double>& r, const std::vector<double>& z) {
+  if (r.empty() || z.empty() || r[0] != 0.0) return -1;
+  const double quarter = 0.25 * (z.size() > 1 ? z[1] - z[0] : (r.size() > 1 ? r[1] - r[0] : 0.0));
+  for (std::size_t k = 0; k < z.size(); ++k)
+    if (z[k] > -quarter && z[k] < quarter) return static_cast<int>(k * r.size());
+  return -1;
+}
+
 }  // namespace siloflow::collector
