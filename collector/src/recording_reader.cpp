@@ -305,6 +305,10 @@ RunIndex index_run(hid_t runs_group, const std::string& link) {
 Hid reader_fapl(bool ignore_status_flags) {
   Hid fapl = own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot make a file access property list");
   check(H5Pset_file_locking(fapl.get(), 0, 1), "cannot turn off file locking");
+  // A SWMR reader reads a metadata block again while its checksum fails (a writer may
+  // be half-way through it), sleeping 1, 2, 4, ... ns between tries: HDF5's default of
+  // 100 tries waits for ages on a block that stays bad. 20 tries wait ~1 ms in all.
+  check(H5Pset_metadata_read_attempts(fapl.get(), 20), "cannot set the metadata read attempts");
   if (ignore_status_flags) {
     hbool_t yes = 1;
     check(H5Pset(fapl.get(), "clear_status_flags", &yes), "cannot set clear_status_flags");
