@@ -29,6 +29,7 @@ struct RunState {
   RunAccumulator acc;
   std::uint64_t last_seq = 0;   // last recorded sequence number
   bool started = false;         // run_start recorded (seq 0)
+  bool end_is_last = false;     // the last recorded message is the run_end (superseded if the run goes on)
   bool ended = false;
   std::int64_t since_update = 0;
   std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls)
@@ -118,12 +119,16 @@ class Service {
           r.acc.add(s.seq, s.header, proto::arrays_of(s));
         }
         r.last_seq = rec.last_seq;
+        // an interrupted run is resumable: it counts as going on until its sim says otherwise
+        std::string note;
         if (rec.ended) {
-          r.ended = true;
           if (auto e = reader.run_end(id)) r.end_reason = e->reason;
+          r.ended = r.end_reason != "interrupted";
+          r.end_is_last = true;
+          note = r.ended ? " (ended)" : " (interrupted: waiting for its sim to continue it)";
         }
         log_.info("collector: resumed run {} from {}: {} snapshots, last sequence number {}{}", id, path,
-                  rec.snapshots, r.last_seq, r.ended ? " (ended)" : "");
+                  rec.snapshots, r.last_seq, note);
         stats_.runs++;
         runs_.emplace(id, std::move(r));
       }
@@ -191,9 +196,15 @@ class Service {
           log_.info("collector: run {} started ({}D, R = {:g} d, H = {:g} d, a snapshot every {:.4g} s)", m.run_id,
                     info.dim, info.aperture_radius / info.d, info.silo_radius / info.d, info.snapshot_interval);
         } else {
+          RunState& r = it->second;
+          if (r.end_is_last) {
+            // continued from its final checkpoint: its next snapshot takes the run_end's number
+            r.last_seq -= 1;
+            r.end_is_last = false;
+          }
           log_.info("collector: run {} announced again (a restarted sim); continuing after sequence number {}",
-                    m.run_id, it->second.last_seq);
-          it->second.ended = false;  // it goes on
+                    m.run_id, r.last_seq);
+          r.ended = false;  // it goes on
         }
         RunState& r = it->second;
         if (!r.started && recorder_) recorder_->write(m);
@@ -244,6 +255,7 @@ class Service {
           const proto::SnapshotRef s = proto::view_snapshot(m);  // throws for inconsistent arrays: nothing recorded
           if (recorder_) recorder_->write(m);
           r.acc.add(m.seq, s.header, s.arrays);
+          r.end_is_last = false;
           ++r.since_update;
           ++stats_.snapshots;
           stats_.grains_binned += static_cast<std::int64_t>(s.header.count);
@@ -251,6 +263,7 @@ class Service {
           const proto::RunEnd e = proto::parse_run_end(m.body);
           if (recorder_) recorder_->write(m);
           r.ended = true;
+          r.end_is_last = true;
           r.end_reason = e.reason;
           ++stats_.runs_ended;
           const Fields f = r.acc.fields();

@@ -37,7 +37,7 @@ std::string eta_text(double seconds) {
   return buf;
 }
 
-// Keys (section.key) whose lines differ between two to_toml() texts, io.* aside.
+// Keys (section.key) whose lines differ between two to_toml() texts, io.* and stream.* aside.
 std::string changed_keys(const std::string& a, const std::string& b) {
   auto lines = [](const std::string& t) {
     std::map<std::string, std::string> m;
@@ -47,7 +47,8 @@ std::string changed_keys(const std::string& a, const std::string& b) {
       if (line.empty()) continue;
       if (line.front() == '[') { section = line.substr(1, line.find(']') - 1); continue; }
       const auto eq = line.find(" = ");
-      if (eq != std::string::npos && section != "io") m[section + "." + line.substr(0, eq)] = line.substr(eq + 3);
+      // outputs and streaming do not change the trajectory
+      if (eq != std::string::npos && section != "io" && section != "stream") m[section + "." + line.substr(0, eq)] = line.substr(eq + 3);
     }
     return m;
   };
@@ -291,7 +292,9 @@ RunSummary run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks) 
     e.crossed_mass = sim->counters().crossed_mass - ds.open_crossed_mass;
     e.discharge_time = ds.phase >= Phase::discharge ? sim->time() - ds.open_time : 0.0;
     stream->end(e);
-    ds.stream_seq = stream->next_seq();
+    // ds.stream_seq stays the run_end's number: a run continued from the final checkpoint
+    // (an interrupted run resumed, or one given more discharge time) sends its next snapshot
+    // with it, and the collector lets that supersede the run_end
   }
   write_outputs(true);
   if (stream) hooks.sink->flush();
