@@ -86,6 +86,7 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
     o["snapshots_used"] = r.snapshots_used;
     o["batches"] = r.batches;
     o["averaged_time"] = num(r.averaged_time);
+    o["discharge_time"] = num(r.transient_end + r.averaged_time);  // of the last snapshot used
     o["ended"] = r.ended;
     o["flowing"] = r.flowing;
     put(o, rn, "v0", r.v0);

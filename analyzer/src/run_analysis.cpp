@@ -82,6 +82,7 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
   a.snapshots_used = F.snapshots_used;
   a.batches = F.batches;
   a.averaged_time = F.averaged_time;
+  a.transient_end = F.transient_end;
   a.ended = u.run_ended;
   a.fields = F;
   const int nr = static_cast<int>(F.r.size()), nz = static_cast<int>(F.z.size());

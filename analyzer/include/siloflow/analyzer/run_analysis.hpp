@@ -62,6 +62,7 @@ struct RunAnalysis {
   double d = 0, R = 0, R_r = 0, H = 0, rho = 0, g = 0;  // SI; R_r = R - d/2
   std::int64_t snapshots = 0, snapshots_used = 0, batches = 0;
   double averaged_time = 0;
+  double transient_end = 0;  // discharge time at which averaging began [s] (NaN before)
   bool ended = false;
   bool flowing = false;
   Estimate v0, W, W_profile, W_flux, a_eff00_over_g, dvdz00, nu;
