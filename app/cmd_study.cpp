@@ -1,26 +1,37 @@
 // `siloflow study`: a whole study (several aperture radii) through the real
-// pipeline. It starts one collector, one analyzer and one sim per radius as
-// separate processes of this binary, runs as many sims at once as the machine
-// has cores, and leaves the recording, report.json, fields.json and the plots in
-// OUT. The stages talk over ipc sockets in /tmp; their logs are in OUT/logs.
+// pipeline. The supervisor starts one collector, one analyzer and one sim per
+// radius as separate processes of this binary, runs as many sims at once as the
+// machine has cores, restarts a collector or analyzer that dies, reports a sim
+// that fails and goes on, and leaves in OUT:
+//   study.toml      the resolved study (a resumed study reads it back)
+//   recording.h5    every snapshot (the collector's)
+//   report.json, fields.json, *.png, *.svg   the analyzer's
+//   status.json     the supervisor's state (monitor.hpp), rewritten each second
+//   checkpoints/    one sim checkpoint per run, written every few snapshots
+//   logs/           each process's output
+// Run again on the same OUT, it resumes: runs that completed (or were stopped
+// once converged) are kept, the others continue from their checkpoints (a run
+// without one starts again; the sim is deterministic, so the collector drops
+// what it already has). The stages talk over ipc sockets in /tmp.
 #include <spdlog/logger.h>
 #include <unistd.h>
 
 #include <chrono>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <thread>
 #include <zmq.hpp>
 
 #include "child_process.hpp"
 #include "commands.hpp"
-#include "list_keys.hpp"
+#include "monitor.hpp"
+#include "study_spec.hpp"
 #include "text_file.hpp"
-#include "siloflow/collector/key_table.hpp"
+#include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 
@@ -29,51 +40,9 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
+using nlohmann::json;
 
-struct StudySpec {
-  std::string name = "study";            // run ids are NAME-R<R/d>
-  std::string sim_preset = "quick-2d";   // the sim preset every run starts from
-  std::string sim_config;                // or a sim TOML file (instead of the preset)
-  std::vector<double> radii_d{4, 5, 6, 7, 8};
-  double discharge_time = 1.5;           // [s] each run's time limit after the aperture opens
-  int parallel = 0;                      // sims at once; 0 = cores / threads_per_sim
-  int threads_per_sim = 1;
-  bool stop_converged = true;            // stop a run once its estimates have converged
-  double status_seconds = 10;            // wall seconds between progress lines
-  std::vector<std::string> sim_set, collect_set, analyze_set;  // extra key=value for each stage
-};
-
-using collector::config_key;
-using S = StudySpec;
-const std::vector<collector::ConfigKey<S>>& study_keys() {
-  static const std::vector<collector::ConfigKey<S>> k{
-      config_key<S>("study.name", "-", "run ids are NAME-R<R/d>", [](S& s) -> auto& { return s.name; }),
-      config_key<S>("study.sim_preset", "-", "sim preset every run starts from (siloflow sim --list-presets)", [](S& s) -> auto& { return s.sim_preset; }),
-      config_key<S>("study.sim_config", "-", "sim TOML file to start from instead of the preset", [](S& s) -> auto& { return s.sim_config; }),
-      config_key<S>("study.radii_d", "d", "aperture radii, one run each", [](S& s) -> auto& { return s.radii_d; }),
-      config_key<S>("study.discharge_time", "s", "each run's simulated time limit after the aperture opens", [](S& s) -> auto& { return s.discharge_time; }),
-      config_key<S>("study.parallel", "-", "sims at once; 0 = cores / threads_per_sim", [](S& s) -> auto& { return s.parallel; }),
-      config_key<S>("study.threads_per_sim", "-", "OpenMP threads of each sim", [](S& s) -> auto& { return s.threads_per_sim; }),
-      config_key<S>("study.stop_converged", "-", "stop a run once its estimates reach the precision asked for (analyze.*_err)", [](S& s) -> auto& { return s.stop_converged; }),
-      config_key<S>("study.status_seconds", "s", "wall seconds between progress lines", [](S& s) -> auto& { return s.status_seconds; }),
-      config_key<S>("study.sim_set", "-", "extra sim keys, [\"key=value\", ...]", [](S& s) -> auto& { return s.sim_set; }),
-      config_key<S>("study.collect_set", "-", "extra collector keys", [](S& s) -> auto& { return s.collect_set; }),
-      config_key<S>("study.analyze_set", "-", "extra analyzer keys", [](S& s) -> auto& { return s.analyze_set; }),
-  };
-  return k;
-}
-
-void validate(const StudySpec& s) {
-  auto bad = [](const std::string& m) { throw std::invalid_argument(m); };
-  if (s.radii_d.empty()) bad("study.radii_d = []: must list at least one radius");
-  for (double r : s.radii_d)
-    if (!(r > 0)) bad(fmt::format("study.radii_d: {} must be > 0", r));
-  if (!(s.discharge_time > 0)) bad(fmt::format("study.discharge_time = {}: must be > 0", s.discharge_time));
-  if (s.parallel < 0) bad(fmt::format("study.parallel = {}: must be >= 0", s.parallel));
-  if (s.threads_per_sim < 1) bad(fmt::format("study.threads_per_sim = {}: must be >= 1", s.threads_per_sim));
-}
-
-std::string radius_tag(double r) { return fmt::format("{:g}", r); }
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 bool collector_answers(zmq::context_t& ctx, const std::string& ep, double seconds) {
   zmq::socket_t s(ctx, zmq::socket_type::dealer);
@@ -91,24 +60,6 @@ bool collector_answers(zmq::context_t& ctx, const std::string& ep, double second
   return false;
 }
 
-std::optional<nlohmann::json> read_report(const fs::path& p) {
-  std::ifstream in(p);
-  if (!in) return std::nullopt;
-  try {
-    return nlohmann::json::parse(in);
-  } catch (...) {
-    return std::nullopt;
-  }
-}
-
-std::string pm(const nlohmann::json& j, const char* key, const char* f = "{:.4g}") {
-  const auto& v = j.value(key, nlohmann::json());
-  const auto& e = j.value(std::string(key) + "_err", nlohmann::json());
-  if (!v.is_number()) return "n/a";
-  if (!e.is_number()) return fmt::format(fmt::runtime(f), v.get<double>());
-  return fmt::format(fmt::runtime(std::string(f) + " +- {:.2g}"), v.get<double>(), e.get<double>());
-}
-
 // Waits for a child to end, up to `seconds`; true if it did.
 bool wait_for(ChildProcess& c, double seconds) {
   const auto end = Clock::now() + std::chrono::duration<double>(seconds);
@@ -116,158 +67,313 @@ bool wait_for(ChildProcess& c, double seconds) {
   return !c.running();
 }
 
-struct StudyOptions {
-  StudySpec spec;
-  std::string out = "siloflow-study", config;
-  std::vector<std::string> sets;
-  bool list_keys = false;
+void write_atomically(const fs::path& p, const std::string& text) {
+  const fs::path tmp = p.string() + ".tmp";
+  {
+    std::ofstream o(tmp);
+    o << text;
+    if (!o) throw std::runtime_error(p.string() + ": cannot write (disk full, or no permission?)");
+  }
+  fs::rename(tmp, p);
+}
+
+// A collector or analyzer: restarted (same arguments) when it dies unasked.
+struct Stage {
+  Stage(std::string n, std::vector<std::string> a, std::string l) : name(std::move(n)), args(std::move(a)), log(std::move(l)) {}
+  std::string name;
+  std::vector<std::string> args;
+  std::string log;
+  std::unique_ptr<ChildProcess> p;
+  int restarts = 0;
+  void start() { p = std::make_unique<ChildProcess>(args, log); }
+  bool running() const { return p && p->running(); }
 };
+
+struct RunSlot {
+  explicit RunSlot(StudyRun r) : run(std::move(r)) {}
+  StudyRun run;
+  std::string state = "queued";  // queued running finished failed interrupted done-before
+  bool restart = false;          // from its checkpoint
+  std::unique_ptr<ChildProcess> p;
+  int exit_status = -1;
+};
+
+struct Options {
+  std::string preset = "quick-2d", config, out = "siloflow-study", http = "127.0.0.1:8470";
+  std::vector<std::string> sets;
+  bool list_keys = false, list_presets = false, print_config = false;
+  CLI::Option* preset_opt = nullptr;
+};
+
+StudySpec resolve(const Options& o) {
+  StudySpec s;
+  if (!o.config.empty()) apply_study_toml(s, read_text_file(o.config), o.config);
+  else apply_study_toml(s, study_preset_text(o.preset), "preset " + o.preset);
+  for (const auto& a : o.sets) apply_study_override(s, a);
+  return s;
+}
+
+// Which runs a recording left by an earlier session has finished.
+std::set<std::string> finished_runs(const fs::path& recording) {
+  std::set<std::string> done;
+  if (!fs::exists(recording)) return done;
+  collector::RecordingReader rec(recording.string());
+  for (const auto& id : rec.run_ids())
+    if (auto e = rec.run_end(id); e && e->reason != "interrupted") done.insert(id);
+  return done;
+}
 
 }  // namespace
 
 Command add_study(CLI::App& app) {
-  auto o = std::make_shared<StudyOptions>();
-  app.add_option("--out", o->out, "directory for the recording, report.json, the plots and the logs")
+  auto o = std::make_shared<Options>();
+  o->preset_opt = app.add_option("--preset", o->preset, "shipped study (--list-presets)")->capture_default_str();
+  app.add_option("--config", o->config, "a study TOML file instead of a preset ([study], [sim...], [analyze], [binning])");
+  app.add_option("--out", o->out, "directory for the recording, report.json, the plots, checkpoints and logs")
       ->capture_default_str();
-  app.add_option("--preset", o->spec.sim_preset, "sim preset every run starts from")->capture_default_str();
-  app.add_option("--config", o->config, "TOML file with [study] keys (--list-keys)");
-  app.add_option("--set", o->sets, "override one key: --set study.radii_d=[4,6,8] (repeatable)");
+  app.add_option("--set", o->sets, "override one [study] key: --set study.radii_d=[4,6,8] (repeatable)");
+  app.add_option("--http", o->http, "serve the live page at HOST:PORT (PORT 0: any free port; off: none)")
+      ->capture_default_str();
   app.add_flag("--list-keys", o->list_keys, "print every [study] key with its default and meaning");
+  app.add_flag("--list-presets", o->list_presets, "print the shipped studies");
+  app.add_flag("--print-config", o->print_config, "print the resolved study as TOML and exit");
   app.footer(
-      "Default: the quick-2d sim at R = 4, 5, 6, 7, 8 d, up to 1.5 s of discharge each, as many at once as there are\n"
-      "cores. Prints progress every study.status_seconds and, at the end, g lambda and k2 with their errors.\n"
-      "Ctrl-C stops the sims, then the analyzer (which writes the report) and the collector.\n");
+      "Default: the quick-2d study, the quick-2d silo at R = 4, 5, 6, 7, 8 d, each run stopped once v_z(0,0) and W\n"
+      "have converged or after 1.5 s of discharge, as many at once as there are cores (about 5 min on 2 cores).\n"
+      "Progress is redrawn in place on a terminal, and served as a page at --http. At the end it prints g lambda and\n"
+      "k2 with their errors. Ctrl-C stops the sims (checkpointed), then the analyzer (which writes the report) and\n"
+      "the collector; the same command again resumes the study. Exit status: 0 done, 1 nothing could be estimated\n"
+      "or a stage could not start, 2 some runs failed (the report covers the others), 130 interrupted.\n");
   return [o](Env& env) {
     if (o->list_keys) {
-      print_keys(study_keys(), StudySpec{});
+      print_study_keys();
       return 0;
     }
-    StudySpec spec = o->spec;
-    if (!o->config.empty()) collector::apply_toml(study_keys(), spec, read_text_file(o->config), o->config);
-    for (const auto& a : o->sets) collector::apply_override(study_keys(), spec, a);
-    validate(spec);
+    if (o->list_presets) {
+      for (const auto& n : study_preset_names()) {
+        // the preset's first comment sentence: "# NAME: what it is. ..."
+        std::string t = study_preset_text(n), what;
+        for (std::size_t p = 0; p < t.size() && t.compare(p, 1, "#") == 0;) {
+          const auto e = t.find('\n', p);
+          what += (what.empty() ? "" : " ") + t.substr(p + 2, e - p - 2);
+          p = e == std::string::npos ? t.size() : e + 1;
+        }
+        what = what.substr(what.find(": ") == std::string::npos ? 0 : what.find(": ") + 2);
+        std::printf("%-10s %s\n", n.c_str(), what.substr(0, what.find(". ") + 1).c_str());
+      }
+      return 0;
+    }
+    StudySpec spec = resolve(*o);
     const fs::path out(o->out);
-    if (fs::exists(out / "recording.h5"))
-      throw std::invalid_argument(fmt::format(
-          "{}: a study was already run there (its recording is kept); give another --out, or move it away",
-          (out / "recording.h5").string()));
+    const bool explicit_spec = o->preset_opt->count() > 0 || !o->config.empty() || !o->sets.empty();
+    bool resuming = false;
+    if (fs::exists(out / "study.toml")) {
+      StudySpec stored;
+      apply_study_toml(stored, read_text_file((out / "study.toml").string(), "--out"), (out / "study.toml").string());
+      std::vector<std::string> changed;
+      for (const auto& c : changed_keys(stored, spec))
+        if (c.rfind("study.parallel ", 0) != 0 && c.rfind("study.status_seconds ", 0) != 0) changed.push_back(c);
+      if (explicit_spec && !changed.empty())
+        throw std::invalid_argument(fmt::format(
+            "{}: holds a study with other settings ({}); run without --preset/--config/--set to resume it, or give "
+            "another --out",
+            out.string(), fmt::join(changed, ", ")));
+      if (!explicit_spec) spec = stored;
+      resuming = true;
+    } else if (fs::exists(out / "recording.h5")) {
+      throw std::invalid_argument(fmt::format("{}: holds a recording but no study.toml (not a study's directory); give "
+                                              "another --out",
+                                              out.string()));
+    }
+    validate(spec);
+    if (o->print_config) {
+      std::fputs(to_toml(spec).c_str(), stdout);
+      return 0;
+    }
     fs::create_directories(out / "logs");
+    fs::create_directories(out / "checkpoints");
+    if (!resuming) write_atomically(out / "study.toml", to_toml(spec));
+
     const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-    const int parallel = spec.parallel > 0 ? spec.parallel : std::max(1, static_cast<int>(cores) / spec.threads_per_sim);
+    const int per_sim = spec.threads_per_sim > 0 ? spec.threads_per_sim : static_cast<int>(cores);
+    const int parallel = spec.parallel > 0 ? spec.parallel : std::max(1, static_cast<int>(cores) / per_sim);
     const std::string base = fmt::format("ipc:///tmp/siloflow-study-{}-", ::getpid());
     const std::string listen = base + "in", fields = base + "fields", requests = base + "req";
-    const int nruns = static_cast<int>(spec.radii_d.size());
-    env.log.info("study {}: {} runs (R = {} d), {} at a time, {} s of discharge each; outputs in {}", spec.name, nruns,
-                 fmt::join(spec.radii_d, ", "), parallel, spec.discharge_time, out.string());
 
-    std::vector<std::string> cargs{"collect", "--listen", listen, "--fields", fields, "--requests", requests,
-                                   "--record", (out / "recording.h5").string(), "--set", "collect.status_seconds=60"};
-    for (const auto& s : spec.collect_set) cargs.insert(cargs.end(), {"--set", s});
-    ChildProcess col(cargs, (out / "logs/collect.log").string());
+    std::vector<RunSlot> runs;
+    const auto done_before = finished_runs(out / "recording.h5");
+    for (const auto& r : study_runs(spec)) {
+      RunSlot s(r);
+      if (done_before.count(r.id)) s.state = "done-before";
+      s.restart = fs::exists(out / "checkpoints" / (r.id + ".h5"));
+      runs.push_back(std::move(s));
+    }
+    const int nruns = static_cast<int>(runs.size());
+    const auto todo = std::count_if(runs.begin(), runs.end(), [](auto& r) { return r.state == "queued"; });
+    env.log.info("study {}: {} runs (R = {} d), {} at a time, up to {} s of discharge each; outputs in {}", spec.name,
+                 nruns, fmt::join(spec.radii_d, ", "), parallel, spec.discharge_time, out.string());
+    if (resuming)
+      env.log.info("study {}: resuming: {} runs finished before, {} to run ({} from a checkpoint)", spec.name,
+                   nruns - todo, todo,
+                   std::count_if(runs.begin(), runs.end(), [](auto& r) { return r.state == "queued" && r.restart; }));
+
+    std::unique_ptr<HttpMonitor> http;
+    if (o->http != "off") {
+      try {
+        http = std::make_unique<HttpMonitor>(out, o->http);
+      } catch (const std::runtime_error& e) {
+        env.log.warn("study: {}; serving on a free port instead", e.what());
+        http = std::make_unique<HttpMonitor>(out, o->http.substr(0, o->http.rfind(':')) + ":0");
+      }
+      env.log.info("study: live page at {} (report at {}report.json)", http->url(), http->url());
+    }
+
+    Stage col{"collector",
+              {"collect", "--listen", listen, "--fields", fields, "--requests", requests, "--record",
+               (out / "recording.h5").string(), "--set", "collect.status_seconds=60"},
+              (out / "logs/collect.log").string()};
+    for (const auto& s : spec.collect_set) col.args.insert(col.args.end(), {"--set", s});
+    Stage an{"analyzer",
+             {"analyze", "--fields", fields, "--requests", requests, "--out", out.string(), "--exit-after-runs",
+              std::to_string(nruns)},
+             (out / "logs/analyze.log").string()};
+    if (spec.stop_converged) an.args.push_back("--stop-converged");
+    for (const auto& s : spec.analyze_set) an.args.insert(an.args.end(), {"--set", s});
+
+    TerminalView view(::isatty(1));
+    const auto t0 = Clock::now();
+    bool interrupted = false;
+    auto write_status = [&](const char* state) {
+      json j{{"study", spec.name},
+             {"state", state},
+             {"elapsed_s", since(t0)},
+             {"out", out.string()},
+             {"parallel", parallel},
+             {"collector", {{"running", col.running()}, {"restarts", col.restarts}}},
+             {"analyzer", {{"running", an.running()}, {"restarts", an.restarts}}}};
+      json rs = json::array();
+      for (const auto& r : runs)
+        rs.push_back({{"run_id", r.run.id},
+                      {"R_d", r.run.R_d},
+                      {"state", r.state},
+                      {"exit_status", r.exit_status >= 0 ? json(r.exit_status) : json(nullptr)},
+                      {"resumed_from_checkpoint", r.restart && r.state != "queued" && r.state != "done-before"},
+                      {"log", (out / "logs" / (r.run.id + ".log")).string()}});
+      j["runs"] = rs;
+      write_atomically(out / "status.json", j.dump(1));
+    };
+    // a log line breaks the in-place view: the next one starts below it
+    auto note = [&](spdlog::level::level_enum lvl, const std::string& m) {
+      env.log.log(lvl, "{}", m);
+      view.detach();
+    };
+
+    col.start();
     if (!collector_answers(env.zmq, requests, 30)) {
-      env.log.error("study: the collector did not start; see {}", col.log());
+      env.log.error("study: the collector did not start; see {}", col.log);
       return 1;
     }
-    std::vector<std::string> aargs{"analyze", "--fields", fields, "--requests", requests, "--out", out.string(),
-                                   "--exit-after-runs", std::to_string(nruns)};
-    if (spec.stop_converged) aargs.push_back("--stop-converged");
-    for (const auto& s : spec.analyze_set) aargs.insert(aargs.end(), {"--set", s});
-    ChildProcess an(aargs, (out / "logs/analyze.log").string());
+    an.start();
+    write_status("running");
 
-    struct Sim {
-      double R_d;
-      std::string id;
-      std::unique_ptr<ChildProcess> p;
-      bool reported = false;
+    auto start_sim = [&](RunSlot& s) {
+      const fs::path cp = out / "checkpoints" / (s.run.id + ".h5");
+      s.restart = fs::exists(cp);
+      s.p = std::make_unique<ChildProcess>(sim_arguments(spec, s.run, {listen, cp.string(), s.restart}),
+                                           (out / "logs" / (s.run.id + ".log")).string());
+      s.state = "running";
+      note(spdlog::level::info, fmt::format("study: started run {} (R = {} d){}", s.run.id, s.run.R_d,
+                                            s.restart ? ", continuing from its checkpoint" : ""));
     };
-    std::vector<Sim> sims;
-    for (double r : spec.radii_d) sims.push_back({r, spec.name + "-R" + radius_tag(r), nullptr});
-    auto start_sim = [&](Sim& s) {
-      std::vector<std::string> a{"sim"};
-      if (!spec.sim_config.empty()) a.insert(a.end(), {"--config", spec.sim_config});
-      else a.insert(a.end(), {"--preset", spec.sim_preset});
-      for (const auto& kv : std::vector<std::string>{
-               "geometry.aperture_radius_d=" + fmt::format("{:.17g}", s.R_d),
-               "run.discharge_time=" + fmt::format("{:.17g}", spec.discharge_time),
-               "run.threads=" + std::to_string(spec.threads_per_sim), "stream.endpoint=" + listen,
-               "stream.run_id=" + s.id, "stream.connect_timeout=30"})
-        a.insert(a.end(), {"--set", kv});
-      for (const auto& kv : spec.sim_set) a.insert(a.end(), {"--set", kv});
-      s.p = std::make_unique<ChildProcess>(a, (out / "logs" / (s.id + ".log")).string());
-      env.log.info("study: started run {} (R = {} d)", s.id, s.R_d);
+    // a stage that died unasked is started again (the collector resumes its recording; the analyzer asks it for
+    // every run's fields); after 5 restarts the study stops
+    auto keep_up = [&](Stage& st) {
+      if (st.running()) return true;
+      if (st.restarts >= 5) {
+        note(spdlog::level::err, fmt::format("study: the {} died 5 times; stopping (see {})", st.name, st.log));
+        return false;
+      }
+      ++st.restarts;
+      note(spdlog::level::warn, fmt::format("study: the {} stopped (exit status {}); starting it again (see {})",
+                                            st.name, st.p->status(), st.log));
+      st.start();
+      return true;
     };
 
-    auto t0 = Clock::now(), last_status = Clock::now();
     int failed = 0;
-    bool interrupted = false;
+    bool gave_up = false;
+    auto last_view = Clock::now() - std::chrono::hours(1), last_status = Clock::now();
+    const double view_every = ::isatty(1) ? spec.status_seconds : std::max(spec.status_seconds, 15.0);
     for (;;) {
-      if (env.stop && !interrupted) {
+      if ((env.stop || gave_up) && !interrupted) {
         interrupted = true;
-        env.log.warn("study: stopping the sims (the analyzer then writes the report)");
-        for (auto& s : sims)
+        note(spdlog::level::warn, "study: stopping the sims (they write a checkpoint; the same command resumes)");
+        for (auto& s : runs)
           if (s.p) s.p->signal(SIGINT);
       }
-      int running = 0, done = 0;
-      for (auto& s : sims) {
-        if (!s.p) continue;
+      int running = 0;
+      for (auto& s : runs) {
+        if (!s.p || s.state != "running") continue;
         if (s.p->running()) {
           ++running;
           continue;
         }
-        ++done;
-        if (!s.reported) {
-          s.reported = true;
-          const int st = s.p->status();
-          if (st == 0) env.log.info("study: run {} finished", s.id);
-          else if (st == 130) env.log.warn("study: run {} was interrupted", s.id);
-          else ++failed, env.log.error("study: run {} failed (exit status {}); the others go on; see {}", s.id, st, s.p->log());
+        s.exit_status = s.p->status();
+        if (s.exit_status == 0) {
+          s.state = "finished";
+          note(spdlog::level::info, fmt::format("study: run {} finished", s.run.id));
+        } else if (s.exit_status == 130) {
+          s.state = "interrupted";
+          note(spdlog::level::warn, fmt::format("study: run {} was interrupted", s.run.id));
+        } else {
+          s.state = "failed";
+          ++failed;
+          note(spdlog::level::err,
+               fmt::format("study: run {} failed (exit status {}); the others go on; see {}", s.run.id, s.exit_status,
+                           s.p->log()));
         }
       }
-      if (!interrupted)
-        for (auto& s : sims)
-          if (!s.p && running < parallel) start_sim(s), ++running;
-      if (!interrupted && !an.running()) {
-        env.log.error("study: the analyzer stopped (exit status {}); see {}", an.status(), an.log());
-        break;
+      if (!interrupted) {
+        if (!keep_up(col) || !keep_up(an)) gave_up = true;
+        for (auto& s : runs)
+          if (s.state == "queued" && running < parallel && !gave_up) start_sim(s), ++running;
       }
-      const bool all_done = std::all_of(sims.begin(), sims.end(), [](auto& s) { return s.p && !s.p->running(); });
+      const bool all_done =
+          std::none_of(runs.begin(), runs.end(), [](auto& s) { return s.state == "queued" || s.state == "running"; });
       if (all_done || (interrupted && running == 0)) break;
-      if (spec.status_seconds > 0 && std::chrono::duration<double>(Clock::now() - last_status).count() >= spec.status_seconds) {
-        last_status = Clock::now();
-        const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-        std::string line = fmt::format("study: {:.0f} s, runs {} done, {} running, {} queued", el, done, running,
-                                       nruns - done - running);
-        if (auto r = read_report(out / "report.json")) {
-          for (const auto& run : (*r)["runs"])
-            line += fmt::format("\n  {:<20} {:>5} snapshots  v_z(0,0) = {} m/s  W = {} kg/s  {}", run.value("run_id", ""),
-                                run.value("snapshots", 0), pm(run, "v0"), pm(run, "W", "{:.3e}"),
-                                run.value("converged", false) ? "converged" : "");
-          line += fmt::format("\n  g lambda = {} m/s^2, k2 = {}", pm(*r, "g_lambda"), pm(*r, "k2", "{:.3f}"));
-        }
-        std::printf("%s\n", line.c_str());
-        std::fflush(stdout);
+      if (since(last_status) >= 1) write_status("running"), last_status = Clock::now();
+      if (since(last_view) >= view_every) {
+        write_status("running");
+        view.show(study_view(out));
+        last_view = Clock::now();
       }
-      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
-    // the analyzer exits once every run has ended; runs that failed never end
-    if (!wait_for(an, 10)) an.signal(SIGINT);
-    if (!wait_for(an, 300)) an.signal(SIGKILL);
-    col.signal(SIGINT);
-    if (!wait_for(col, 60)) col.signal(SIGKILL);
+    // the analyzer exits by itself once every run has ended; a run that failed never ends
+    write_status(interrupted ? "stopping" : "finishing");
+    if (an.p && !wait_for(*an.p, 15)) an.p->signal(SIGINT);
+    if (an.p && !wait_for(*an.p, 300)) an.p->signal(SIGKILL);
+    col.p->signal(SIGINT);
+    if (!wait_for(*col.p, 60)) col.p->signal(SIGKILL);
     for (const char* s : {"in", "fields", "req"}) fs::remove(fmt::format("/tmp/siloflow-study-{}-{}", ::getpid(), s));
+    write_status(interrupted ? "interrupted" : "finished");
+    view.show(study_view(out));
 
-    const auto r = read_report(out / "report.json");
+    const auto r = read_json_file(out / "report.json");
     if (!r) {
-      env.log.error("study: no report was written; see {}", an.log());
+      env.log.error("study: no report was written; see {}", an.log);
       return 1;
     }
-    std::printf("\nstudy %s: %zu runs, %d failed%s\n", spec.name.c_str(), (*r)["runs"].size(), failed,
-                interrupted ? " (interrupted)" : "");
-    std::printf("  g lambda = %s m/s^2\n  k2       = %s\n", pm(*r, "g_lambda").c_str(), pm(*r, "k2", "{:.3f}").c_str());
+    std::printf("\nstudy %s: %d runs, %d failed%s\n", spec.name.c_str(), nruns, failed,
+                interrupted ? " (interrupted: run the same command again to resume)" : "");
+    std::printf("  g lambda = %s m/s^2\n  k2       = %s\n", plus_minus(*r, "g_lambda").c_str(),
+                plus_minus(*r, "k2", "{:.3f}").c_str());
     for (const auto& n : (*r)["notes"]) std::printf("  note: %s\n", n.get<std::string>().c_str());
     std::printf("  report: %s, plots: %s/*.png, recording: %s\n", (out / "report.json").c_str(), out.c_str(),
                 (out / "recording.h5").c_str());
-    return failed == nruns ? 1 : (interrupted ? 130 : 0);
+    if (interrupted) return 130;
+    if (failed == nruns) return 1;
+    return failed > 0 ? 2 : 0;
   };
 }
 

@@ -28,5 +28,6 @@ Command add_import_dump(CLI::App& app);
 Command add_analyze(CLI::App& app);
 Command add_study(CLI::App& app);
 Command add_keygen(CLI::App& app);
+Command add_monitor(CLI::App& app);
 
 }  // namespace siloflow::app

@@ -1,7 +1,13 @@
-# Writes a header with every presets/*.toml as a raw string: kPresets{name, text}.
+# Writes a header with every DIR/*.toml as a raw string: kPresets{name, text} in
+# namespace NS (default siloflow::sim). Used for the sim presets (presets/) and the
+# study presets (studies/).
+if(NOT NS)
+  set(NS siloflow::sim)
+endif()
+get_filename_component(DIRNAME ${DIR} NAME)
 file(GLOB files ${DIR}/*.toml)
 list(SORT files)
-set(body "#pragma once\n// Generated from presets/*.toml by cmake/embed_presets.cmake. Do not edit.\n#include <array>\n#include <string_view>\nnamespace siloflow::sim {\nstruct EmbeddedPreset { std::string_view name; std::string_view text; };\n")
+set(body "#pragma once\n// Generated from ${DIRNAME}/*.toml by cmake/embed_presets.cmake. Do not edit.\n#include <array>\n#include <string_view>\nnamespace ${NS} {\nstruct EmbeddedPreset { std::string_view name; std::string_view text; };\n")
 set(rows "")
 set(count 0)
 foreach(f ${files})
@@ -10,6 +16,6 @@ foreach(f ${files})
   string(APPEND rows "  EmbeddedPreset{\"${name}\", R\"siloflow_preset(${text})siloflow_preset\"},\n")
   math(EXPR count "${count} + 1")
 endforeach()
-string(APPEND body "inline constexpr std::array<EmbeddedPreset, ${count}> kPresets{{\n${rows}}};\n}  // namespace siloflow::sim\n")
+string(APPEND body "inline constexpr std::array<EmbeddedPreset, ${count}> kPresets{{\n${rows}}};\n}  // namespace ${NS}\n")
 file(WRITE ${OUT}.tmp "${body}")
 file(COPY_FILE ${OUT}.tmp ${OUT} ONLY_IF_DIFFERENT)

@@ -1,14 +1,25 @@
 #!/usr/bin/env bash
 # Installs siloflow's dependencies from Debian's packages (only what is missing,
 # quietly) and builds the project into build/ (Release). Idempotent.
+# --tests also installs what only the tests use: Chromium (the monitor page is
+# tested in a real headless browser) and systemd-analyze (the deploy unit files).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+with_tests=0
+for a in "$@"; do
+  case "$a" in
+    --tests) with_tests=1 ;;
+    *) echo "setup: unknown option $a (known: --tests)" >&2; exit 2 ;;
+  esac
+done
 
 packages=(cmake g++ make pkg-config
           libhdf5-dev hdf5-tools libzmq3-dev cppzmq-dev libxxhash-dev libeigen3-dev
           libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
           libgtest-dev libgmock-dev
+          libcpp-httplib-dev
           python3-numpy python3-h5py python3-matplotlib)
+((with_tests)) && packages+=(chromium systemd)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -31,3 +31,7 @@ if(SILOFLOW_FUZZ)
   add_executable(fuzz_make_seeds fuzz/make_seeds.cpp)
   target_link_libraries(fuzz_make_seeds PRIVATE siloflow_proto)
 endif()
+# Real-process checks outside GoogleTest: the deploy scripts (bash, systemd units, the
+# Slurm scripts run here on loopback) and the monitor page in headless Chromium.
+include(${CMAKE_CURRENT_SOURCE_DIR}/deploy/deploy_tests.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/web/web_tests.cmake OPTIONAL)

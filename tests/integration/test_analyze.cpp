@@ -14,6 +14,7 @@
 #include "siloflow/collector/recording.hpp"
 #include "support/pipeline.hpp"
 #include "support/process.hpp"
+#include "support/report.hpp"
 
 namespace siloflow {
 namespace {
@@ -24,21 +25,8 @@ using test::collector_ready;
 using test::eventually;
 using test::Place;
 using test::Process;
-
-json read_json(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  return json::parse(in);
-}
-
-// Every number in the report is finite (JSON has no NaN: a missing value is null).
-void expect_no_nan(const json& j, const std::string& where) {
-  if (j.is_number()) EXPECT_TRUE(std::isfinite(j.get<double>())) << where;
-  if (j.is_object())
-    for (auto it = j.begin(); it != j.end(); ++it) expect_no_nan(*it, where + "." + it.key());
-  if (j.is_array())
-    for (std::size_t i = 0; i < j.size(); ++i) expect_no_nan(j[i], where + "[" + std::to_string(i) + "]");
-}
+using test::read_json;
+using test::expect_no_nan;
 
 void expect_within(const json& r, const char* key, double truth, double sigmas = 4) {
   ASSERT_TRUE(r[key].is_number()) << key << " is null: " << r["notes"].dump();
@@ -174,45 +162,6 @@ TEST(AnalyzePipeline, ConvergedRunIsToldToStop) {
   ASSERT_TRUE(end);
   EXPECT_EQ(end->reason, "stopped");
   EXPECT_LT(end->discharge_time, 10.0) << "stopped long before the 20 s asked for";
-}
-
-}  // namespace
-}  // namespace siloflow
-
-namespace siloflow {
-namespace {
-
-// `siloflow study` end to end on two tiny silos: the supervisor starts the
-// collector, the analyzer and both sims, and leaves the report, the plots and
-// the recording in its directory.
-TEST(Study, TwoTinyRunsEndToEnd) {
-  Place p("study");
-  const std::string out = p.path("study");
-  Process st({"study", "--out", out, "--set", "study.radii_d=[3, 4]", "--set", "study.discharge_time=0.2", "--set",
-              "study.name=tiny", "--set", R"(study.collect_set=["binning.transient_time=0"])", "--set",
-              R"(study.sim_set=["particles.count=300", "geometry.silo_radius_d=12", "run.settle_time=0.02", "io.progress_seconds=0"])"},
-             p.path("study.log"));
-  ASSERT_EQ(st.wait(300), 0) << st.output();
-  const std::string log = st.output();
-  EXPECT_NE(log.find("g lambda ="), std::string::npos) << log;
-  const json r = read_json(out + "/report.json");
-  expect_no_nan(r, "report");
-  ASSERT_EQ(r["runs"].size(), 2u);
-  for (const auto& run : r["runs"]) {
-    EXPECT_LT(run["v0"].get<double>(), 0) << run.dump();
-    EXPECT_GT(run["W"].get<double>(), 0) << run.dump();
-    EXPECT_TRUE(run["ended"].get<bool>());
-  }
-  EXPECT_TRUE(r["g_lambda"].is_number()) << r["notes"].dump();
-  for (const char* f : {"v0sq_vs_R.png", "W_vs_R.svg", "recording.h5", "logs/tiny-R3.log", "logs/collect.log"})
-    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
-  collector::RecordingReader rec(out + "/recording.h5");
-  EXPECT_EQ(rec.run_ids().size(), 2u);
-  // a second study into the same directory is refused, and the first one's recording stays
-  Process again({"study", "--out", out}, p.path("again.log"));
-  EXPECT_EQ(again.wait(30), 1);
-  EXPECT_NE(again.output().find("a study was already run there"), std::string::npos) << again.output();
-  EXPECT_EQ(collector::RecordingReader(out + "/recording.h5").run_ids().size(), 2u);
 }
 
 }  // namespace

@@ -26,6 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 using test::collector_ready;
 using test::eventually;
+using test::expect_contiguous;
 using test::Place;
 using test::Process;
 using test::request_fields;
@@ -61,12 +62,6 @@ void expect_same_fields(const collector::Fields& a, const collector::Fields& b) 
   EXPECT_EQ(a.count, b.count);
   EXPECT_EQ(a.W, b.W);
   EXPECT_EQ(a.W_err, b.W_err);
-}
-
-// Sequence numbers of the recorded snapshots are 1..n without a gap or a repeat.
-void expect_contiguous(const collector::RecordingReader& rec, const std::string& id) {
-  const std::uint64_t n = rec.snapshots(id);
-  for (std::uint64_t i = 0; i < n; ++i) ASSERT_EQ(rec.snapshot(id, i).seq, i + 1) << "run " << id << " snapshot " << i;
 }
 
 TEST(Pipeline, TwoSimsInterleavedIntoOneCollectorStaySeparate) {

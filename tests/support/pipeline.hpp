@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <fstream>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -13,6 +14,7 @@
 #include <zmq.hpp>
 
 #include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 
@@ -79,5 +81,28 @@ inline std::vector<std::string> sim_args(const std::string& endpoint, const std:
           "stream.connect_timeout=30", "--set", "stream.wait_limit=60"};
 }
 
+// Sequence numbers of the recorded snapshots are 1..n without a gap or a repeat.
+inline void expect_contiguous(const collector::RecordingReader& rec, const std::string& id) {
+  const std::uint64_t n = rec.snapshots(id);
+  for (std::uint64_t i = 0; i < n; ++i) ASSERT_EQ(rec.snapshot(id, i).seq, i + 1) << "run " << id << " snapshot " << i;
+}
+
+// The processes whose command line has an argument containing `needle` (e.g. a
+// test directory's path: the stages a study started there).
+inline std::vector<pid_t> pids_with_argument(const std::string& needle) {
+  std::vector<pid_t> out;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream in(e.path() / "cmdline");
+    std::string arg;
+    while (std::getline(in, arg, '\0'))
+      if (arg.find(needle) != std::string::npos) {
+        out.push_back(static_cast<pid_t>(std::stol(name)));
+        break;
+      }
+  }
+  return out;
+}
 
 }  // namespace siloflow::test

@@ -1,0 +1,215 @@
+#include "study_spec.hpp"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+#include <toml++/toml.h>
+
+#include "list_keys.hpp"
+#include "siloflow/analyzer/config.hpp"
+#include "siloflow/analyzer/service.hpp"
+#include "siloflow/collector/collector.hpp"
+#include "siloflow/collector/config.hpp"
+#include "siloflow/collector/key_table.hpp"
+#include "siloflow/sim/spec.hpp"
+#include "siloflow_study_presets.hpp"  // generated from studies/*.toml: kPresets {name, text}
+#include "text_file.hpp"
+
+namespace siloflow::app {
+namespace {
+
+[[noreturn]] void fail(const std::string& m) { throw std::invalid_argument(m); }
+
+using collector::config_key;
+using S = StudySpec;
+const std::vector<collector::ConfigKey<S>>& study_keys() {
+  static const std::vector<collector::ConfigKey<S>> k{
+      config_key<S>("study.name", "-", "run ids are NAME-R<R/d>", [](S& s) -> auto& { return s.name; }),
+      config_key<S>("study.sim_preset", "-", "sim preset every run starts from (siloflow sim --list-presets)", [](S& s) -> auto& { return s.sim_preset; }),
+      config_key<S>("study.sim_config", "-", "sim TOML file to start from instead of the preset", [](S& s) -> auto& { return s.sim_config; }),
+      config_key<S>("study.radii_d", "d", "aperture radii, one run each", [](S& s) -> auto& { return s.radii_d; }),
+      config_key<S>("study.discharge_time", "s", "each run's simulated time limit after the aperture opens", [](S& s) -> auto& { return s.discharge_time; }),
+      config_key<S>("study.parallel", "-", "sims at once; 0 = cores / threads_per_sim", [](S& s) -> auto& { return s.parallel; }),
+      config_key<S>("study.threads_per_sim", "-", "OpenMP threads of each sim; 0 = all cores (one sim at a time)", [](S& s) -> auto& { return s.threads_per_sim; }),
+      config_key<S>("study.stop_converged", "-", "stop a run once its estimates reach the precision asked for ([analyze] v0_rel_err, W_rel_err)", [](S& s) -> auto& { return s.stop_converged; }),
+      config_key<S>("study.checkpoint_snapshots", "-", "a sim checkpoint every this many snapshots, to resume from; 0 = only at a run's end", [](S& s) -> auto& { return s.checkpoint_snapshots; }),
+      config_key<S>("study.status_seconds", "s", "wall seconds between redraws of the progress view", [](S& s) -> auto& { return s.status_seconds; }),
+      config_key<S>("study.sim_set", "-", "extra sim keys for every run, [\"key=value\", ...] (or a [sim] table)", [](S& s) -> auto& { return s.sim_set; }),
+      config_key<S>("study.collect_set", "-", "extra collector keys (or [collect] / [binning] tables)", [](S& s) -> auto& { return s.collect_set; }),
+      config_key<S>("study.analyze_set", "-", "extra analyzer keys (or [analyze] / [binning] tables)", [](S& s) -> auto& { return s.analyze_set; }),
+  };
+  return k;
+}
+
+// Keys each stage gets from the study itself, and what to set instead.
+const std::map<std::string, std::string>& reserved_keys() {
+  static const std::map<std::string, std::string> k{
+      {"geometry.aperture_radius_d", "study.radii_d"},
+      {"run.discharge_time", "study.discharge_time"},
+      {"run.threads", "study.threads_per_sim"},
+      {"io.checkpoint_every", "study.checkpoint_snapshots"},
+      {"io.checkpoint_file", "nothing: checkpoints are OUT/checkpoints/RUN.h5"},
+      {"io.restart_file", "nothing: a study resumes from its checkpoints when run again on its directory"},
+      {"stream.endpoint", "nothing: the study connects its stages"},
+      {"stream.run_id", "study.name (run ids are NAME-R<R/d>)"},
+      {"analyze.fields", "nothing: the study connects its stages"},
+      {"analyze.requests", "nothing: the study connects its stages"},
+      {"analyze.out", "--out"},
+      {"analyze.exit_after_runs", "nothing: the study sets it"},
+      {"analyze.stop_converged", "study.stop_converged"},
+      {"collect.listen", "nothing: the study connects its stages"},
+      {"collect.fields", "nothing: the study connects its stages"},
+      {"collect.requests", "nothing: the study connects its stages"},
+      {"collect.recording", "nothing: the recording is OUT/recording.h5"},
+  };
+  return k;
+}
+
+void check_not_reserved(const std::string& where, const std::string& assignment) {
+  const std::string key = assignment.substr(0, assignment.find('='));
+  if (assignment.find('=') == std::string::npos) fail(fmt::format("{}: \"{}\": expected key=value", where, assignment));
+  const auto it = reserved_keys().find(key);
+  if (it != reserved_keys().end())
+    fail(fmt::format("{}: {} is set by the study for each run; set {}", where, key, it->second));
+}
+
+// key=value lines of a TOML table, nested tables joined with dots.
+void flatten(const toml::table& t, const std::string& prefix, std::vector<std::string>& out) {
+  for (const auto& [k, v] : t) {
+    const std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    if (const auto* sub = v.as_table()) {
+      flatten(*sub, key, out);
+      continue;
+    }
+    std::ostringstream o;
+    o << toml::toml_formatter(v, toml::format_flags::none);
+    out.push_back(key + "=" + o.str());
+  }
+}
+
+sim::SimSpec sim_spec_of(const StudySpec& s, const StudyRun& run) {
+  sim::SimSpec spec;
+  if (!s.sim_config.empty()) sim::apply_toml(spec, read_text_file(s.sim_config, "study.sim_config"), s.sim_config);
+  else spec = sim::spec_from_preset(s.sim_preset);
+  for (const auto& kv : s.sim_set) sim::apply_override(spec, kv);
+  spec.geometry.aperture_radius_d = run.R_d;
+  spec.run.discharge_time = s.discharge_time;
+  spec.run.threads = s.threads_per_sim;
+  return spec;
+}
+
+std::string num(double v) { return fmt::format("{:.17g}", v); }
+
+}  // namespace
+
+std::vector<StudyRun> study_runs(const StudySpec& s) {
+  std::vector<StudyRun> runs;
+  for (double r : s.radii_d) runs.push_back({r, fmt::format("{}-R{:g}", s.name, r)});
+  return runs;
+}
+
+std::vector<std::string> study_preset_names() {
+  std::vector<std::string> n;
+  for (const auto& p : kPresets) n.emplace_back(p.name);
+  return n;
+}
+
+std::string study_preset_text(std::string_view name) {
+  for (const auto& p : kPresets)
+    if (p.name == name) return std::string(p.text);
+  fail(fmt::format("--preset {}: unknown study preset (known: {})", name, fmt::join(study_preset_names(), ", ")));
+}
+
+void apply_study_toml(StudySpec& s, std::string_view text, std::string_view origin) {
+  toml::table t;
+  try {
+    t = toml::parse(text, origin);
+  } catch (const toml::parse_error& e) {
+    fail(fmt::format("{}:{}: {}", origin, e.source().begin.line, e.description()));
+  }
+  for (const auto& [section, node] : t) {
+    const std::string name(section.str());
+    const auto* tab = node.as_table();
+    if (!tab) fail(fmt::format("{}: {}: expected a [section] ([study], [sim...], [analyze], [binning], [collect])", origin, name));
+    if (name == "study") {
+      for (const auto& [k, v] : *tab) collector::apply_key(study_keys(), s, "study." + std::string(k.str()), v);
+    } else if (name == "sim") {
+      flatten(*tab, "", s.sim_set);
+    } else if (name == "analyze" || name == "collect") {
+      flatten(*tab, name, name == "analyze" ? s.analyze_set : s.collect_set);
+    } else if (name == "binning") {
+      std::vector<std::string> kv;
+      flatten(*tab, "binning", kv);
+      s.collect_set.insert(s.collect_set.end(), kv.begin(), kv.end());
+      s.analyze_set.insert(s.analyze_set.end(), kv.begin(), kv.end());
+    } else {
+      fail(fmt::format("{}: [{}]: unknown section (known: [study], [sim], [analyze], [binning], [collect])", origin, name));
+    }
+  }
+}
+
+void apply_study_override(StudySpec& s, std::string_view a) { collector::apply_override(study_keys(), s, a); }
+
+void validate(const StudySpec& s) {
+  if (s.name.empty() || s.name.find_first_of(" /\\\"'") != std::string::npos)
+    fail(fmt::format("study.name = \"{}\": give a non-empty name without spaces, slashes or quotes", s.name));
+  if (s.radii_d.empty()) fail("study.radii_d = []: must list at least one radius");
+  for (double r : s.radii_d)
+    if (!(r > 0)) fail(fmt::format("study.radii_d: {} must be > 0", r));
+  auto runs = study_runs(s);
+  for (std::size_t i = 0; i < runs.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (runs[i].id == runs[j].id) fail(fmt::format("study.radii_d: {} is listed twice", runs[i].R_d));
+  if (!(s.discharge_time > 0)) fail(fmt::format("study.discharge_time = {}: must be > 0", s.discharge_time));
+  if (s.parallel < 0) fail(fmt::format("study.parallel = {}: must be >= 0", s.parallel));
+  if (s.threads_per_sim < 0) fail(fmt::format("study.threads_per_sim = {}: must be >= 0 (0 = all cores)", s.threads_per_sim));
+  if (s.checkpoint_snapshots < 0) fail(fmt::format("study.checkpoint_snapshots = {}: must be >= 0", s.checkpoint_snapshots));
+  if (!(s.status_seconds > 0)) fail(fmt::format("study.status_seconds = {}: must be > 0", s.status_seconds));
+  for (const auto& kv : s.sim_set) check_not_reserved("study.sim_set", kv);
+  for (const auto& kv : s.analyze_set) check_not_reserved("study.analyze_set", kv);
+  for (const auto& kv : s.collect_set) check_not_reserved("study.collect_set", kv);
+  // each stage's own checks, here, before anything starts
+  for (const auto& run : runs) sim::validate(sim_spec_of(s, run));
+  analyzer::AnalyzerSpec a;
+  for (const auto& kv : s.analyze_set) analyzer::apply_override(a, kv);
+  analyzer::validate(a);
+  collector::CollectorSpec c;
+  for (const auto& kv : s.collect_set) collector::apply_override(c, kv);
+  collector::validate(c);
+}
+
+std::string to_toml(const StudySpec& s) {
+  std::string o = "# the resolved study (siloflow study); a resumed study reads it back\n[study]\n";
+  for (const auto& k : study_keys()) o += k.name.substr(6) + " = " + k.show(s) + "\n";
+  return o;
+}
+
+std::vector<std::string> changed_keys(const StudySpec& a, const StudySpec& b) {
+  std::vector<std::string> out;
+  for (const auto& k : study_keys())
+    if (k.show(a) != k.show(b)) out.push_back(fmt::format("{} ({} -> {})", k.name, k.show(a), k.show(b)));
+  return out;
+}
+
+void print_study_keys() { print_keys(study_keys(), StudySpec{}); }
+
+std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l) {
+  const sim::SimSpec spec = sim_spec_of(s, run);
+  std::vector<std::string> a{"sim"};
+  if (!s.sim_config.empty()) a.insert(a.end(), {"--config", s.sim_config});
+  else a.insert(a.end(), {"--preset", s.sim_preset});
+  std::vector<std::string> kv = s.sim_set;
+  kv.insert(kv.end(), {"geometry.aperture_radius_d=" + num(run.R_d), "run.discharge_time=" + num(s.discharge_time),
+                       "run.threads=" + std::to_string(s.threads_per_sim), "stream.endpoint=" + l.endpoint,
+                       "stream.run_id=" + run.id, "stream.connect_timeout=30", "io.checkpoint_file=" + l.checkpoint,
+                       "io.checkpoint_every=" + std::to_string(s.checkpoint_snapshots * sim::snapshot_steps(spec))});
+  if (l.restart) kv.push_back("io.restart_file=" + l.checkpoint);
+  for (const auto& x : kv) a.insert(a.end(), {"--set", x});
+  return a;
+}
+
+}  // namespace siloflow::app

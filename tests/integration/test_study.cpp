@@ -1,0 +1,199 @@
+// `siloflow study` as a user runs it, on the shipped tiny-2d study (two or three
+// 300-grain silos): real sims, collector and analyzer processes over ipc, real
+// HDF5. End to end with its replay; a sim killed mid-run; the collector killed
+// mid-study; a study interrupted with Ctrl-C and resumed.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "siloflow/collector/recording.hpp"
+#include "support/pipeline.hpp"
+#include "support/process.hpp"
+#include "support/report.hpp"
+
+namespace siloflow {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using test::eventually;
+using test::expect_contiguous;
+using test::expect_no_nan;
+using test::pids_with_argument;
+using test::Place;
+using test::Process;
+using test::read_json;
+
+std::vector<std::string> study_args(const std::string& out, std::vector<std::string> sets = {}) {
+  std::vector<std::string> a{"study", "--preset", "tiny-2d", "--out", out, "--http", "off"};
+  for (auto& s : sets) a.insert(a.end(), {"--set", s});
+  return a;
+}
+
+// A run's snapshot count in the live report (0 before the report has it).
+std::int64_t snapshots_of(const std::string& out, const std::string& id) {
+  std::ifstream in(out + "/report.json");
+  if (!in) return 0;
+  try {
+    const json j = json::parse(in);  // (not a temporary: the loop would outlive it)
+    for (const auto& r : j["runs"])
+      if (r["run_id"] == id) return r["snapshots"].get<std::int64_t>();
+  } catch (const json::exception&) {
+  }
+  return 0;
+}
+
+std::string state_of(const std::string& out, const std::string& id) {
+  std::ifstream in(out + "/status.json");
+  if (!in) return "";
+  try {
+    const json j = json::parse(in);
+    for (const auto& r : j["runs"])
+      if (r["run_id"] == id) return r["state"];
+  } catch (const json::exception&) {
+  }
+  return "";
+}
+
+// Every run in the recording ended, and holds every snapshot its sim sent, once.
+void expect_complete_recording(const std::string& path, std::size_t runs) {
+  collector::RecordingReader rec(path);
+  ASSERT_EQ(rec.run_ids().size(), runs);
+  for (const auto& id : rec.run_ids()) {
+    const auto end = rec.run_end(id);
+    ASSERT_TRUE(end) << id;
+    EXPECT_EQ(static_cast<std::int64_t>(rec.snapshots(id)), end->snapshots) << id;
+    expect_contiguous(rec, id);
+  }
+}
+
+TEST(Study, TinyStudyEndToEndAndItsRecordingGivesTheSameReport) {
+  Place p("study");
+  const std::string out = p.path("study");
+  Process st(study_args(out), p.path("study.log"));
+  ASSERT_EQ(st.wait(300), 0) << st.output();
+  EXPECT_NE(st.output().find("g lambda ="), std::string::npos) << st.output();
+  const json r = read_json(out + "/report.json");
+  expect_no_nan(r, "report");
+  ASSERT_EQ(r["runs"].size(), 2u);
+  for (const auto& run : r["runs"]) {
+    EXPECT_LT(run["v0"].get<double>(), 0) << run.dump();
+    EXPECT_GT(run["W"].get<double>(), 0) << run.dump();
+    EXPECT_TRUE(run["ended"].get<bool>());
+  }
+  // broad physical bounds: the paper has 48.7 (2D) and 26.3 (3D) m/s^2, k2 of order 1
+  ASSERT_TRUE(r["g_lambda"].is_number()) << r["notes"].dump();
+  EXPECT_GT(r["g_lambda"].get<double>(), 5.0);
+  EXPECT_LT(r["g_lambda"].get<double>(), 200.0);
+  EXPECT_GT(r["k2"].get<double>(), -5.0);
+  EXPECT_LT(r["k2"].get<double>(), 5.0);
+  for (const char* f : {"v0sq_vs_R.png", "W_vs_R.svg", "recording.h5", "study.toml", "status.json",
+                        "checkpoints/tiny-R3.h5", "logs/tiny-R3.log", "logs/collect.log"})
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  EXPECT_EQ(read_json(out + "/status.json")["state"], "finished");
+  expect_complete_recording(out + "/recording.h5", 2);
+  EXPECT_TRUE(pids_with_argument(out).empty()) << "a stage outlived the study";
+
+  // the recording, analysed again with the study's binning, gives the same report
+  Process again({"analyze", "--from", out + "/recording.h5", "--out", p.path("replayed"), "--set",
+                 "binning.transient_time=0.0", "--set", "analyze.plots=false"},
+                p.path("replay.log"));
+  ASSERT_EQ(again.wait(120), 0) << again.output();
+  const json q = read_json(p.path("replayed/report.json"));
+  for (const char* k : {"g_lambda", "g_lambda_err", "k2", "k2_err", "collapse_chi2_per_dof", "beverloo_C", "C1"})
+    EXPECT_NEAR(q[k].get<double>(), r[k].get<double>(), 1e-12 * std::fabs(r[k].get<double>())) << k;
+  for (std::size_t i = 0; i < 2; ++i)
+    for (const char* k : {"v0", "v0_err", "W", "W_err", "a_eff00_over_g", "snapshots"})
+      EXPECT_NEAR(q["runs"][i][k].get<double>(), r["runs"][i][k].get<double>(),
+                  1e-12 * std::fabs(r["runs"][i][k].get<double>()))
+          << k;
+
+  // run again on the same directory, with other settings: refused, nothing touched
+  Process other(study_args(out, {"study.radii_d=[5]"}), p.path("other.log"));
+  EXPECT_EQ(other.wait(30), 1);
+  EXPECT_NE(other.output().find("holds a study with other settings"), std::string::npos) << other.output();
+  EXPECT_EQ(collector::RecordingReader(out + "/recording.h5").run_ids().size(), 2u);
+}
+
+TEST(Study, SimKilledMidRunIsReportedAndTheOtherRunFinishes) {
+  Place p("killsim");
+  const std::string out = p.path("study");
+  Process st(study_args(out, {"study.discharge_time=0.8"}), p.path("study.log"));
+  ASSERT_TRUE(eventually(120, [&] { return snapshots_of(out, "tiny-R4") >= 10; })) << st.output();
+  const auto sim = pids_with_argument(out + "/checkpoints/tiny-R4.h5");
+  ASSERT_EQ(sim.size(), 1u);
+  ::kill(sim[0], SIGKILL);
+  ASSERT_EQ(st.wait(300), 2) << st.output();  // 2: some runs failed
+  const std::string log = st.output();
+  EXPECT_NE(log.find("run tiny-R4 failed (exit status 137)"), std::string::npos) << log;
+  EXPECT_NE(log.find("run tiny-R3 finished"), std::string::npos) << log;
+  EXPECT_EQ(state_of(out, "tiny-R4"), "failed");
+  EXPECT_EQ(state_of(out, "tiny-R3"), "finished");
+  const json r = read_json(out + "/report.json");
+  expect_no_nan(r, "report");
+  ASSERT_EQ(r["runs"].size(), 2u);  // the killed run's fields so far are reported, not ended
+  for (const auto& run : r["runs"]) EXPECT_EQ(run["ended"].get<bool>(), run["run_id"] == "tiny-R3") << run.dump();
+  EXPECT_TRUE(fs::exists(out + "/v0sq_vs_R.png"));
+}
+
+TEST(Study, CollectorKilledMidStudyIsRestartedAndLosesNoSnapshot) {
+  Place p("killcol");
+  const std::string out = p.path("study");
+  Process st(study_args(out, {"study.discharge_time=0.8"}), p.path("study.log"));
+  ASSERT_TRUE(eventually(120, [&] { return snapshots_of(out, "tiny-R3") >= 10; })) << st.output();
+  const auto col = pids_with_argument(out + "/recording.h5");
+  ASSERT_EQ(col.size(), 1u);
+  ::kill(col[0], SIGKILL);
+  ASSERT_EQ(st.wait(300), 0) << st.output();
+  EXPECT_NE(st.output().find("the collector stopped (exit status 137); starting it again"), std::string::npos)
+      << st.output();
+  EXPECT_EQ(read_json(out + "/status.json")["collector"]["restarts"], 1);
+  // the sims held what the dead collector had not acknowledged, and sent it again
+  expect_complete_recording(out + "/recording.h5", 2);
+  const json r = read_json(out + "/report.json");
+  for (const auto& run : r["runs"]) EXPECT_TRUE(run["ended"].get<bool>()) << run.dump();
+}
+
+TEST(Study, InterruptedStudyResumesWhereItStopped) {
+  Place p("resume");
+  const std::string out = p.path("study");
+  const auto args = study_args(out, {"study.radii_d=[3, 4, 5]", "study.parallel=1", "study.discharge_time=0.5"});
+  std::int64_t before = 0;
+  {
+    Process st(args, p.path("first.log"));
+    ASSERT_TRUE(eventually(180, [&] { return state_of(out, "tiny-R3") == "finished" && snapshots_of(out, "tiny-R4") >= 10; }))
+        << st.output();
+    st.signal(SIGINT);  // Ctrl-C
+    ASSERT_EQ(st.wait(120), 130) << st.output();
+    EXPECT_TRUE(pids_with_argument(out).empty()) << "a stage outlived the study";
+    collector::RecordingReader rec(out + "/recording.h5");  // readable
+    ASSERT_TRUE(rec.run_end("tiny-R3"));
+    EXPECT_EQ(rec.run_end("tiny-R3")->reason, "completed");
+    ASSERT_TRUE(rec.run_end("tiny-R4"));
+    EXPECT_EQ(rec.run_end("tiny-R4")->reason, "interrupted");
+    before = static_cast<std::int64_t>(rec.snapshots("tiny-R4"));
+    EXPECT_GE(before, 10);
+    EXPECT_EQ(rec.run_ids().size(), 2u);  // R5 never started
+  }
+  const std::int64_t r3 = static_cast<std::int64_t>(collector::RecordingReader(out + "/recording.h5").snapshots("tiny-R3"));
+  Process again(args, p.path("second.log"));
+  ASSERT_EQ(again.wait(300), 0) << again.output();
+  const std::string log = again.output();
+  EXPECT_NE(log.find("resuming: 1 runs finished before, 2 to run (1 from a checkpoint)"), std::string::npos) << log;
+  EXPECT_EQ(log.find("started run tiny-R3"), std::string::npos) << log;
+  EXPECT_NE(log.find("started run tiny-R4 (R = 4 d), continuing from its checkpoint"), std::string::npos) << log;
+  expect_complete_recording(out + "/recording.h5", 3);
+  collector::RecordingReader rec(out + "/recording.h5");
+  EXPECT_EQ(static_cast<std::int64_t>(rec.snapshots("tiny-R3")), r3) << "the finished run was not run again";
+  EXPECT_GT(static_cast<std::int64_t>(rec.snapshots("tiny-R4")), before);
+  EXPECT_EQ(rec.run_end("tiny-R4")->reason, "completed");
+  const json r = read_json(out + "/report.json");
+  ASSERT_EQ(r["runs"].size(), 3u);
+  for (const auto& run : r["runs"]) EXPECT_TRUE(run["ended"].get<bool>()) << run.dump();
+  EXPECT_EQ(read_json(out + "/status.json")["runs"][0]["state"], "done-before");
+}
+
+}  // namespace
+}  // namespace siloflow
