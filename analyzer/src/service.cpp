@@ -189,6 +189,8 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
   std::int64_t bad = 0;
   const std::string source = "live: " + spec.fields;
 
+  bool heard = false;  // any message from the collector yet
+  const auto started = Clock::now();
   auto take = [&](zmq::socket_t& s) {
     proto::Received msg;
     while (proto::receive(s, msg, false, true)) {
@@ -197,6 +199,7 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
         continue;
       }
       const auto& m = msg.message();
+      heard = true;
       if (m.kind != proto::Kind::field_update) continue;  // field_request_end and others
       try {
         auto u = collector::parse_field_update(m);
@@ -253,6 +256,12 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
     if (spec.exit_when_idle > 0 && since(last_update) > spec.exit_when_idle) {
       log.info("analyzer: no field update for {:.0f} s", spec.exit_when_idle);
       break;
+    }
+    if (!heard && since(started) > 30) {
+      log.warn("analyzer: no answer from a collector at {} in 30 s: is it running there? (a collector that binds "
+               "with CURVE keys needs --server-key, on this machine too); still trying",
+               spec.requests);
+      heard = true;  // said once
     }
     // a collector that started later, or restarted: ask again while nothing comes
     if (since(last_update) > 10 && since(last_request) > 10) {

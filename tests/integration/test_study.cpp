@@ -32,29 +32,26 @@ std::vector<std::string> study_args(const std::string& out, std::vector<std::str
   return a;
 }
 
-// A run's snapshot count in the live report (0 before the report has it).
-std::int64_t snapshots_of(const std::string& out, const std::string& id) {
-  std::ifstream in(out + "/report.json");
-  if (!in) return 0;
+// runs[i][key] of the run `id` in OUT/FILE as the study is running; null while the
+// file or the run is not there yet
+json run_value(const std::string& out, const char* file, const std::string& id, const char* key) {
+  std::ifstream in(out + "/" + file);
+  if (!in) return nullptr;
   try {
     const json j = json::parse(in);  // (not a temporary: the loop would outlive it)
     for (const auto& r : j["runs"])
-      if (r["run_id"] == id) return r["snapshots"].get<std::int64_t>();
+      if (r["run_id"] == id) return r[key];
   } catch (const json::exception&) {
   }
-  return 0;
+  return nullptr;
 }
-
+std::int64_t snapshots_of(const std::string& out, const std::string& id) {
+  const json v = run_value(out, "report.json", id, "snapshots");
+  return v.is_number() ? v.get<std::int64_t>() : 0;
+}
 std::string state_of(const std::string& out, const std::string& id) {
-  std::ifstream in(out + "/status.json");
-  if (!in) return "";
-  try {
-    const json j = json::parse(in);
-    for (const auto& r : j["runs"])
-      if (r["run_id"] == id) return r["state"];
-  } catch (const json::exception&) {
-  }
-  return "";
+  const json v = run_value(out, "status.json", id, "state");
+  return v.is_string() ? v.get<std::string>() : "";
 }
 
 // Every run in the recording ended, and holds every snapshot its sim sent, once.
