@@ -19,7 +19,7 @@ packages=(cmake g++ make pkg-config
           libgtest-dev libgmock-dev
           libcpp-httplib-dev
           python3-numpy python3-h5py python3-matplotlib)
-((with_tests)) && packages+=(chromium systemd)
+((with_tests)) && packages+=(chromium fonts-liberation systemd)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -152,12 +152,14 @@ void link(hid_t object, hid_t parent, const std::string& name) {
 }
 
 // Group creation properties: links (and attributes) stored in the group's own
-// object header, sized up front, so adding a link is one in-place write.
-Hid group_cpl(unsigned links, bool track_order) {
+// object header, sized up front for `estimate` links (default: `links`, the
+// most kept there), so adding a link is one in-place write. That write is
+// SIGKILL-safe only if the header fits in one file space page (paged_fcpl()).
+Hid group_cpl(unsigned links, bool track_order, unsigned estimate = 0) {
   Hid gcpl = own(H5Pcreate(H5P_GROUP_CREATE), H5Pclose, "cannot make a group creation property list");
   check(H5Pset_link_phase_change(gcpl.get(), std::max(links, 8u), std::max(links, 8u) * 3 / 4),
         "cannot set the link storage");
-  check(H5Pset_est_link_info(gcpl.get(), links, 24), "cannot set the link estimate");
+  check(H5Pset_est_link_info(gcpl.get(), estimate ? estimate : links, 24), "cannot set the link estimate");
   check(H5Pset_attr_phase_change(gcpl.get(), 64, 48), "cannot set the attribute storage");
   if (track_order)
     check(H5Pset_link_creation_order(gcpl.get(), H5P_CRT_ORDER_TRACKED | H5P_CRT_ORDER_INDEXED),
@@ -177,6 +179,25 @@ Hid writer_fapl(bool clear_status_flags) {
     check(H5Pset(fapl.get(), "clear_status_flags", &yes), "cannot set clear_status_flags");
   }
   return fapl;
+}
+
+// File creation: paged file space (HDF5's "paged aggregation") with pages of
+// the system's page size, so that no metadata block smaller than a page
+// straddles a page boundary. A write() that a SIGKILL interrupts stops at a
+// page boundary of the page cache (Linux copies page by page and checks for a
+// fatal signal in between): a block that straddles one can reach the file half
+// new, half old, and then fails its checksum for ever (SWMR's write ordering
+// cannot help a writer that is dead). Within a page, the write is all or nothing.
+std::size_t page_bytes() {
+  const long page = ::sysconf(_SC_PAGESIZE);
+  return static_cast<std::size_t>(std::max(4096L, page));
+}
+
+Hid paged_fcpl() {
+  Hid fcpl = own(H5Pcreate(H5P_FILE_CREATE), H5Pclose, "cannot make a file creation property list");
+  check(H5Pset_file_space_strategy(fcpl.get(), H5F_FSPACE_STRATEGY_PAGE, 0, 1), "cannot select paged file space");
+  check(H5Pset_file_space_page_size(fcpl.get(), page_bytes()), "cannot set the file space page size");
+  return fcpl;
 }
 
 // The end of allocation recorded in the file (0 when it cannot be read).
@@ -665,12 +686,14 @@ struct Recorder::Impl {
     const std::string tmp = path + ".creating";
     try {
       const Hid fapl = writer_fapl(false);
-      Hid f = own(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose, "cannot create the file");
+      const Hid fcpl = paged_fcpl();
+      Hid f = own(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose, "cannot create the file");
       write_attribute<std::int64_t>(f.get(), "siloflow_recording_version", kRecordingVersion);
       write_text_attribute(f.get(), "description",
                            "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
       {
-        const Hid gcpl = group_cpl(128, true);
+        // room for 80 runs: a header of about 3.9 kB, within a 4 kB page (128: 6 kB, two pages)
+        const Hid gcpl = group_cpl(128, true, 80);
         const Hid runs_group =
             own(H5Gcreate2(f.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create /runs");
       }

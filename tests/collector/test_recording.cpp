@@ -666,6 +666,66 @@ TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
   std::printf("[ sigkill ] %d trials in %.2f s\n", kTrials, s);
 }
 
+// A write() that a SIGKILL interrupts stops at a page boundary (Linux copies
+// into the page cache page by page and checks for a fatal signal in between),
+// so a metadata block that straddles one can be left half new, half old: its
+// checksum then fails for ever. The recorder makes files with paged file space
+// (4 kB pages), where every object header (and every other metadata block
+// smaller than a page) lies within one page.
+TEST(Recording, ObjectHeadersDoNotStraddlePageBoundaries) {
+  TempDir dir;
+  const std::string path = dir.file("pages.h5");
+  {
+    RecordingOptions opt;
+    opt.chunk = 512;
+    opt.snapshot_chunk = 16;
+    Recorder rec(path, opt);
+    send_run_start(rec, make_info("P1", 3e-3));
+    for (std::uint64_t i = 1; i <= 40; ++i) {
+      send_snapshot(rec, make_snapshot("P1", i, 200 + i % 50));
+      if (i == 6) send_run_start(rec, make_info("P2", 5e-3));
+      if (i >= 6 && i % 2 == 0) send_snapshot(rec, make_snapshot("P2", (i - 6) / 2 + 1, 100, true));
+      if (i % 4 == 0) rec.write_fields(make_fields("P1", 5, 6, i));
+      rec.flush();
+    }
+    send_run_end(rec, "P2", make_end(18), 1000);
+    rec.close();
+  }
+  const hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+  H5Pset_file_locking(fapl, 0, 1);
+  const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl);
+  H5Pclose(fapl);
+  ASSERT_GE(file, 0);
+  const hid_t fcpl = H5Fget_create_plist(file);
+  H5F_fspace_strategy_t strategy{};
+  hbool_t persist = 0;
+  hsize_t threshold = 0, page = 0;
+  EXPECT_GE(H5Pget_file_space_strategy(fcpl, &strategy, &persist, &threshold), 0);
+  EXPECT_GE(H5Pget_file_space_page_size(fcpl, &page), 0);
+  H5Pclose(fcpl);
+  EXPECT_EQ(strategy, H5F_FSPACE_STRATEGY_PAGE);
+  EXPECT_GE(page, 4096u);
+  struct Seen {
+    std::vector<std::string> straddling;
+    std::size_t objects = 0;
+  } seen;
+  const auto visit = [](hid_t, const char* name, const H5O_info_t* info, void* data) -> herr_t {
+    auto& s = *static_cast<Seen*>(data);
+    ++s.objects;
+    const haddr_t first = info->addr, last = info->addr + info->hdr.space.total - 1;
+    if (info->hdr.nchunks != 1 || first / 4096 != last / 4096)
+      s.straddling.push_back(std::string(name) + " (" + std::to_string(info->hdr.space.total) + " bytes at " +
+                             std::to_string(first) + ", " + std::to_string(info->hdr.nchunks) + " chunks)");
+    return 0;
+  };
+  EXPECT_GE(H5Ovisit2(file, H5_INDEX_NAME, H5_ITER_NATIVE, visit, &seen, H5O_INFO_BASIC | H5O_INFO_HDR), 0);
+  H5Fclose(file);
+  EXPECT_GT(seen.objects, 50u);
+  std::string list;
+  for (const auto& s : seen.straddling) list += "\n  " + s;
+  EXPECT_TRUE(seen.straddling.empty()) << "object headers across a 4 kB page boundary:" << list;
+}
+
 // A child records with its file size limited (RLIMIT_FSIZE, SIGXFSZ ignored:
 // writes past the limit fail with EFBIG, as on a full disk).
 void disk_full_case(const std::string& path, int compression) {
