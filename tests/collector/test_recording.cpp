@@ -641,9 +641,17 @@ TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
       fs::copy_file(path, kept, fs::copy_options::overwrite_existing);
       ADD_FAILURE() << stage << ": file kept at " << kept << " (" << flushed << " flushes reported)";
     };
-    const auto [a, b] = check_killed_file(path, flushed);
+    const auto checked = [&](const char* stage) -> std::pair<std::uint64_t, std::int64_t> {
+      try {
+        return check_killed_file(path, flushed);
+      } catch (const std::exception& e) {  // an unreadable file
+        ADD_FAILURE() << stage << ": " << e.what();
+        return {0, -1};
+      }
+    };
+    const auto [a, b] = checked("after the kill");
     if (HasFailure()) return keep("after the kill");
-    {  // a new writer takes the file over and appends
+    try {  // a new writer takes the file over and appends
       Recorder rec(path);
       const auto runs = rec.runs();
       ASSERT_EQ(runs.size(), b >= 0 ? 2u : 1u);
@@ -652,8 +660,11 @@ TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
       send_snapshot(rec, make_snapshot("kill-A", a + 2, 200 + (a + 2) % 50));
       if (b >= 0) send_snapshot(rec, make_snapshot("kill-B", static_cast<std::uint64_t>(b) + 1, 100, true));
       rec.close();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "taking the file over: " << e.what();
+      return keep("at the takeover");
     }
-    const auto [a2, b2] = check_killed_file(path, flushed);
+    const auto [a2, b2] = checked("after the takeover");
     EXPECT_EQ(a2, a + 2);
     EXPECT_EQ(b2, b >= 0 ? b + 1 : b);
     if (HasFailure()) return keep("after the takeover");
