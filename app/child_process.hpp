@@ -1,10 +1,12 @@
 #pragma once
 // A stage started by `siloflow study`: this same binary (or `exe`) with a
 // subcommand, its output in a log file, in its own process group (so a Ctrl-C on
-// the terminal reaches only the supervisor, which stops the stages in order).
+// the terminal reaches only the supervisor, which stops the stages in order; if
+// the supervisor dies, each stage gets SIGINT).
 // The integration tests start their processes with it too.
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -26,22 +28,28 @@ class ChildProcess {
       if (ec) throw std::runtime_error("cannot find this executable (/proc/self/exe): " + ec.message());
     }
     args.insert(args.begin(), exe);
+    std::vector<char*> argv;  // built before fork: the child of a threaded process only calls what is async-signal-safe
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    const pid_t parent = ::getpid();
     pid_ = ::fork();
     if (pid_ < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
     if (pid_ == 0) {
       ::setpgid(0, 0);
+      // if the supervisor dies (a second Ctrl-C, SIGKILL), the stage is asked to stop as on Ctrl-C
+      // instead of running on unwatched (a collector would never end)
+      ::prctl(PR_SET_PDEATHSIG, SIGINT);
+      if (::getppid() != parent) ::_exit(130);
       const int fd = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-      if (fd >= 0) ::dup2(fd, 1), ::dup2(fd, 2);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
+      if (fd < 0) ::_exit(126);  // no log: do not write over the supervisor's terminal
+      ::dup2(fd, 1), ::dup2(fd, 2), ::close(fd);
       ::execv(argv[0], argv.data());
       ::_exit(127);
     }
   }
   ~ChildProcess() {
     if (running()) {
-      ::kill(pid_, SIGKILL);
+      ::kill(-pid_, SIGKILL);  // its process group: the stage and what it started (the analyzer's plotting)
       ::waitpid(pid_, nullptr, 0);
     }
   }
@@ -51,9 +59,13 @@ class ChildProcess {
   bool running() {
     if (done_) return false;
     int st = 0;
-    if (::waitpid(pid_, &st, WNOHANG) == pid_) {
+    const pid_t w = ::waitpid(pid_, &st, WNOHANG);
+    if (w == pid_) {
       done_ = true;
       status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    } else if (w < 0 && errno == ECHILD) {  // reaped elsewhere: it is gone, its status unknown
+      done_ = true;
+      status_ = 255;
     }
     return !done_;
   }

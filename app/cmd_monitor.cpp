@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <thread>
 
 #include "commands.hpp"
@@ -31,6 +32,8 @@ Command add_monitor(CLI::App& app) {
   app.footer("Runs until Ctrl-C. The page at / refreshes its tables and plots every 2 s from /report.json,\n"
              "/status.json and /fields.json; the analyzer's figures are at /plots/NAME.png once drawn.\n");
   return [o](Env& env) {
+    if (!std::filesystem::is_directory(o->dir))
+      throw std::invalid_argument(o->dir + ": no such directory (give a study's --out or an analysis's --out)");
     if (o->once) {
       std::fputs(study_view(o->dir).c_str(), stdout);
       return 0;

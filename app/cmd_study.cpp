@@ -16,7 +16,10 @@
 #include <spdlog/logger.h>
 #include <unistd.h>
 
+#include <sched.h>
+
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -44,13 +47,16 @@ using nlohmann::json;
 
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-bool collector_answers(zmq::context_t& ctx, const std::string& ep, double seconds) {
+// Waits until the collector answers a field request; false when it does not in
+// `seconds`, exits first, or `stop` is set.
+bool collector_answers(zmq::context_t& ctx, const std::string& ep, double seconds, ChildProcess& col,
+                       const std::atomic<bool>& stop) {
   zmq::socket_t s(ctx, zmq::socket_type::dealer);
   s.set(zmq::sockopt::linger, 0);
   s.connect(ep);
   proto::send(s, proto::body_message(proto::Kind::field_request, "", ""), true);
   const auto end = Clock::now() + std::chrono::duration<double>(seconds);
-  while (Clock::now() < end) {
+  while (Clock::now() < end && col.running() && !stop) {
     zmq::pollitem_t it{s.handle(), 0, ZMQ_POLLIN, 0};
     if (proto::poll(&it, 1, std::chrono::milliseconds(100)) <= 0) continue;
     proto::Received r;
@@ -60,6 +66,31 @@ bool collector_answers(zmq::context_t& ctx, const std::string& ep, double second
   return false;
 }
 
+// The last non-empty line of a log file (for an error message).
+std::string last_line(const std::string& path) {
+  std::ifstream in(path);
+  std::string line, last;
+  while (std::getline(in, line))
+    if (!line.empty()) last = line;
+  return last;
+}
+
+// The cores this process may run on (its affinity mask: a Slurm cpuset, taskset).
+unsigned usable_cores() {
+  cpu_set_t set;
+  if (::sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+// Removes the study's ipc socket files on every way out.
+struct IpcFiles {
+  std::string base;  // /tmp/siloflow-study-PID-
+  ~IpcFiles() {
+    std::error_code ec;
+    for (const char* s : {"in", "fields", "req"}) fs::remove(base + s, ec);
+  }
+};
+
 // Waits for a child to end, up to `seconds`; true if it did.
 bool wait_for(ChildProcess& c, double seconds) {
   const auto end = Clock::now() + std::chrono::duration<double>(seconds);
@@ -67,14 +98,16 @@ bool wait_for(ChildProcess& c, double seconds) {
   return !c.running();
 }
 
-void write_atomically(const fs::path& p, const std::string& text) {
+void write_atomically(const fs::path& p, const std::string& text) {  // throws std::runtime_error
   const fs::path tmp = p.string() + ".tmp";
   {
     std::ofstream o(tmp);
     o << text;
     if (!o) throw std::runtime_error(p.string() + ": cannot write (disk full, or no permission?)");
   }
-  fs::rename(tmp, p);
+  std::error_code ec;
+  fs::rename(tmp, p, ec);
+  if (ec) throw std::runtime_error(p.string() + ": cannot replace it: " + ec.message());
 }
 
 // A collector or analyzer: restarted (same arguments) when it dies unasked.
@@ -85,8 +118,12 @@ struct Stage {
   std::string log;
   std::unique_ptr<ChildProcess> p;
   int restarts = 0;
+  std::vector<Clock::time_point> recent;  // restarts in the last 10 minutes
+  bool pending = false;                   // died; to be started again at next_start
+  Clock::time_point next_start{};         // back-off: 1, 2, 4, 8 s between restarts
   void start() { p = std::make_unique<ChildProcess>(args, log); }
   bool running() const { return p && p->running(); }
+  bool finished() const { return p && !p->running() && p->status() == 0; }
 };
 
 struct RunSlot {
@@ -105,9 +142,12 @@ struct Options {
   CLI::Option* preset_opt = nullptr;
 };
 
-StudySpec resolve(const Options& o) {
+// The study the options name: --config, or --preset, or (with neither) `stored`
+// when resuming, or the default preset; then the --set overrides.
+StudySpec resolve(const Options& o, const std::optional<StudySpec>& stored) {
   StudySpec s;
   if (!o.config.empty()) apply_study_toml(s, read_text_file(o.config), o.config);
+  else if (o.preset_opt->count() == 0 && stored) s = *stored;
   else apply_study_toml(s, study_preset_text(o.preset), "preset " + o.preset);
   for (const auto& a : o.sets) apply_study_override(s, a);
   return s;
@@ -128,7 +168,8 @@ std::set<std::string> finished_runs(const fs::path& recording) {
 Command add_study(CLI::App& app) {
   auto o = std::make_shared<Options>();
   o->preset_opt = app.add_option("--preset", o->preset, "shipped study (--list-presets)")->capture_default_str();
-  app.add_option("--config", o->config, "a study TOML file instead of a preset ([study], [sim...], [analyze], [binning])");
+  app.add_option("--config", o->config, "a study TOML file instead of a preset ([study], [sim...], [analyze], [binning])")
+      ->excludes(o->preset_opt);
   app.add_option("--out", o->out, "directory for the recording, report.json, the plots, checkpoints and logs")
       ->capture_default_str();
   app.add_option("--set", o->sets, "override one [study] key: --set study.radii_d=[4,6,8] (repeatable)");
@@ -142,8 +183,8 @@ Command add_study(CLI::App& app) {
       "have converged or after 1.5 s of discharge, as many at once as there are cores (about 5 min on 2 cores).\n"
       "Progress is redrawn in place on a terminal, and served as a page at --http. At the end it prints g lambda and\n"
       "k2 with their errors. Ctrl-C stops the sims (checkpointed), then the analyzer (which writes the report) and\n"
-      "the collector; the same command again resumes the study. Exit status: 0 done, 1 nothing could be estimated\n"
-      "or a stage could not start, 2 some runs failed (the report covers the others), 130 interrupted.\n");
+      "the collector; the same command again resumes the study. Exit status: 0 done; 2 some runs failed (the report has\n"
+      "their fields so far, not ended); 130 interrupted; 1 no report, every run failed, or a stage kept dying.\n");
   return [o](Env& env) {
     if (o->list_keys) {
       print_study_keys();
@@ -159,46 +200,64 @@ Command add_study(CLI::App& app) {
           p = e == std::string::npos ? t.size() : e + 1;
         }
         what = what.substr(what.find(": ") == std::string::npos ? 0 : what.find(": ") + 2);
-        std::printf("%-10s %s\n", n.c_str(), what.substr(0, what.find(". ") + 1).c_str());
+        std::size_t end = what.find(". ");
+        while (end != std::string::npos && end > 0 && what[end - 1] == '.') end = what.find(". ", end + 1);
+        std::printf("%-10s %s\n", n.c_str(), what.substr(0, end == std::string::npos ? end : end + 1).c_str());
       }
       return 0;
     }
-    StudySpec spec = resolve(*o);
     const fs::path out(o->out);
-    const bool explicit_spec = o->preset_opt->count() > 0 || !o->config.empty() || !o->sets.empty();
-    bool resuming = false;
+    std::optional<StudySpec> stored;
     if (fs::exists(out / "study.toml")) {
-      StudySpec stored;
-      apply_study_toml(stored, read_text_file((out / "study.toml").string(), "--out"), (out / "study.toml").string());
-      std::vector<std::string> changed;
-      for (const auto& c : changed_keys(stored, spec))
-        if (c.rfind("study.parallel ", 0) != 0 && c.rfind("study.status_seconds ", 0) != 0) changed.push_back(c);
-      if (explicit_spec && !changed.empty())
-        throw std::invalid_argument(fmt::format(
-            "{}: holds a study with other settings ({}); run without --preset/--config/--set to resume it, or give "
-            "another --out",
-            out.string(), fmt::join(changed, ", ")));
-      if (!explicit_spec) spec = stored;
-      resuming = true;
+      stored.emplace();
+      apply_study_toml(*stored, read_text_file((out / "study.toml").string(), "--out"), (out / "study.toml").string());
     } else if (fs::exists(out / "recording.h5")) {
       throw std::invalid_argument(fmt::format("{}: holds a recording but no study.toml (not a study's directory); give "
                                               "another --out",
                                               out.string()));
+    }
+    StudySpec spec = resolve(*o, stored);
+    const bool resuming = stored.has_value();
+    if (resuming) {
+      std::vector<std::string> changed;
+      for (const auto& c : changed_keys(*stored, spec))
+        if (c.rfind("study.parallel ", 0) != 0 && c.rfind("study.status_seconds ", 0) != 0) changed.push_back(c);
+      if (!changed.empty())
+        throw std::invalid_argument(fmt::format(
+            "{}: holds a study with other settings ({}); run without --preset/--config to resume it (only "
+            "study.parallel and study.status_seconds may change), or give another --out",
+            out.string(), fmt::join(changed, ", ")));
     }
     validate(spec);
     if (o->print_config) {
       std::fputs(to_toml(spec).c_str(), stdout);
       return 0;
     }
+    // what can still fail before anything is written: the HTTP address
+    std::unique_ptr<HttpMonitor> http;
+    if (o->http != "off") {
+      try {
+        http = std::make_unique<HttpMonitor>(out, o->http);
+      } catch (const std::runtime_error& e) {
+        // taken (another study?): any free port on the same address, or the first error
+        try {
+          http = std::make_unique<HttpMonitor>(out, o->http.substr(0, o->http.rfind(':')) + ":0");
+        } catch (const std::runtime_error&) {
+          throw e;
+        }
+        env.log.warn("study: --http {} is taken; serving on a free port instead", o->http);
+      }
+    }
     fs::create_directories(out / "logs");
     fs::create_directories(out / "checkpoints");
     if (!resuming) write_atomically(out / "study.toml", to_toml(spec));
 
-    const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+    const unsigned cores = usable_cores();
     const int per_sim = spec.threads_per_sim > 0 ? spec.threads_per_sim : static_cast<int>(cores);
     const int parallel = spec.parallel > 0 ? spec.parallel : std::max(1, static_cast<int>(cores) / per_sim);
-    const std::string base = fmt::format("ipc:///tmp/siloflow-study-{}-", ::getpid());
-    const std::string listen = base + "in", fields = base + "fields", requests = base + "req";
+    const IpcFiles ipc{fmt::format("/tmp/siloflow-study-{}-", ::getpid())};
+    const std::string listen = "ipc://" + ipc.base + "in", fields = "ipc://" + ipc.base + "fields",
+                      requests = "ipc://" + ipc.base + "req";
 
     std::vector<RunSlot> runs;
     const auto done_before = finished_runs(out / "recording.h5");
@@ -217,16 +276,7 @@ Command add_study(CLI::App& app) {
                    nruns - todo, todo,
                    std::count_if(runs.begin(), runs.end(), [](auto& r) { return r.state == "queued" && r.restart; }));
 
-    std::unique_ptr<HttpMonitor> http;
-    if (o->http != "off") {
-      try {
-        http = std::make_unique<HttpMonitor>(out, o->http);
-      } catch (const std::runtime_error& e) {
-        env.log.warn("study: {}; serving on a free port instead", e.what());
-        http = std::make_unique<HttpMonitor>(out, o->http.substr(0, o->http.rfind(':')) + ":0");
-      }
-      env.log.info("study: live page at {} (report at {}report.json)", http->url(), http->url());
-    }
+    if (http) env.log.info("study: live page at {} (report at {}report.json)", http->url(), http->url());
 
     Stage col{"collector",
               {"collect", "--listen", listen, "--fields", fields, "--requests", requests, "--record",
@@ -243,6 +293,7 @@ Command add_study(CLI::App& app) {
     TerminalView view(::isatty(1));
     const auto t0 = Clock::now();
     bool interrupted = false;
+    bool status_warned = false;
     auto write_status = [&](const char* state) {
       json j{{"study", spec.name},
              {"state", state},
@@ -260,7 +311,12 @@ Command add_study(CLI::App& app) {
                       {"resumed_from_checkpoint", r.restart && r.state != "queued" && r.state != "done-before"},
                       {"log", (out / "logs" / (r.run.id + ".log")).string()}});
       j["runs"] = rs;
-      write_atomically(out / "status.json", j.dump(1));
+      try {
+        write_atomically(out / "status.json", j.dump(1));
+      } catch (const std::exception& e) {  // only the views need it: say so once and go on
+        if (!status_warned) env.log.warn("study: {} (the study goes on; only the live views miss it)", e.what());
+        status_warned = true;
+      }
     };
     // a log line breaks the in-place view: the next one starts below it
     auto note = [&](spdlog::level::level_enum lvl, const std::string& m) {
@@ -269,8 +325,13 @@ Command add_study(CLI::App& app) {
     };
 
     col.start();
-    if (!collector_answers(env.zmq, requests, 30)) {
-      env.log.error("study: the collector did not start; see {}", col.log);
+    if (!collector_answers(env.zmq, requests, 30, *col.p, env.stop)) {
+      const bool stopped = env.stop;
+      col.p->signal(SIGINT);
+      if (!wait_for(*col.p, 30)) col.p->signal(SIGKILL);
+      write_status("interrupted");
+      if (stopped) return 130;
+      env.log.error("study: the collector did not start: {} (see {})", last_line(col.log), col.log);
       return 1;
     }
     an.start();
@@ -285,28 +346,46 @@ Command add_study(CLI::App& app) {
       note(spdlog::level::info, fmt::format("study: started run {} (R = {} d){}", s.run.id, s.run.R_d,
                                             s.restart ? ", continuing from its checkpoint" : ""));
     };
-    // a stage that died unasked is started again (the collector resumes its recording; the analyzer asks it for
-    // every run's fields); after 5 restarts the study stops
+    // A stage that died unasked is started again (the collector resumes its recording; the analyzer asks it for
+    // every run's fields), after 1, 2, 4, 8 s; more than 5 restarts in 10 minutes stop the study. An analyzer
+    // that exited 0 has seen every run end (--exit-after-runs): it is done, not dead.
     auto keep_up = [&](Stage& st) {
-      if (st.running()) return true;
-      if (st.restarts >= 5) {
-        note(spdlog::level::err, fmt::format("study: the {} died 5 times; stopping (see {})", st.name, st.log));
+      if (st.running() || (&st == &an && st.finished())) return true;
+      if (st.pending && Clock::now() < st.next_start) return true;
+      std::erase_if(st.recent, [](auto t) { return since(t) > 600; });
+      if (st.recent.size() >= 5) {
+        note(spdlog::level::err, fmt::format("study: the {} died 5 times in 10 minutes; stopping: {} (see {})",
+                                             st.name, last_line(st.log), st.log));
         return false;
       }
+      if (!st.pending) {  // first sight of this death
+        const double wait = std::min(8.0, std::pow(2.0, static_cast<double>(st.recent.size())));
+        note(spdlog::level::warn, fmt::format("study: the {} stopped (exit status {}); starting it again in {:g} s "
+                                              "(see {})",
+                                              st.name, st.p->status(), wait, st.log));
+        st.next_start = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(wait));
+        st.pending = true;
+        return true;
+      }
       ++st.restarts;
-      note(spdlog::level::warn, fmt::format("study: the {} stopped (exit status {}); starting it again (see {})",
-                                            st.name, st.p->status(), st.log));
+      st.recent.push_back(Clock::now());
+      st.pending = false;
       st.start();
       return true;
     };
 
     int failed = 0;
     bool gave_up = false;
+    auto interrupted_at = Clock::now();
     auto last_view = Clock::now() - std::chrono::hours(1), last_status = Clock::now();
     const double view_every = ::isatty(1) ? spec.status_seconds : std::max(spec.status_seconds, 15.0);
     for (;;) {
+      if (interrupted && since(interrupted_at) > 120)
+        for (auto& s : runs)
+          if (s.p && s.p->running()) s.p->signal(SIGKILL);  // a sim that does not stop
       if ((env.stop || gave_up) && !interrupted) {
         interrupted = true;
+        interrupted_at = Clock::now();
         note(spdlog::level::warn, "study: stopping the sims (they write a checkpoint; the same command resumes)");
         for (auto& s : runs)
           if (s.p) s.p->signal(SIGINT);
@@ -349,13 +428,22 @@ Command add_study(CLI::App& app) {
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
-    // the analyzer exits by itself once every run has ended; a run that failed never ends
+    // The analyzer exits by itself once every run has ended; a run that failed never ends, and after a Ctrl-C
+    // the queued ones never start: then it is told to stop (it writes the report and the plots).
     write_status(interrupted ? "stopping" : "finishing");
-    if (an.p && !wait_for(*an.p, 15)) an.p->signal(SIGINT);
-    if (an.p && !wait_for(*an.p, 300)) an.p->signal(SIGKILL);
+    const auto finishing = Clock::now();
+    bool told = false;
+    while (an.running()) {
+      if (!told && (interrupted || env.stop || failed > 0 || since(finishing) > 15)) {
+        note(spdlog::level::info, "study: stopping the analyzer (it writes the report and the plots)");
+        an.p->signal(SIGINT);
+        told = true;
+      }
+      if (since(finishing) > 300) an.p->signal(SIGKILL);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
     col.p->signal(SIGINT);
     if (!wait_for(*col.p, 60)) col.p->signal(SIGKILL);
-    for (const char* s : {"in", "fields", "req"}) fs::remove(fmt::format("/tmp/siloflow-study-{}-{}", ::getpid(), s));
     write_status(interrupted ? "interrupted" : "finished");
     view.show(study_view(out));
 
@@ -365,12 +453,15 @@ Command add_study(CLI::App& app) {
       return 1;
     }
     std::printf("\nstudy %s: %d runs, %d failed%s\n", spec.name.c_str(), nruns, failed,
-                interrupted ? " (interrupted: run the same command again to resume)" : "");
+                gave_up       ? " (stopped: a stage kept dying; see the logs, then run the same command to resume)"
+                : interrupted ? " (interrupted: run the same command again to resume)"
+                              : "");
     std::printf("  g lambda = %s m/s^2\n  k2       = %s\n", plus_minus(*r, "g_lambda").c_str(),
                 plus_minus(*r, "k2", "{:.3f}").c_str());
     for (const auto& n : (*r)["notes"]) std::printf("  note: %s\n", n.get<std::string>().c_str());
     std::printf("  report: %s, plots: %s/*.png, recording: %s\n", (out / "report.json").c_str(), out.c_str(),
                 (out / "recording.h5").c_str());
+    if (gave_up) return 1;
     if (interrupted) return 130;
     if (failed == nruns) return 1;
     return failed > 0 ? 2 : 0;

@@ -15,7 +15,7 @@
 
 namespace {
 std::atomic<bool> g_stop{false};
-// The first SIGINT/SIGTERM asks for a clean stop (final outputs, recording
+// The first SIGINT/SIGTERM/SIGHUP asks for a clean stop (final outputs, recording
 // flushed); a second one kills at once.
 extern "C" void on_signal(int sig) {
   g_stop.store(true);
@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
   log->set_pattern("[%H:%M:%S] %^%l%$ %v");
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  std::signal(SIGHUP, on_signal);  // the terminal or ssh session went away: stop cleanly too
   try {
     zmq::context_t zmq_context(1);
     siloflow::app::Env env{*log, zmq_context, g_stop};

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <httplib.h>
+#include <sys/ioctl.h>
 
 #include <cmath>
 #include <cstdio>
@@ -55,7 +56,20 @@ std::string number(const json& j, const char* key, const char* f) {
 
 }  // namespace
 
+namespace {
+std::string study_view_of(const fs::path& dir);
+}
+
 std::string study_view(const fs::path& dir) {
+  try {
+    return study_view_of(dir);
+  } catch (const json::exception& e) {  // valid JSON of another shape
+    return fmt::format("{}: report.json or status.json is not what siloflow writes: {}\n", dir.string(), e.what());
+  }
+}
+
+namespace {
+std::string study_view_of(const fs::path& dir) {
   const auto status = read_json_file(dir / "status.json");
   const auto report = read_json_file(dir / "report.json");
   std::string out;
@@ -104,10 +118,22 @@ std::string study_view(const fs::path& dir) {
   }
   return out;
 }
+}  // namespace
 
 TerminalView::TerminalView(bool in_place) : in_place_(in_place) {}
 
-void TerminalView::show(const std::string& text) {
+void TerminalView::show(const std::string& block) {
+  std::string text = block;
+  if (in_place_) {
+    // a line wider than the terminal wraps and the cursor arithmetic below would be off: cut it
+    winsize w{};
+    if (::ioctl(1, TIOCGWINSZ, &w) == 0 && w.ws_col > 1) {
+      std::string cut;
+      std::istringstream in(block);
+      for (std::string line; std::getline(in, line);) cut += line.substr(0, w.ws_col - 1) + "\n";
+      text = cut;
+    }
+  }
   std::string s;
   if (in_place_ && lines_ > 0) s = fmt::format("\x1b[{}F\x1b[J", lines_);  // to the first line, clear below
   s += text;

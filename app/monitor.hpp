@@ -3,7 +3,7 @@
 // (nothing else is shared with the running processes):
 //   report.json, fields.json  the analyzer's (docs/report.md), rewritten atomically
 //   status.json               the study supervisor's: per run its state (queued, running,
-//                             finished, stopped, failed, interrupted, done-before),
+//                             finished, failed, interrupted, done-before),
 //                             the collector's restarts, the elapsed time
 //   *.png                     the analyzer's figures, drawn when a study ends
 // Two views: a text block redrawn in place on a terminal (`TerminalView`), and a

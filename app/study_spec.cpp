@@ -52,19 +52,23 @@ const std::map<std::string, std::string>& reserved_keys() {
       {"run.discharge_time", "study.discharge_time"},
       {"run.threads", "study.threads_per_sim"},
       {"io.checkpoint_every", "study.checkpoint_snapshots"},
-      {"io.checkpoint_file", "nothing: checkpoints are OUT/checkpoints/RUN.h5"},
-      {"io.restart_file", "nothing: a study resumes from its checkpoints when run again on its directory"},
-      {"stream.endpoint", "nothing: the study connects its stages"},
+      {"io.checkpoint_file", "nothing (checkpoints are OUT/checkpoints/RUN.h5)"},
+      {"io.restart_file", "nothing (a study resumes from its checkpoints when run again on its directory)"},
+      {"stream.endpoint", "nothing (the study connects its stages)"},
       {"stream.run_id", "study.name (run ids are NAME-R<R/d>)"},
-      {"analyze.fields", "nothing: the study connects its stages"},
-      {"analyze.requests", "nothing: the study connects its stages"},
+      {"analyze.fields", "nothing (the study connects its stages)"},
+      {"analyze.requests", "nothing (the study connects its stages)"},
       {"analyze.out", "--out"},
-      {"analyze.exit_after_runs", "nothing: the study sets it"},
+      {"analyze.exit_after_runs", "nothing (the study sets it)"},
       {"analyze.stop_converged", "study.stop_converged"},
-      {"collect.listen", "nothing: the study connects its stages"},
-      {"collect.fields", "nothing: the study connects its stages"},
-      {"collect.requests", "nothing: the study connects its stages"},
-      {"collect.recording", "nothing: the recording is OUT/recording.h5"},
+      {"analyze.exit_when_idle", "nothing (the study ends the analyzer when every run has ended)"},
+      {"stream.enabled", "nothing (a study's runs always stream to its collector)"},
+      {"io.state_file", "nothing in a study (every run would write the same file); run `siloflow sim` for that"},
+      {"io.vtk_dir", "nothing in a study (every run would write the same files); run `siloflow sim` for that"},
+      {"collect.listen", "nothing (the study connects its stages)"},
+      {"collect.fields", "nothing (the study connects its stages)"},
+      {"collect.requests", "nothing (the study connects its stages)"},
+      {"collect.recording", "nothing (the recording is OUT/recording.h5)"},
   };
   return k;
 }
@@ -74,7 +78,7 @@ void check_not_reserved(const std::string& where, const std::string& assignment)
   if (assignment.find('=') == std::string::npos) fail(fmt::format("{}: \"{}\": expected key=value", where, assignment));
   const auto it = reserved_keys().find(key);
   if (it != reserved_keys().end())
-    fail(fmt::format("{}: {} is set by the study for each run; set {}", where, key, it->second));
+    fail(fmt::format("{}: {} is set by the study for each run; set {} instead", where, key, it->second));
 }
 
 // key=value lines of a TOML table, nested tables joined with dots.
@@ -136,7 +140,13 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
     const auto* tab = node.as_table();
     if (!tab) fail(fmt::format("{}: {}: expected a [section] ([study], [sim...], [analyze], [binning], [collect])", origin, name));
     if (name == "study") {
-      for (const auto& [k, v] : *tab) collector::apply_key(study_keys(), s, "study." + std::string(k.str()), v);
+      for (const auto& [k, v] : *tab) {
+        try {
+          collector::apply_key(study_keys(), s, "study." + std::string(k.str()), v);
+        } catch (const std::invalid_argument& e) {
+          fail(fmt::format("{}: {}", origin, e.what()));
+        }
+      }
     } else if (name == "sim") {
       flatten(*tab, "", s.sim_set);
     } else if (name == "analyze" || name == "collect") {
@@ -158,22 +168,30 @@ void validate(const StudySpec& s) {
   if (s.name.empty() || s.name.find_first_of(" /\\\"'") != std::string::npos)
     fail(fmt::format("study.name = \"{}\": give a non-empty name without spaces, slashes or quotes", s.name));
   if (s.radii_d.empty()) fail("study.radii_d = []: must list at least one radius");
+  if (s.name.size() > 200) fail(fmt::format("study.name: {} characters; at most 200 (it names files)", s.name.size()));
   for (double r : s.radii_d)
     if (!(r > 0)) fail(fmt::format("study.radii_d: {} must be > 0", r));
   auto runs = study_runs(s);
   for (std::size_t i = 0; i < runs.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
-      if (runs[i].id == runs[j].id) fail(fmt::format("study.radii_d: {} is listed twice", runs[i].R_d));
+      if (runs[i].id == runs[j].id)
+        fail(fmt::format("study.radii_d: {} and {} give the same run id {}", runs[j].R_d, runs[i].R_d, runs[i].id));
   if (!(s.discharge_time > 0)) fail(fmt::format("study.discharge_time = {}: must be > 0", s.discharge_time));
   if (s.parallel < 0) fail(fmt::format("study.parallel = {}: must be >= 0", s.parallel));
   if (s.threads_per_sim < 0) fail(fmt::format("study.threads_per_sim = {}: must be >= 0 (0 = all cores)", s.threads_per_sim));
   if (s.checkpoint_snapshots < 0) fail(fmt::format("study.checkpoint_snapshots = {}: must be >= 0", s.checkpoint_snapshots));
-  if (!(s.status_seconds > 0)) fail(fmt::format("study.status_seconds = {}: must be > 0", s.status_seconds));
+  if (!(s.status_seconds > 0 && s.status_seconds < 1e6)) fail(fmt::format("study.status_seconds = {}: must be > 0", s.status_seconds));
   for (const auto& kv : s.sim_set) check_not_reserved("study.sim_set", kv);
   for (const auto& kv : s.analyze_set) check_not_reserved("study.analyze_set", kv);
   for (const auto& kv : s.collect_set) check_not_reserved("study.collect_set", kv);
   // each stage's own checks, here, before anything starts
-  for (const auto& run : runs) sim::validate(sim_spec_of(s, run));
+  for (const auto& run : runs) {
+    try {
+      sim::validate(sim_spec_of(s, run));
+    } catch (const std::invalid_argument& e) {
+      fail(fmt::format("run {} (study.radii_d {}): {}", run.id, run.R_d, e.what()));
+    }
+  }
   analyzer::AnalyzerSpec a;
   for (const auto& kv : s.analyze_set) analyzer::apply_override(a, kv);
   analyzer::validate(a);
