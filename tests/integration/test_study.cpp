@@ -54,6 +54,14 @@ std::string state_of(const std::string& out, const std::string& id) {
   return v.is_string() ? v.get<std::string>() : "";
 }
 
+// Once run `id` has 10 snapshots, SIGKILL the one stage whose command line has `needle`.
+void kill_mid_run(Process& study, const std::string& out, const std::string& id, const std::string& needle) {
+  ASSERT_TRUE(eventually(120, [&] { return snapshots_of(out, id) >= 10; })) << study.output();
+  const auto pids = pids_with_argument(needle);
+  ASSERT_EQ(pids.size(), 1u) << needle;
+  ::kill(pids[0], SIGKILL);
+}
+
 // Every run in the recording ended, and holds every snapshot its sim sent, once.
 void expect_complete_recording(const std::string& path, std::size_t runs) {
   collector::RecordingReader rec(path);
@@ -118,10 +126,7 @@ TEST(Study, SimKilledMidRunIsReportedAndTheOtherRunFinishes) {
   Place p("killsim");
   const std::string out = p.path("study");
   Process st(study_args(out, {"study.discharge_time=0.8"}), p.path("study.log"));
-  ASSERT_TRUE(eventually(120, [&] { return snapshots_of(out, "tiny-R4") >= 10; })) << st.output();
-  const auto sim = pids_with_argument(out + "/checkpoints/tiny-R4.h5");
-  ASSERT_EQ(sim.size(), 1u);
-  ::kill(sim[0], SIGKILL);
+  kill_mid_run(st, out, "tiny-R4", out + "/checkpoints/tiny-R4.h5");  // its sim
   ASSERT_EQ(st.wait(300), 2) << st.output();  // 2: some runs failed
   const std::string log = st.output();
   EXPECT_NE(log.find("run tiny-R4 failed (exit status 137)"), std::string::npos) << log;
@@ -139,10 +144,7 @@ TEST(Study, CollectorKilledMidStudyIsRestartedAndLosesNoSnapshot) {
   Place p("killcol");
   const std::string out = p.path("study");
   Process st(study_args(out, {"study.discharge_time=0.8"}), p.path("study.log"));
-  ASSERT_TRUE(eventually(120, [&] { return snapshots_of(out, "tiny-R3") >= 10; })) << st.output();
-  const auto col = pids_with_argument(out + "/recording.h5");
-  ASSERT_EQ(col.size(), 1u);
-  ::kill(col[0], SIGKILL);
+  kill_mid_run(st, out, "tiny-R3", out + "/recording.h5");  // the collector
   ASSERT_EQ(st.wait(300), 0) << st.output();
   EXPECT_NE(st.output().find("the collector stopped (exit status 137); starting it again"), std::string::npos)
       << st.output();
