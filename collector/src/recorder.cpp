@@ -5,6 +5,17 @@
 // - The file is written in SWMR mode (latest file format, H5Fstart_swmr_write):
 //   HDF5 then writes its metadata in an order that keeps the file consistent on
 //   disk at every moment, and readers open it with SWMR read.
+// - HDF5's ordering assumes that each write of a metadata block is all or
+//   nothing, but a write() that a SIGKILL interrupts stops at a page boundary of
+//   the page cache (Linux copies page by page and checks for a fatal signal in
+//   between): a block that straddles a page boundary can be left half new, half
+//   old, failing its checksum for ever (readers give up on it). So files are
+//   made with paged file space (pages of the system page size, at least 4 kB:
+//   paged_fcpl()), in which a metadata block smaller than a page never
+//   straddles one, and the object headers that are rewritten in place
+//   (datasets, groups: /runs too) are smaller than a page. Left exposed: blocks
+//   larger than a page, i.e. the extensible-array data blocks of a chunk index
+//   past about 4,000 chunks of one dataset, and files made before this change.
 // - A SWMR writer cannot create objects. New objects (a run's group, its
 //   datasets at its first snapshot, run_end, fields) are created in a short
 //   non-SWMR phase: everything pending is flushed, the file is closed and

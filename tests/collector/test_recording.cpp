@@ -681,8 +681,8 @@ TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
 // into the page cache page by page and checks for a fatal signal in between),
 // so a metadata block that straddles one can be left half new, half old: its
 // checksum then fails for ever. The recorder makes files with paged file space
-// (4 kB pages), where every object header (and every other metadata block
-// smaller than a page) lies within one page.
+// (pages of the system's page size, at least 4 kB), where every object header
+// (and every other metadata block smaller than a page) lies within one page.
 TEST(Recording, ObjectHeadersDoNotStraddlePageBoundaries) {
   TempDir dir;
   const std::string path = dir.file("pages.h5");
@@ -717,14 +717,16 @@ TEST(Recording, ObjectHeadersDoNotStraddlePageBoundaries) {
   EXPECT_EQ(strategy, H5F_FSPACE_STRATEGY_PAGE);
   EXPECT_GE(page, 4096u);
   struct Seen {
+    hsize_t page = 4096;
     std::vector<std::string> straddling;
     std::size_t objects = 0;
   } seen;
+  if (page >= 4096) seen.page = page;
   const auto visit = [](hid_t, const char* name, const H5O_info_t* info, void* data) -> herr_t {
     auto& s = *static_cast<Seen*>(data);
     ++s.objects;
     const haddr_t first = info->addr, last = info->addr + info->hdr.space.total - 1;
-    if (info->hdr.nchunks != 1 || first / 4096 != last / 4096)
+    if (info->hdr.nchunks != 1 || first / s.page != last / s.page)
       s.straddling.push_back(std::string(name) + " (" + std::to_string(info->hdr.space.total) + " bytes at " +
                              std::to_string(first) + ", " + std::to_string(info->hdr.nchunks) + " chunks)");
     return 0;
@@ -734,7 +736,7 @@ TEST(Recording, ObjectHeadersDoNotStraddlePageBoundaries) {
   EXPECT_GT(seen.objects, 50u);
   std::string list;
   for (const auto& s : seen.straddling) list += "\n  " + s;
-  EXPECT_TRUE(seen.straddling.empty()) << "object headers across a 4 kB page boundary:" << list;
+  EXPECT_TRUE(seen.straddling.empty()) << "object headers across a page boundary:" << list;
 }
 
 // A child records with its file size limited (RLIMIT_FSIZE, SIGXFSZ ignored:
