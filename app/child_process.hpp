@@ -11,10 +11,12 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace siloflow::app {
@@ -71,6 +73,13 @@ class ChildProcess {
   }
   // exit status, 128 + signal when killed; -1 while running
   int status() { return running() ? -1 : status_; }
+  // Waits up to `seconds` for it to end: its status(), or -1 if still running then.
+  int wait(double seconds) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (running() && std::chrono::steady_clock::now() < end)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    return status();
+  }
   void signal(int sig) {
     if (running()) ::kill(pid_, sig);
   }

@@ -34,6 +34,7 @@
 #include "monitor.hpp"
 #include "study_spec.hpp"
 #include "text_file.hpp"
+#include "siloflow/analyzer/report.hpp"
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
@@ -91,24 +92,7 @@ struct IpcFiles {
   }
 };
 
-// Waits for a child to end, up to `seconds`; true if it did.
-bool wait_for(ChildProcess& c, double seconds) {
-  const auto end = Clock::now() + std::chrono::duration<double>(seconds);
-  while (c.running() && Clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  return !c.running();
-}
 
-void write_atomically(const fs::path& p, const std::string& text) {  // throws std::runtime_error
-  const fs::path tmp = p.string() + ".tmp";
-  {
-    std::ofstream o(tmp);
-    o << text;
-    if (!o) throw std::runtime_error(p.string() + ": cannot write (disk full, or no permission?)");
-  }
-  std::error_code ec;
-  fs::rename(tmp, p, ec);
-  if (ec) throw std::runtime_error(p.string() + ": cannot replace it: " + ec.message());
-}
 
 // A collector or analyzer: restarted (same arguments) when it dies unasked.
 struct Stage {
@@ -250,7 +234,7 @@ Command add_study(CLI::App& app) {
     }
     fs::create_directories(out / "logs");
     fs::create_directories(out / "checkpoints");
-    if (!resuming) write_atomically(out / "study.toml", to_toml(spec));
+    if (!resuming) analyzer::write_atomic(out / "study.toml", to_toml(spec));
 
     const unsigned cores = usable_cores();
     const int per_sim = spec.threads_per_sim > 0 ? spec.threads_per_sim : static_cast<int>(cores);
@@ -312,7 +296,7 @@ Command add_study(CLI::App& app) {
                       {"log", (out / "logs" / (r.run.id + ".log")).string()}});
       j["runs"] = rs;
       try {
-        write_atomically(out / "status.json", j.dump(1));
+        analyzer::write_atomic(out / "status.json", j.dump(1));
       } catch (const std::exception& e) {  // only the views need it: say so once and go on
         if (!status_warned) env.log.warn("study: {} (the study goes on; only the live views miss it)", e.what());
         status_warned = true;
@@ -328,7 +312,7 @@ Command add_study(CLI::App& app) {
     if (!collector_answers(env.zmq, requests, 30, *col.p, env.stop)) {
       const bool stopped = env.stop;
       col.p->signal(SIGINT);
-      if (!wait_for(*col.p, 30)) col.p->signal(SIGKILL);
+      if (col.p->wait(30) < 0) col.p->signal(SIGKILL);
       write_status("interrupted");
       if (stopped) return 130;
       env.log.error("study: the collector did not start: {} (see {})", last_line(col.log), col.log);
@@ -420,12 +404,9 @@ Command add_study(CLI::App& app) {
       const bool all_done =
           std::none_of(runs.begin(), runs.end(), [](auto& s) { return s.state == "queued" || s.state == "running"; });
       if (all_done || (interrupted && running == 0)) break;
-      if (since(last_status) >= 1) write_status("running"), last_status = Clock::now();
-      if (since(last_view) >= view_every) {
-        write_status("running");
-        view.show(study_view(out));
-        last_view = Clock::now();
-      }
+      const bool show = since(last_view) >= view_every;  // the view reads status.json: fresh first
+      if (show || since(last_status) >= 1) write_status("running"), last_status = Clock::now();
+      if (show) view.show(study_view(out)), last_view = Clock::now();
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     // The analyzer exits by itself once every run has ended; a run that failed never ends, and after a Ctrl-C
@@ -443,7 +424,7 @@ Command add_study(CLI::App& app) {
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     col.p->signal(SIGINT);
-    if (!wait_for(*col.p, 60)) col.p->signal(SIGKILL);
+    if (col.p->wait(60) < 0) col.p->signal(SIGKILL);
     write_status(interrupted ? "interrupted" : "finished");
     view.show(study_view(out));
 

@@ -42,6 +42,9 @@ std::string now_utc() {
   return buf;
 }
 
+
+}  // namespace
+
 void write_atomic(const std::filesystem::path& path, const std::string& text) {
   const auto tmp = path.string() + ".tmp";
   {
@@ -55,8 +58,6 @@ void write_atomic(const std::filesystem::path& path, const std::string& text) {
   std::filesystem::rename(tmp, path, ec);
   if (ec) throw std::runtime_error(fmt::format("{}: cannot replace ({})", path.string(), ec.message()));
 }
-
-}  // namespace
 
 json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportMeta& meta) {
   json j;

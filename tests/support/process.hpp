@@ -22,15 +22,6 @@ class Process : public app::ChildProcess {
  public:
   Process(std::vector<std::string> args, std::string log_path)
       : ChildProcess(std::move(args), truncated(std::move(log_path)), SILOFLOW_BINARY) {}
-  // Exit status (128 + signal if killed), or -1 if still running at the deadline.
-  int wait(double seconds) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    while (running()) {
-      if (std::chrono::steady_clock::now() > end) return -1;
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return status();
-  }
   std::string output() const {
     std::ifstream in(log());
     std::stringstream ss;

@@ -7,6 +7,7 @@
 //                a_eff with errors), cropped to r <= 2.5 R, z <= 3 R_z.
 // Both are written atomically (a temporary file renamed over the old one), so a
 // reader never sees half a file.
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -24,6 +25,10 @@ struct ReportMeta {
 
 nlohmann::json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportMeta& meta);
 nlohmann::json fields_json(const StudyAnalysis& s);
+
+// Writes `text` to PATH.tmp and renames it over `path`, so a reader never sees half
+// a file. Throws std::runtime_error naming the file (disk full, no permission).
+void write_atomic(const std::filesystem::path& path, const std::string& text);
 
 // Writes DIR/report.json and DIR/fields.json (DIR is created). Throws
 // std::runtime_error naming the file when it cannot.
