@@ -262,6 +262,31 @@ Command add_study(CLI::App& app) {
 
     if (http) env.log.info("study: live page at {} (report at {}report.json)", http->url(), http->url());
 
+    // study.shared_fill: one packing, filled and settled once, that every run starting afresh begins from
+    const fs::path packing = out / "packing.h5";
+    if (spec.shared_fill && !fs::exists(packing) &&
+        std::any_of(runs.begin(), runs.end(), [](auto& r) { return r.state == "queued" && !r.restart; })) {
+      const fs::path part = out / "packing.part.h5";  // renamed once complete: a killed fill leaves no packing.h5
+      const std::string log = (out / "logs/fill.log").string();
+      env.log.info("study {}: filling and settling the shared packing ({} threads; progress in {})", spec.name, cores,
+                   log);
+      analyzer::write_atomic(out / "status.json",
+                             json{{"study", spec.name}, {"state", "filling"}, {"out", out.string()}}.dump(1));
+      ChildProcess fill(fill_arguments(spec, part.string(), static_cast<int>(cores)), log);
+      bool asked = false;
+      while (fill.running()) {
+        if (env.stop && !asked) fill.signal(SIGINT), asked = true;
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      if (asked) return 130;
+      if (fill.status() != 0 || !fs::exists(part)) {
+        env.log.error("study: the shared fill failed (exit status {}): {} (see {})", fill.status(), last_line(log), log);
+        return 1;
+      }
+      fs::rename(part, packing);
+      env.log.info("study {}: shared packing ready: {}", spec.name, packing.string());
+    }
+
     Stage col{"collector",
               {"collect", "--listen", listen, "--fields", fields, "--requests", requests, "--record",
                (out / "recording.h5").string(), "--set", "collect.status_seconds=60"},
@@ -324,7 +349,8 @@ Command add_study(CLI::App& app) {
     auto start_sim = [&](RunSlot& s) {
       const fs::path cp = out / "checkpoints" / (s.run.id + ".h5");
       s.restart = fs::exists(cp);
-      s.p = std::make_unique<ChildProcess>(sim_arguments(spec, s.run, {listen, cp.string(), s.restart}),
+      const std::string init = spec.shared_fill ? packing.string() : std::string();
+      s.p = std::make_unique<ChildProcess>(sim_arguments(spec, s.run, {listen, cp.string(), s.restart, init}),
                                            (out / "logs" / (s.run.id + ".log")).string());
       s.state = "running";
       note(spdlog::level::info, fmt::format("study: started run {} (R = {} d){}", s.run.id, s.run.R_d,

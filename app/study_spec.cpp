@@ -36,6 +36,7 @@ const std::vector<collector::ConfigKey<S>>& study_keys() {
       config_key<S>("study.parallel", "-", "sims at once; 0 = cores / threads_per_sim", [](S& s) -> auto& { return s.parallel; }),
       config_key<S>("study.threads_per_sim", "-", "OpenMP threads of each sim; 0 = all cores (one sim at a time)", [](S& s) -> auto& { return s.threads_per_sim; }),
       config_key<S>("study.stop_converged", "-", "stop a run once its estimates reach the precision asked for ([analyze] v0_rel_err, W_rel_err)", [](S& s) -> auto& { return s.stop_converged; }),
+      config_key<S>("study.shared_fill", "-", "fill and settle one packing (OUT/packing.h5, aperture closed) and start every run from it; false: each run fills and settles its own", [](S& s) -> auto& { return s.shared_fill; }),
       config_key<S>("study.checkpoint_snapshots", "-", "a sim checkpoint every this many snapshots, to resume from; 0 = only at a run's end", [](S& s) -> auto& { return s.checkpoint_snapshots; }),
       config_key<S>("study.status_seconds", "s", "wall seconds between redraws of the progress view", [](S& s) -> auto& { return s.status_seconds; }),
       config_key<S>("study.sim_set", "-", "extra sim keys for every run, [\"key=value\", ...] (or a [sim] table)", [](S& s) -> auto& { return s.sim_set; }),
@@ -182,6 +183,11 @@ void validate(const StudySpec& s) {
   if (s.checkpoint_snapshots < 0) fail(fmt::format("study.checkpoint_snapshots = {}: must be >= 0", s.checkpoint_snapshots));
   if (!(s.status_seconds > 0 && s.status_seconds < 1e6)) fail(fmt::format("study.status_seconds = {}: must be > 0", s.status_seconds));
   for (const auto& kv : s.sim_set) check_not_reserved("study.sim_set", kv);
+  if (s.shared_fill)
+    for (const auto& kv : s.sim_set)
+      if (kv.rfind("io.init_file=", 0) == 0)
+        fail("study.shared_fill = true and [sim.io] init_file are exclusive: the shared fill writes the packing every "
+             "run starts from; set study.shared_fill = false to start from your own");
   for (const auto& kv : s.analyze_set) check_not_reserved("study.analyze_set", kv);
   for (const auto& kv : s.collect_set) check_not_reserved("study.collect_set", kv);
   // each stage's own checks, here, before anything starts
@@ -226,6 +232,20 @@ std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, 
                        "stream.run_id=" + run.id, "stream.connect_timeout=30", "io.checkpoint_file=" + l.checkpoint,
                        "io.checkpoint_every=" + std::to_string(s.checkpoint_snapshots * sim::snapshot_steps(spec))});
   if (l.restart) kv.push_back("io.restart_file=" + l.checkpoint);
+  else if (!l.init_file.empty()) kv.push_back("io.init_file=" + l.init_file);
+  for (const auto& x : kv) a.insert(a.end(), {"--set", x});
+  return a;
+}
+
+std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads) {
+  std::vector<std::string> a{"sim"};
+  if (!s.sim_config.empty()) a.insert(a.end(), {"--config", s.sim_config});
+  else a.insert(a.end(), {"--preset", s.sim_preset});
+  std::vector<std::string> kv = s.sim_set;
+  // the aperture stays closed, so the radius does not matter; the first run's keeps the spec valid
+  kv.insert(kv.end(), {"geometry.aperture_radius_d=" + num(s.radii_d.front()), "run.open_aperture=false",
+                       "run.discharge_time=0", "run.threads=" + std::to_string(threads), "stream.enabled=false",
+                       "io.state_file=" + state_file, "io.progress_seconds=10"});
   for (const auto& x : kv) a.insert(a.end(), {"--set", x});
   return a;
 }

@@ -27,6 +27,7 @@ struct StudySpec {
   int threads_per_sim = 1;               // 0 = all cores (and then one sim at a time by default)
   bool stop_converged = true;            // stop a run once its estimates have converged
   int checkpoint_snapshots = 10;         // a checkpoint every this many snapshots (resume; 0 = only at the end)
+  bool shared_fill = false;              // fill and settle one packing (OUT/packing.h5) and start every run from it
   double status_seconds = 2;             // wall seconds between redraws of the progress view
   std::vector<std::string> sim_set, collect_set, analyze_set;  // key=value for each stage
 };
@@ -64,7 +65,12 @@ struct SimLaunch {
   std::string endpoint;         // the collector's ingest endpoint
   std::string checkpoint;       // io.checkpoint_file
   bool restart = false;         // continue from that checkpoint (io.restart_file)
+  std::string init_file;        // start from this packing (io.init_file; study.shared_fill)
 };
 std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l);
+// The arguments of the `siloflow sim` that fills and settles the shared packing
+// (study.shared_fill): the study's sim settings, aperture closed, no streaming,
+// the settled state written to `state_file`.
+std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads);
 
 }  // namespace siloflow::app

@@ -194,5 +194,40 @@ TEST(Study, InterruptedStudyResumesWhereItStopped) {
   EXPECT_EQ(read_json(out + "/status.json")["runs"][0]["state"], "done-before");
 }
 
+TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
+  Place p("sharedfill");
+  const std::string out = p.path("study");
+  Process st(study_args(out, {"study.shared_fill=true"}), p.path("study.log"));
+  ASSERT_EQ(st.wait(300), 0) << st.output();
+  EXPECT_NE(st.output().find("filling and settling the shared packing"), std::string::npos) << st.output();
+  ASSERT_TRUE(fs::exists(out + "/packing.h5"));
+  EXPECT_FALSE(fs::exists(out + "/packing.part.h5"));
+  // each run loaded that packing instead of filling its own
+  for (const char* id : {"tiny-R3", "tiny-R4"}) {
+    std::ifstream in(out + "/logs/" + id + ".log");
+    const std::string log((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_NE(log.find("loaded 300 grains from " + out + "/packing.h5"), std::string::npos) << log;
+    EXPECT_EQ(log.find("filled 300 grains"), std::string::npos) << log;
+  }
+  const json r = read_json(out + "/report.json");
+  ASSERT_EQ(r["runs"].size(), 2u);
+  for (const auto& run : r["runs"]) {
+    EXPECT_GT(run["W"].get<double>(), 0) << run.dump();
+    EXPECT_TRUE(run["ended"].get<bool>()) << run.dump();
+  }
+  expect_complete_recording(out + "/recording.h5", 2);
+}
+
+TEST(Study, SharedFillWithAnInitFileIsRefusedBeforeAnythingStarts) {
+  Place p("sharedinit");
+  const std::string out = p.path("study");
+  Process st(study_args(out, {"study.shared_fill=true", "study.sim_set=[\"io.init_file=mine.csv\"]"}),
+             p.path("study.log"));
+  EXPECT_EQ(st.wait(30), 1);
+  EXPECT_NE(st.output().find("study.shared_fill = true and [sim.io] init_file are exclusive"), std::string::npos)
+      << st.output();
+  EXPECT_FALSE(fs::exists(out + "/recording.h5"));
+}
+
 }  // namespace
 }  // namespace siloflow

@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# The 2D checks of docs/VALIDATION.md at one radius (R = 10 d): softening (E = 7.2e7
+# ... 7.2e10 Pa), fill height, silo width, polydispersity and time step. Each variant
+# is a one-run `siloflow study` (shared fill, stopped once v_z(0,0) is known to 1% and
+# W to 1%), two at a time; run again, it resumes (finished variants are kept).
+#
+#   validation/2d-checks.sh [OUT]          # default OUT: validation-runs/2d-checks
+#   validation/2d-checks.sh OUT soft-E8    # only the variants named
+#   /usr/bin/python3 validation/table.py OUT/*/report.json    # the table
+#
+# About 35 minutes on 2 cores (the E = 7.2e10 variant alone: ~30 min on one core).
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+bin=${SILOFLOW:-$here/../build/siloflow}
+out=${1:-validation-runs/2d-checks}
+shift || true
+mkdir -p "$out"
+
+# name              H/d  grains  E [Pa]   dt [s]   polydispersity
+variants="
+soft-E10            40   5500    7.2e10   3.15e-7  0.0
+soft-E9             40   5500    7.2e9    7.9e-7   0.0
+soft-E8             40   5500    7.2e8    2.0e-6   0.0
+soft-E7             40   5500    7.2e7    5.0e-6   0.0
+dt-half             40   5500    7.2e7    2.5e-6   0.0
+half-height         100  14000   7.2e7    5.0e-6   0.0
+half-width          50   14000   7.2e7    5.0e-6   0.0
+poly10              100  28000   7.2e7    5.0e-6   0.1
+"
+# dt scales as E^-2/5 (the Hertz collision time): the same number of steps per collision.
+
+write_study() {  # name H N E dt p
+  cat <<TOML
+# validation/2d-checks.sh variant $1: R = 10 d, H = $2 d, $3 grains, E = $4 Pa, dt = $5 s, polydispersity $6
+[study]
+name = "$1"
+sim_preset = "paper-2d"
+radii_d = [10]
+discharge_time = 1.0
+threads_per_sim = 1
+stop_converged = true
+shared_fill = true
+
+[sim.geometry]
+silo_radius_d = $2
+
+[sim.particles]
+count = $3
+polydispersity = $6
+
+[sim.material]
+youngs_modulus = $4
+shear_modulus = 0.0
+
+[sim.run]
+dt = $5
+settle_time = 0.6
+
+[sim.stream]
+snapshot_interval = 0.0025
+
+[analyze]
+v0_rel_err = 0.01
+W_rel_err = 0.01
+min_snapshots = 200
+TOML
+}
+
+selected=("$@")
+todo=()
+while read -r name H N E dt p; do
+  [ -z "$name" ] && continue
+  if ((${#selected[@]})) && [[ ! " ${selected[*]} " == *" $name "* ]]; then continue; fi
+  write_study "$name" "$H" "$N" "$E" "$dt" "$p" >"$out/$name.toml"
+  todo+=("$name")
+done <<<"$variants"
+
+run_one() {
+  local name=$1
+  echo "2d-checks: $name: started $(date +%T)"
+  if OMP_WAIT_POLICY=passive "$bin" study --config "$out/$name.toml" --out "$out/$name" --http off \
+      >"$out/$name.log" 2>&1; then
+    echo "2d-checks: $name: done $(date +%T)"
+  else
+    echo "2d-checks: $name: FAILED (exit $?; see $out/$name.log)"
+  fi
+}
+# two at a time, in the table's order (longest first)
+running=0
+for name in "${todo[@]}"; do
+  run_one "$name" &
+  running=$((running + 1))
+  if ((running >= 2)); then wait -n; running=$((running - 1)); fi
+done
+wait
+/usr/bin/python3 "$here/table.py" "$out"/*/report.json
