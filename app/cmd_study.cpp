@@ -8,6 +8,7 @@
 //   report.json, fields.json, *.png, *.svg   the analyzer's
 //   status.json     the supervisor's state (monitor.hpp), rewritten each second
 //   checkpoints/    one sim checkpoint per run, written every few snapshots
+//   packing.h5      with study.shared_fill: the packing every run starts from
 //   logs/           each process's output
 // Run again on the same OUT, it resumes: runs that completed (or were stopped
 // once converged) are kept, the others continue from their checkpoints (a run

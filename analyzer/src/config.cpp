@@ -21,6 +21,7 @@ const std::vector<AnalyzerKey>& analyzer_keys() {
         config_key<S>("analyze.stop_converged", "-", "tell a converged run's sim to stop (control message through the collector)", [](S& s) -> auto& { return s.stop_converged; }),
         config_key<S>("analyze.exit_after_runs", "-", "exit once this many runs have ended; 0 = run until stopped", [](S& s) -> auto& { return s.exit_after_runs; }),
         config_key<S>("analyze.exit_when_idle", "s", "exit when no field update came for this long; 0 = never", [](S& s) -> auto& { return s.exit_when_idle; }),
+        config_key<S>("analyze.runs", "-", "--from: analyse only these run ids, [\"ID\", ...]; [] = every run", [](S& s) -> auto& { return s.runs; }),
         config_key<S>("analyze.stored_fields", "-", "--from: use the fields stored in the recording instead of rebuilding them", [](S& s) -> auto& { return s.stored_fields; }),
         config_key<S>("analyze.derivative_window", "R", "length of the z window of the local polynomial for dv_z/dz (one-sided [0, w] at the aperture)", [](S& s) -> auto& { return s.analysis.derivative_window; }),
         config_key<S>("analyze.derivative_degree", "-", "degree of that polynomial (1-3)", [](S& s) -> auto& { return s.analysis.derivative_degree; }),

@@ -1,9 +1,11 @@
 #include "siloflow/analyzer/service.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/logger.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -123,9 +125,15 @@ StudyAnalysis run_from_recording(const std::string& path, const AnalyzerSpec& sp
                                  const std::atomic<bool>& stop) {
   validate(spec);
   collector::RecordingReader rec(path);
+  const auto ids = rec.run_ids();
+  for (const auto& want : spec.runs)
+    if (std::find(ids.begin(), ids.end(), want) == ids.end())
+      throw std::invalid_argument(fmt::format("analyze.runs: {} is not in {} (its runs: {})", want, path,
+                                              fmt::join(ids, ", ")));
   std::vector<RunAnalysis> runs;
-  for (const auto& id : rec.run_ids()) {
+  for (const auto& id : ids) {
     if (stop) break;
+    if (!spec.runs.empty() && std::find(spec.runs.begin(), spec.runs.end(), id) == spec.runs.end()) continue;
     const auto info = rec.run_info(id);
     collector::FieldUpdate u;
     u.run = info;

@@ -48,6 +48,8 @@
 // <= T was received, the first one after T starts at discharge_time -
 // snapshot_interval when that is known (> 0); otherwise it only serves as the
 // reference time and is not used. transient_time < 0: transient.hpp.
+// end_time > 0: snapshots with discharge_time > end_time are not used (received
+// and counted in `total` only).
 // Sequence numbers: a snapshot with seq <= the last one accumulated (a
 // duplicate or one out of order) is ignored; seq > last + 1 adds the skipped
 // numbers to `gaps` (the first snapshot counts from 0: run_start is seq 0).
@@ -512,6 +514,7 @@ void RunAccumulator::add(std::uint64_t seq, const proto::SnapshotHeader& h, cons
   m.any = true;
   ++m.total;
   const double t = h.discharge_time;
+  if (m.spec.end_time > 0 && t > m.spec.end_time) return;  // after the window asked for
   if (!m.transient_done) {
     if (m.spec.transient_time >= 0) {
       if (t <= m.spec.transient_time) {

@@ -640,6 +640,45 @@ TEST(AccumTransient, ConfiguredTimeExcludesEarlySnapshots) {
   EXPECT_EQ(f.count[b], 15);
 }
 
+TEST(AccumTransient, EndTimeLeavesOutLaterSnapshotsSoTwoWindowsSplitTheRun) {
+  // velocity -1 up to t = 1.0, then -3; crossings 7 per snapshot, then 11
+  auto feed = [](RunAccumulator& acc) {
+    for (int k = 1; k <= 20; ++k) {
+      const double t = 0.1 * k;
+      const bool early = t <= 1.0 + 1e-12;
+      Snap s;
+      s.push(0.2 * d, 0, 2 * d, early ? -1.0 : -3.0);
+      acc.add(k, header(t, early ? 7 : 11, 0), s.arrays());
+    }
+  };
+  BinningSpec first;
+  first.transient_time = 0.3 + 1e-9;
+  first.end_time = 1.0 + 1e-9;
+  RunAccumulator a(first, run_info(3, 10, 2, 0.1));
+  feed(a);
+  BinningSpec second;
+  second.transient_time = 1.0 + 1e-9;
+  RunAccumulator c(second, run_info(3, 10, 2, 0.1));
+  feed(c);
+  const Fields fa = a.fields(), fc = c.fields();
+  const std::size_t bin = 4 * fa.r.size();  // r = 0, z = 2 d
+  EXPECT_EQ(fa.snapshots_total, 20);
+  EXPECT_EQ(fa.snapshots_used, 7);  // t = 0.4 ... 1.0
+  EXPECT_EQ(fa.vz_mean[bin], -1.0);
+  EXPECT_EQ(fa.count[bin], 7);
+  EXPECT_NEAR(fa.averaged_time, 0.7, 1e-9);
+  EXPECT_NEAR(fa.W_grains, 70.0, 1e-9);
+  EXPECT_EQ(fc.snapshots_used, 10);  // t = 1.1 ... 2.0
+  EXPECT_EQ(fc.vz_mean[bin], -3.0);
+  EXPECT_NEAR(fc.W_grains, 110.0, 1e-9);
+  BinningSpec bad;
+  bad.transient_time = 0.5;
+  bad.end_time = 0.4;
+  EXPECT_THROW(validate(bad), std::invalid_argument);
+  bad.end_time = -1;
+  EXPECT_THROW(validate(bad), std::invalid_argument);
+}
+
 TEST(AccumTransient, ExplicitZeroUsesTheSnapshotIntervalOrSkipsTheFirst) {
   BinningSpec sp;
   sp.transient_time = 0;

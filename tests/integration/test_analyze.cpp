@@ -121,6 +121,22 @@ TEST(AnalyzePipeline, SyntheticStudyLiveFromReplayAndFromTheRecording) {
     }
   const json fields = read_json(p.path("from/fields.json"));
   EXPECT_EQ(fields["runs"].size(), 3u);
+
+  // analyze.runs: two of the three runs, and their v0 as in the whole study's report
+  Process two({"analyze", "--from", p.path("live.h5"), "--out", p.path("two"), "--set", "binning.transient_time=0",
+               "--set", "analyze.plots=false", "--set", "analyze.runs=[\"synthetic-R8\", \"synthetic-R22\"]"},
+              p.path("two.log"));
+  ASSERT_EQ(two.wait(120), 0) << two.output();
+  const json sub = read_json(p.path("two/report.json"));
+  ASSERT_EQ(sub["runs"].size(), 2u);
+  EXPECT_EQ(sub["runs"][0]["run_id"], "synthetic-R8");
+  EXPECT_EQ(sub["runs"][1]["run_id"], "synthetic-R22");
+  EXPECT_EQ(sub["runs"][1]["v0"], again["runs"][2]["v0"]);
+  Process wrong({"analyze", "--from", p.path("live.h5"), "--out", p.path("wrong"), "--set",
+                 "analyze.runs=[\"synthetic-R9\"]"},
+                p.path("wrong.log"));
+  EXPECT_EQ(wrong.wait(60), 1);
+  EXPECT_NE(wrong.output().find("analyze.runs: synthetic-R9 is not in"), std::string::npos) << wrong.output();
 }
 
 TEST(AnalyzePipeline, BadInputGivesOneLineErrors) {

@@ -49,6 +49,7 @@ struct AnalyzerSpec {
   AnalysisSpec analysis;
   collector::BinningSpec binning;                 // --from: how to rebuild the fields
   bool stored_fields = false;                     // --from: use the recorded fields instead
+  std::vector<std::string> runs;                  // --from: analyse only these run ids (empty: all)
 };
 void validate(const AnalyzerSpec& s);
 

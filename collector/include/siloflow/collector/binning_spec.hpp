@@ -17,6 +17,8 @@ struct BinningSpec {
   double kernel_width_d = 1.0;   // lucy: support radius c; gaussian: sigma (cut at 3 sigma) / d
   int batches = 16;              // batch means keep between this many and twice as many batches
   double transient_time = -1.0;  // [s] after opening left out; < 0 = detected automatically
+  double end_time = 0.0;         // [s] after opening: later snapshots are left out; 0 = none (with the
+                                 // transient_time, a window of the run: halves of a run test its errors)
   int transient_window = 5;      // snapshots per window for the automatic detection
   int field_every = 10;          // publish the fields every this many snapshots of a run
 };

@@ -1,0 +1,122 @@
+#!/usr/bin/python3
+"""Are a study's error bars right? Splits every run of a recorded study in two halves
+in time, analyses each half from the recording, and compares them.
+
+    /usr/bin/python3 validation/halves.py STUDY_DIR [--siloflow build/siloflow] [--set KEY=VALUE ...]
+
+STUDY_DIR holds recording.h5 and report.json (a finished `siloflow study`). The halves
+are split at one time T after opening, the middle of the window every run averaged:
+the first half is the automatic transient to T (binning.end_time = T), the second T to
+the end (binning.transient_time = T). Printed:
+
+- per run, the pulls (half 1 - half 2) / combined error of v_z(0,0), W and a_eff(0,0)/g;
+- per run, the mean squared pull of v_z over the disjoint bins of the collapse region
+  (r <= 0.8 R_r, z <= 2 R; bins one window apart, so no grain is in two of them): about
+  1 when the bin errors are right, kappa^2 when they are kappa times too small;
+- the collapse chi2/dof of the whole run and of each half. If the bins' errors were too
+  small by a factor kappa, each would be about kappa^2. If instead the runs do not lie on
+  one curve (the scaling form fails at this precision), the excess chi2/dof - 1 grows with
+  the number of snapshots: each half has about half the whole's excess.
+"""
+import argparse
+import json
+import math
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+
+def analyse(siloflow, recording, out, sets):
+    cmd = [siloflow, "analyze", "--from", str(recording), "--out", str(out), "--set", "analyze.plots=false"]
+    for s in sets:
+        cmd += ["--set", s]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"halves.py: {' '.join(cmd)} failed: {r.stderr.strip().splitlines()[-1:]}")
+    return json.loads((out / "report.json").read_text()), json.loads((out / "fields.json").read_text())
+
+
+def pull(a, b, key):
+    x, y, ex, ey = a.get(key), b.get(key), a.get(key + "_err"), b.get(key + "_err")
+    if None in (x, y, ex, ey) or ex == 0 and ey == 0:
+        return None
+    return (x - y) / math.hypot(ex, ey)
+
+
+def field_pulls(f1, f2, d, dim, z_window_d):
+    """Pulls of v_z over the disjoint bins of the collapse region, two halves of one run."""
+    r, z = f1["r"], f1["z"]
+    R = f1["R"]
+    R_r = R - 0.5 * d
+    sr = r[1] - r[0] if len(r) > 1 else d
+    sz = z[1] - z[0] if len(z) > 1 else d
+    step_r = max(1, round(1.0 * d / sr))        # r windows are 1 d wide
+    step_z = max(1, round(z_window_d * d / sz))  # z windows are 1 d (3D) or 1.5 d (2D) high
+    pulls = []
+    for k in range(0, len(z), step_z):
+        if z[k] > 2 * R + 1e-12:
+            break
+        for i in range(0, len(r), step_r):
+            if r[i] > 0.8 * R_r + 1e-12:
+                break
+            v1, v2, e1, e2 = f1["vz"][k][i], f2["vz"][k][i], f1["vz_err"][k][i], f2["vz_err"][k][i]
+            if None in (v1, v2, e1, e2) or e1 <= 0 or e2 <= 0:
+                continue
+            pulls.append((v1 - v2) / math.hypot(e1, e2))
+    return pulls
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("study")
+    ap.add_argument("--siloflow", default=str(pathlib.Path(__file__).resolve().parent.parent / "build/siloflow"))
+    ap.add_argument("--set", action="append", default=[], help="extra analyzer/binning key for both halves")
+    ap.add_argument("--json", help="write the figures here as JSON")
+    a = ap.parse_args()
+    study = pathlib.Path(a.study)
+    whole = json.loads((study / "report.json").read_text())
+    starts = [x["discharge_time"] - x["averaged_time"] for x in whole["runs"] if x["discharge_time"] is not None]
+    ends = [x["discharge_time"] for x in whole["runs"] if x["discharge_time"] is not None]
+    T = 0.5 * (max(starts) + min(ends))
+    dim, d = whole["dim"], whole["d"]
+    z_window_d = 1.0 if dim == 3 else 1.5
+    print(f"halves of {study}: split at T = {T:.4f} s after opening (runs averaged from "
+          f"{min(starts):.3f}-{max(starts):.3f} s to {min(ends):.3f}-{max(ends):.3f} s)")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = pathlib.Path(tmp)
+        r1, f1 = analyse(a.siloflow, study / "recording.h5", tmp / "h1", a.set + [f"binning.end_time={T}"])
+        r2, f2 = analyse(a.siloflow, study / "recording.h5", tmp / "h2", a.set + [f"binning.transient_time={T}"])
+    rows = []
+    print("| run | snapshots (half 1, half 2) | pull v_z(0,0) | pull W | pull a_eff(0,0)/g | bins | mean pull^2 of v_z bins |")
+    print("|---|---|---|---|---|---|---|")
+    all_p = []
+    fields2 = {x["run_id"]: x for x in f2["runs"]}
+    for x, y, fa in zip(r1["runs"], r2["runs"], f1["runs"]):
+        p = field_pulls(fa, fields2[fa["run_id"]], d, dim, z_window_d)
+        all_p += p
+        m2 = sum(q * q for q in p) / len(p) if p else float("nan")
+        row = dict(run=x["run_id"], n1=x["snapshots_used"], n2=y["snapshots_used"], v0=pull(x, y, "v0"),
+                   W=pull(x, y, "W"), aeff=pull(x, y, "a_eff00_over_g"), bins=len(p), mean_pull2=m2)
+        rows.append(row)
+        fmt = lambda v: "n/a" if v is None else f"{v:+.2f}"
+        print(f"| {row['run']} | {row['n1']}, {row['n2']} | {fmt(row['v0'])} | {fmt(row['W'])} | "
+              f"{fmt(row['aeff'])} | {row['bins']} | {m2:.2f} |")
+    m2_all = sum(q * q for q in all_p) / len(all_p) if all_p else float("nan")
+    # the spread of a mean of n squared unit normals is sqrt(2/n) (ignoring the bins' correlation)
+    print(f"\nall runs: {len(all_p)} bins, mean pull^2 {m2_all:.2f} (1 +- {math.sqrt(2 / max(1, len(all_p))):.2f} "
+          f"if the bin errors are right and the bins independent)")
+    c = [whole.get("collapse_chi2_per_dof"), r1.get("collapse_chi2_per_dof"), r2.get("collapse_chi2_per_dof")]
+    print("collapse chi2/dof: whole {}, half 1 {}, half 2 {}".format(*("n/a" if v is None else f"{v:.2f}" for v in c)))
+    if None not in c:
+        print(f"  excess over 1: whole {c[0] - 1:.2f}, halves {c[1] - 1:.2f} and {c[2] - 1:.2f} "
+              f"(errors too small: halves ~ whole; scaling form fails: halves ~ whole / 2)")
+    for k in ("g_lambda", "k2"):
+        print(f"{k}: whole {whole[k]:.3f} ± {whole[k + '_err']:.3f}; half 1 {r1[k]:.3f} ± {r1[k + '_err']:.3f}; "
+              f"half 2 {r2[k]:.3f} ± {r2[k + '_err']:.3f}")
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(dict(T=T, runs=rows, mean_pull2=m2_all, collapse_chi2=c), indent=1))
+
+
+if __name__ == "__main__":
+    main()
