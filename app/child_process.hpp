@@ -24,11 +24,16 @@ namespace siloflow::app {
 class ChildProcess {
  public:
   ChildProcess(std::vector<std::string> args, std::string log_path, std::string exe = {}) : log_(std::move(log_path)) {
-    if (exe.empty()) {
+    // This binary is executed as /proc/self/exe, which the forked child shares with its parent: the very file
+    // the supervisor runs, even if the path was since rebuilt or replaced (every stage of a study runs the
+    // same code; a relink in progress cannot hand a child a half-written file). argv[0] keeps the path.
+    const bool self = exe.empty();
+    if (self) {
       std::error_code ec;
       exe = std::filesystem::read_symlink("/proc/self/exe", ec).string();
       if (ec) throw std::runtime_error("cannot find this executable (/proc/self/exe): " + ec.message());
     }
+    const std::string image = self ? std::string("/proc/self/exe") : exe;
     args.insert(args.begin(), exe);
     std::vector<char*> argv;  // built before fork: the child of a threaded process only calls what is async-signal-safe
     for (auto& a : args) argv.push_back(a.data());
@@ -45,7 +50,7 @@ class ChildProcess {
       const int fd = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
       if (fd < 0) ::_exit(126);  // no log: do not write over the supervisor's terminal
       ::dup2(fd, 1), ::dup2(fd, 2), ::close(fd);
-      ::execv(argv[0], argv.data());
+      ::execv(image.c_str(), argv.data());
       ::_exit(127);
     }
   }

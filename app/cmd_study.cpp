@@ -187,7 +187,7 @@ Command add_study(CLI::App& app) {
         what = what.substr(what.find(": ") == std::string::npos ? 0 : what.find(": ") + 2);
         std::size_t end = what.find(". ");
         while (end != std::string::npos && end > 0 && what[end - 1] == '.') end = what.find(". ", end + 1);
-        std::printf("%-10s %s\n", n.c_str(), what.substr(0, end == std::string::npos ? end : end + 1).c_str());
+        std::printf("%-13s %s\n", n.c_str(), what.substr(0, end == std::string::npos ? end : end + 1).c_str());
       }
       return 0;
     }
@@ -341,7 +341,8 @@ Command add_study(CLI::App& app) {
       if (col.p->wait(30) < 0) col.p->signal(SIGKILL);
       write_status("interrupted");
       if (stopped) return 130;
-      env.log.error("study: the collector did not start: {} (see {})", last_line(col.log), col.log);
+      env.log.error("study: the collector did not start (exit status {}): {} (see {})", col.p->status(),
+                    last_line(col.log), col.log);
       return 1;
     }
     an.start();

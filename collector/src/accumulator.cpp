@@ -226,9 +226,14 @@ RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
   r03 = rad * rad * rad;
   r0p = dim == 3 ? r03 : rad * rad;
 
-  vzb = BatchMeans(nbins, spec.batches);
-  sumb = BatchMeans(3 * nbins, spec.batches, true);
-  rate = BatchMeans(2, spec.batches);
+  // batches at least min_batch_time long (in snapshots of this run's interval; unknown interval: 1)
+  const std::int64_t first = spec.min_batch_time > 0 && run.snapshot_interval > 0
+                                 ? std::max<std::int64_t>(1, static_cast<std::int64_t>(std::ceil(
+                                                                 spec.min_batch_time / run.snapshot_interval - 1e-9)))
+                                 : 1;
+  vzb = BatchMeans(nbins, spec.batches, false, first);
+  sumb = BatchMeans(3 * nbins, spec.batches, true, first);
+  rate = BatchMeans(2, spec.batches, false, first);
 }
 
 void RunAccumulator::Impl::check_arrays(const proto::SnapshotArrays& a) const {

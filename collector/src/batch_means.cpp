@@ -7,8 +7,10 @@
 
 namespace siloflow::collector {
 
-BatchMeans::BatchMeans(std::size_t series, int K, bool dense) : series_(series), K_(K), dense_(dense) {
+BatchMeans::BatchMeans(std::size_t series, int K, bool dense, std::int64_t first_batch_size)
+    : series_(series), K_(K), dense_(dense), batch_size_(first_batch_size) {
   if (K < 1) throw std::invalid_argument("BatchMeans: K must be >= 1");
+  if (first_batch_size < 1) throw std::invalid_argument("BatchMeans: first_batch_size must be >= 1");
   sums_.assign(2 * static_cast<std::size_t>(K) * series, 0.0);
   if (!dense) counts_.assign(2 * static_cast<std::size_t>(K) * series, 0);
 }

@@ -48,6 +48,44 @@ TEST(BatchMeansStore, MergesPairsWeightedByCountAndDoubles) {
   EXPECT_TRUE(std::isnan(one.sem(0)));  // fewer than 2 batches
 }
 
+// A series correlated over tau_int = (1 + phi)/(1 - phi) = 99 snapshots (AR(1), phi = 0.98), 1,600
+// snapshots long: batches of one snapshot, doubled to 64 by the end, are shorter than the correlation
+// and give errors about sqrt(0.45) of the true one (the variance of a batch mean of an AR(1) series is
+// sigma^2/b [tau_int - 2 phi (1 - phi^b) / (b (1 - phi)^2)]); batches that start 400 snapshots long
+// (BinningSpec::min_batch_time) give it within the estimator's noise. Over 300 replicas.
+TEST(BatchMeansStore, FirstBatchLongerThanTheCorrelationTimeGivesTheTrueError) {
+  constexpr double phi = 0.98;
+  constexpr int n = 1600, replicas = 300;
+  auto ratio = [&](std::int64_t first) {
+    std::mt19937_64 rng(7);
+    std::normal_distribution<double> eps(0.0, 1.0);
+    double mean_sq_sem = 0, m = 0, m2 = 0;
+    for (int k = 0; k < replicas; ++k) {
+      BatchMeans bm(1, 16, false, first);
+      double x = eps(rng) / std::sqrt(1 - phi * phi);  // stationary start
+      for (int t = 0; t < n; ++t) {
+        x = phi * x + eps(rng);
+        bm.add(0, x);
+        bm.end_snapshot();
+      }
+      const auto s = bm.summary(0);
+      mean_sq_sem += s.sem * s.sem / replicas;
+      const double mean = s.sum / static_cast<double>(s.n);
+      m += mean / replicas;
+      m2 += mean * mean / replicas;
+    }
+    const double true_var = (m2 - m * m) * replicas / (replicas - 1);
+    return mean_sq_sem / true_var;
+  };
+  const double short_batches = ratio(1), long_batches = ratio(400);
+  EXPECT_LT(short_batches, 0.6);
+  EXPECT_GT(long_batches, 0.75);
+  EXPECT_LT(long_batches, 1.25);
+  BatchMeans b(1, 16, false, 400);
+  EXPECT_EQ(b.batch_size(), 400);
+  EXPECT_THROW(BatchMeans(1, 16, false, 0), std::invalid_argument);
+}
+
 TEST(TransientDetector, NeedsTwoWindowsAndNonZeroFlow) {
   TransientDetector t(3);
   for (int k = 0; k < 10; ++k) EXPECT_FALSE(t.add(0));  // no flow yet

@@ -679,6 +679,22 @@ TEST(AccumTransient, EndTimeLeavesOutLaterSnapshotsSoTwoWindowsSplitTheRun) {
   EXPECT_THROW(validate(bad), std::invalid_argument);
 }
 
+TEST(AccumBatchMeans, MinBatchTimeSetsTheFirstBatchInSnapshotsOfTheRunsInterval) {
+  BinningSpec sp;
+  sp.transient_time = 0;
+  sp.min_batch_time = 0.35;  // 3.5 intervals of 0.1 s: batches of 4 snapshots
+  RunAccumulator acc(sp, run_info(3, 10, 2, 0.1));
+  Snap s;
+  s.push(0.2 * d, 0, 2 * d, -1.0);
+  for (int k = 1; k <= 21; ++k) acc.add(k, header(0.1 * k, 5, 0), s.arrays());
+  const Fields f = acc.fields();
+  EXPECT_EQ(f.batch_size, 4);
+  EXPECT_EQ(f.batches, 5);  // 20 snapshots in complete batches, the 21st in the open one
+  RunAccumulator unknown(sp, run_info(3, 10, 2, 0.0));  // no interval: batches of one snapshot
+  for (int k = 1; k <= 3; ++k) unknown.add(k, header(0.1 * k, 5, 0), s.arrays());
+  EXPECT_EQ(unknown.fields().batch_size, 1);
+}
+
 TEST(AccumTransient, ExplicitZeroUsesTheSnapshotIntervalOrSkipsTheFirst) {
   BinningSpec sp;
   sp.transient_time = 0;

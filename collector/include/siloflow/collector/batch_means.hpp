@@ -4,7 +4,9 @@
 //
 // Snapshots are correlated in time, so the naive s/sqrt(n) underestimates the
 // error of a mean over snapshots. Batch means: consecutive snapshots form
-// batches of batch_size snapshots (batch_size starts at 1). For every series i
+// batches of batch_size snapshots (batch_size starts at first_batch_size, 1 by
+// default; BinningSpec::min_batch_time sets it so that no batch is shorter than
+// a correlation time known in advance). For every series i
 // (e.g. one bin's v_z) each batch keeps (sum_b,i, n_b,i): the plain sum of the
 // values given to series i in that batch and how many there were (a series may
 // have no value in a snapshot, e.g. an empty bin). A dense store (dense = true)
@@ -38,7 +40,7 @@ namespace siloflow::collector {
 class BatchMeans {
  public:
   BatchMeans() = default;
-  BatchMeans(std::size_t series, int K, bool dense = false);
+  BatchMeans(std::size_t series, int K, bool dense = false, std::int64_t first_batch_size = 1);
 
   // Value x of series i in the current snapshot (at most once per series per snapshot).
   void add(std::size_t i, double x) {

@@ -16,6 +16,8 @@ struct BinningSpec {
   std::string kernel = "box";    // box (the paper's bins) | lucy | gaussian
   double kernel_width_d = 1.0;   // lucy: support radius c; gaussian: sigma (cut at 3 sigma) / d
   int batches = 16;              // batch means keep between this many and twice as many batches
+  double min_batch_time = 0.0;   // [s] shortest batch (simulated time): batches start this long, not one
+                                 // snapshot, so that they outlast the flow's correlation time; 0 = one snapshot
   double transient_time = -1.0;  // [s] after opening left out; < 0 = detected automatically
   double end_time = 0.0;         // [s] after opening: later snapshots are left out; 0 = none (with the
                                  // transient_time, a window of the run: halves of a run test its errors)

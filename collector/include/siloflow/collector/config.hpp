@@ -30,6 +30,7 @@ std::vector<ConfigKey<Spec>> binning_keys(Get get) {
       config_key<Spec>("binning.kernel", "-", "box (the paper's bins), lucy or gaussian (smooth coarse-graining)", [get](Spec& s) -> auto& { return get(s).kernel; }),
       config_key<Spec>("binning.kernel_width_d", "d", "lucy: support radius; gaussian: sigma (cut at 3 sigma)", [get](Spec& s) -> auto& { return get(s).kernel_width_d; }),
       config_key<Spec>("binning.batches", "-", "batch means keep between this many and twice as many batches", [get](Spec& s) -> auto& { return get(s).batches; }),
+      config_key<Spec>("binning.min_batch_time", "s", "shortest batch of the batch-means errors (longer than the flow's correlation time); 0 = one snapshot", [get](Spec& s) -> auto& { return get(s).min_batch_time; }),
       config_key<Spec>("binning.transient_time", "s", "time after opening left out; < 0 = detected from the flow rate", [get](Spec& s) -> auto& { return get(s).transient_time; }),
       config_key<Spec>("binning.end_time", "s", "snapshots later than this after opening are left out; 0 = none", [get](Spec& s) -> auto& { return get(s).end_time; }),
       config_key<Spec>("binning.transient_window", "-", "snapshots per window of the automatic transient detection", [get](Spec& s) -> auto& { return get(s).transient_window; }),
