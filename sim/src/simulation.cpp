@@ -205,7 +205,8 @@ void Simulation::exit_and_reinsert() {
   const double d = spec_.particles.diameter;
   double r_max = 0.0;
   for (double r : p_.radius) r_max = std::max(r_max, r);
-  double top = top_of_packing();
+  if (reinsert_ && insert_z_ < 0) insert_z_ = top_of_packing();
+  const double top = insert_z_;
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   if (!reinsert_) {
     // drained: remove the grains that left (arrays compacted, history kept)
@@ -323,7 +324,7 @@ std::int64_t Simulation::grains_above_aperture() const {
 Simulation::State Simulation::state() const {
   std::ostringstream rng;
   rng << rng_;
-  return State{p_, wall_xi_, list_.state(), rng.str(), time_, step_, counters_, walls_.aperture_open, reinsert_};
+  return State{p_, wall_xi_, list_.state(), rng.str(), time_, step_, counters_, walls_.aperture_open, reinsert_, insert_z_};
 }
 
 void Simulation::restore(State s) {
@@ -339,6 +340,7 @@ void Simulation::restore(State s) {
   counters_ = s.counters;
   walls_.aperture_open = s.aperture_open;
   reinsert_ = s.reinsert;
+  insert_z_ = s.insert_z;
   fresh_.assign(p_.size(), 0);
   any_fresh_ = false;
   refresh_inverses();

@@ -606,6 +606,7 @@ void write_checkpoint_to(hid_t file, const Checkpoint& cp) {
     write_attribute(g.get(), "time", s.time);
     write_attribute(g.get(), "step", s.step);
     write_flag(g.get(), "reinsert", s.reinsert);
+    write_attribute(g.get(), "insert_z", s.insert_z);
     write_text(g.get(), "rng", s.rng);
   }
   {
@@ -682,6 +683,8 @@ Checkpoint read_checkpoint_from(hid_t file) {
     s.time = read_attribute<double>(g.get(), "time");
     s.step = read_attribute<std::int64_t>(g.get(), "step");
     s.reinsert = read_flag(g.get(), "reinsert");
+    // checkpoints from before the fixed insertion height lack it: fixed again at the next re-insertion
+    s.insert_z = H5Aexists(g.get(), "insert_z") > 0 ? read_attribute<double>(g.get(), "insert_z") : -1.0;
     s.rng = read_text(g.get(), "rng");
   }
   {

@@ -12,9 +12,15 @@
 // Flow counting: every crossing of z = 0 downwards adds one (and the grain's
 // mass), upwards subtracts one. A grain below z = -exit_depth has left; with
 // re-insertion on it is put back at rest, without overlap, at a random place
-// 0.5 to 1.5 d above the top of the packing (the highest grain touching a grain
-// or a wall; grains still falling from their own re-insertion do not count), its
-// id kept, its contact history cleared.
+// 0.5 to 1.5 d above the insertion height (higher, by a diameter per 50 tries,
+// where that band is full), its id kept, its contact history cleared. The
+// insertion height is fixed: the top of the packing (the highest grain touching
+// a grain or a wall) when the first grain leaves, i.e. of the packing as it was
+// at the opening, kept in checkpoints. (A height taken afresh at every
+// re-insertion rose without bound once the rain of re-inserted grains was dense
+// enough for its grains to touch one another: at R = 25 d in the 2D lab silo,
+// 45,000 grains/s, the top climbed from 130 d to 390 d in one second and the
+// packing below thinned, raising W by 18 %.)
 #include <cstdint>
 #include <random>
 #include <string>
@@ -55,6 +61,8 @@ class Simulation {
   double time() const { return time_; }
   std::int64_t steps() const { return step_; }
   const FlowCounters& counters() const { return counters_; }
+  // The height re-inserted grains are placed above [m] (< 0 until the first re-insertion).
+  double insertion_height() const { return insert_z_; }
   const NeighborList& neighbor_list() const { return list_; }
   int threads() const { return threads_; }
 
@@ -77,6 +85,7 @@ class Simulation {
     FlowCounters counters;
     bool aperture_open = false;
     bool reinsert = false;
+    double insert_z = -1.0;  // insertion height [m]; < 0 = not fixed yet
   };
   State state() const;
   void restore(State s);
@@ -106,6 +115,7 @@ class Simulation {
   bool quasi2d_;
   bool reinsert_;
   double z_exit_;
+  double insert_z_ = -1.0;  // fixed at the first re-insertion (< 0: not yet)
   FlowCounters counters_;
   std::vector<std::int64_t> cross_count_;  // per thread
   std::vector<double> cross_mass_;
