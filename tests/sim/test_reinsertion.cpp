@@ -1,10 +1,13 @@
 // Re-insertion keeps the silo steady: grains are put back just above the packing,
 // without overlap, and the re-inserted grains do not pile up into a column of
-// rain above it (each new grain must not start above the ones still falling).
+// rain above it (each new grain must not start above the ones still falling),
+// also when the rain is dense.
 #include <gtest/gtest.h>
 #include <spdlog/logger.h>
 
 #include <algorithm>
+#include <cstddef>
+#include <memory>
 #include <vector>
 
 #include "siloflow/sim/driver.hpp"
@@ -46,4 +49,52 @@ TEST(Reinsertion, NewGrainsStartJustAboveThePackingWithoutOverlap) {
   EXPECT_GT(reinserted, 50) << "too little flow to test re-insertion";
   EXPECT_LT(worst_gap, 6.0 * d) << "re-inserted grains pile up above the packing";
   EXPECT_LT(worst_overlap, 0.05) << "a grain was re-inserted onto another one";
+}
+
+// A wide quasi-2D silo discharging fast (R = 12 d of H = 60 d, the whole packing through the
+// aperture every ~0.4 s): re-inserted grains rain densely onto the packing. The insertion height
+// is the packing's top at the opening and stays there, so the packing keeps its height. (When it
+// was taken afresh at each re-insertion as the highest grain touching another, touching grains of
+// the rain itself raised it: here the top climbed ~10 d in 0.5 s, in the 2D lab silo at R = 25 d
+// from 130 d to 390 d in 1 s, and the packing below thinned.)
+TEST(Reinsertion, FastDischargeKeepsTheInsertionHeightAndThePackingHeight) {
+  SimSpec spec = spec_from_preset("quick-2d");
+  spec.particles.count = 2500;
+  spec.particles.polydispersity = 0.0;
+  spec.geometry.silo_radius_d = 60.0;
+  spec.geometry.aperture_radius_d = 12.0;
+  spec.run.settle_time = 0.1;
+  spec.run.discharge_time = 0.5;
+  spec.run.threads = 1;
+  spec.stream.enabled = false;
+  spec.io.progress_seconds = 0;
+  const double d = spec.d();
+  auto log = std::make_shared<spdlog::logger>("t");
+  double top_at_open = -1, insert = -1, z99_end = 0;
+  bool insert_moved = false;
+  std::int64_t k = 0;
+  auto z99 = [](const Simulation& sim) {
+    std::vector<double> z(sim.particles().z.begin(), sim.particles().z.end());
+    std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(0.99 * z.size()), z.end());
+    return z[static_cast<std::size_t>(0.99 * z.size())];
+  };
+  RunHooks hooks;
+  hooks.on_step = [&](const Simulation& sim, const DriverState& ds) {
+    if (ds.phase != Phase::discharge) return;
+    if (top_at_open < 0) {
+      const auto& z = sim.particles().z;
+      top_at_open = *std::max_element(z.begin(), z.end());  // settled: no grain in the air
+    }
+    if (sim.insertion_height() > 0) {
+      if (insert < 0) insert = sim.insertion_height();
+      insert_moved = insert_moved || sim.insertion_height() != insert;
+    }
+    if (++k % 2000 == 0) z99_end = z99(sim);
+  };
+  const RunSummary sum = run(spec, *log, hooks);
+  ASSERT_GT(sum.flow_rate_grains, 4000.0) << "not the fast discharge this test is about";
+  ASSERT_GT(insert, 0.0) << "no grain was re-inserted";
+  EXPECT_FALSE(insert_moved);
+  EXPECT_NEAR(insert, top_at_open, 2.0 * d);
+  EXPECT_LT(z99_end, top_at_open + 5.0 * d) << "the top of the packing rose from " << top_at_open / d << " d";
 }
