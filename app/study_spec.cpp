@@ -136,18 +136,23 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
   } catch (const toml::parse_error& e) {
     fail(fmt::format("{}:{}: {}", origin, e.source().begin.line, e.description()));
   }
+  // [study] first: its sim_set / analyze_set / collect_set arrays are set there, and the
+  // tables below add to them (the document's tables come in name order, [sim] before [study])
+  if (const auto* st = t["study"].as_table()) {
+    for (const auto& [k, v] : *st) {
+      try {
+        collector::apply_key(study_keys(), s, "study." + std::string(k.str()), v);
+      } catch (const std::invalid_argument& e) {
+        fail(fmt::format("{}: {}", origin, e.what()));
+      }
+    }
+  }
   for (const auto& [section, node] : t) {
     const std::string name(section.str());
     const auto* tab = node.as_table();
     if (!tab) fail(fmt::format("{}: {}: expected a [section] ([study], [sim...], [analyze], [binning], [collect])", origin, name));
     if (name == "study") {
-      for (const auto& [k, v] : *tab) {
-        try {
-          collector::apply_key(study_keys(), s, "study." + std::string(k.str()), v);
-        } catch (const std::invalid_argument& e) {
-          fail(fmt::format("{}: {}", origin, e.what()));
-        }
-      }
+      continue;  // above
     } else if (name == "sim") {
       flatten(*tab, "", s.sim_set);
     } else if (name == "analyze" || name == "collect") {

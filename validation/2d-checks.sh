@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # The 2D checks of docs/VALIDATION.md at one radius (R = 10 d): softening (E = 7.2e7
 # ... 7.2e10 Pa), fill height, silo width, polydispersity and time step. Each variant
-# is a one-run `siloflow study` (shared fill, stopped once v_z(0,0) is known to 1% and
-# W to 1%), two at a time; run again, it resumes (finished variants are kept).
+# is a one-run `siloflow study` with paper-2d-lab's estimator settings (shared fill,
+# 0.2 s start-up left out, batches of at least 0.1 s, up to 2 s, stopped once v_z(0,0)
+# and W are known to 1%), two at a time; run again, it resumes (finished variants are
+# kept).
 #
 #   validation/2d-checks.sh [OUT]          # default OUT: validation-runs/2d-checks
 #   validation/2d-checks.sh OUT soft-E8    # only the variants named
 #   /usr/bin/python3 validation/table.py OUT/*/report.json    # the table
 #
-# About 35 minutes on 2 cores (the E = 7.2e10 variant alone: ~30 min on one core).
+# About 3 hours on 2 cores (estimate: the E = 7.2e10 variant alone ~2 h on one core).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 bin=${SILOFLOW:-$here/../build/siloflow}
@@ -36,7 +38,7 @@ write_study() {  # name H N E dt p
 name = "$1"
 sim_preset = "paper-2d"
 radii_d = [10]
-discharge_time = 1.0
+discharge_time = 2.0
 threads_per_sim = 1
 stop_converged = true
 shared_fill = true
@@ -58,6 +60,10 @@ settle_time = 0.6
 
 [sim.stream]
 snapshot_interval = 0.0025
+
+[binning]
+transient_time = 0.2
+min_batch_time = 0.1
 
 [analyze]
 v0_rel_err = 0.01

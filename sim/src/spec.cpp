@@ -60,7 +60,11 @@ template <> std::string read<std::string>(const toml::node& n, const std::string
 
 std::string show_value(double v) { return fmt(v); }
 std::string show_value(bool v) { return v ? "true" : "false"; }
-std::string show_value(const std::string& v) { return "\"" + v + "\""; }
+std::string show_value(const std::string& v) {  // as TOML writes it: quotes, backslashes escaped
+  std::ostringstream o;
+  o << toml::toml_formatter(toml::value<std::string>(v), toml::format_flags::none);
+  return o.str();
+}
 template <class I> requires std::is_integral_v<I> std::string show_value(I v) { return std::to_string(v); }
 
 template <class T> const char* type_name() {

@@ -6,6 +6,7 @@
 #include <signal.h>
 
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "siloflow/collector/recording.hpp"
@@ -227,6 +228,32 @@ TEST(Study, SharedFillWithAnInitFileIsRefusedBeforeAnythingStarts) {
   EXPECT_NE(st.output().find("study.shared_fill = true and [sim.io] init_file are exclusive"), std::string::npos)
       << st.output();
   EXPECT_FALSE(fs::exists(out + "/recording.h5"));
+}
+
+// A study file's sim keys may come from [study] sim_set and from [sim.*] tables at once (both
+// kept), a string value in a table survives, and the resolved study (what a resume reads back
+// from OUT/study.toml) parses to itself.
+TEST(Study, StudyFileKeysFromEverySectionAreKeptAndTheResolvedStudyReadsBack) {
+  Place p("studyfile");
+  {
+    std::ofstream f(p.path("s.toml"));
+    f << "[study]\nname = \"t\"\nsim_preset = \"quick-2d\"\nradii_d = [3]\n"
+         "sim_set = [\"particles.count=300\"]\n\n"
+         "[sim.material]\ndamping = \"liggghts\"\n\n[sim.geometry]\nsilo_radius_d = 12.0\n";
+  }
+  Process first({"study", "--config", p.path("s.toml"), "--out", p.path("o"), "--print-config"}, p.path("first.log"));
+  ASSERT_EQ(first.wait(30), 0) << first.output();
+  const std::string resolved = first.output();
+  for (const char* kv : {"particles.count=300", "geometry.silo_radius_d=12.0", "material.damping=\\\"liggghts\\\""})
+    EXPECT_NE(resolved.find(kv), std::string::npos) << kv << " missing from\n" << resolved;
+  {
+    std::ofstream f(p.path("resolved.toml"));
+    f << resolved;
+  }
+  Process again({"study", "--config", p.path("resolved.toml"), "--out", p.path("o"), "--print-config"},
+                p.path("again.log"));
+  ASSERT_EQ(again.wait(30), 0) << again.output();
+  EXPECT_EQ(again.output(), resolved);
 }
 
 }  // namespace

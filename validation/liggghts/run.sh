@@ -50,6 +50,10 @@ out=${1:-validation-runs/liggghts}
 shift || true
 radii=("$@")
 [ ${#radii[@]} -gt 0 ] || radii=(3 4 5)
+for r in "${radii[@]}"; do  # each R a number of d in (0, 10): the silo radius is 10 d
+  [[ $r =~ ^[0-9]+([.][0-9]+)?$ ]] && awk -v r="$r" 'BEGIN { exit !(r > 0 && r < 10) }' ||
+    { echo "run.sh: R = '$r': give the aperture radii in d, numbers between 0 and 10 (usage: run.sh [OUT] [R ...])" >&2; exit 2; }
+done
 
 command -v "$LIGGGHTS" >/dev/null || { echo "run.sh: '$LIGGGHTS' not found (apt-get install -y liggghts openmpi-bin)" >&2; exit 1; }
 [ -x "$B" ] || { echo "run.sh: $B not found (build siloflow first: bash scripts/setup.sh)" >&2; exit 1; }
@@ -77,12 +81,12 @@ for r in "${radii[@]}"; do
   f=$out/plate-R$R.stl
   [ -s "$f" ] && continue
   rv=$(awk -v r="$R" 'BEGIN { pi = atan2(0, -1); printf "%.10g", r * 1e-3 * sqrt(pi / (24 * sin(pi / 24))) }')
-  $PY "$root/bench/liggghts/gen_plate.py" "$f.tmp" --R "$rv" --nseg 48 >&2
+  nice -n "$NICE" $PY "$root/bench/liggghts/gen_plate.py" "$f.tmp" --R "$rv" --nseg 48 >&2
   mv "$f.tmp" "$f"
 done
 # insertion seeds (LIGGGHTS takes only primes > 10000): one per chunk
 if [ ! -s "$out/seeds.txt" ] || [ "$(wc -l < "$out/seeds.txt")" -lt $((nchunks + 1)) ]; then
-  $PY "$here/seeds.py" $((nchunks + 10)) > "$out/seeds.txt.tmp"
+  nice -n "$NICE" $PY "$here/seeds.py" $((nchunks + 10)) > "$out/seeds.txt.tmp"
   mv "$out/seeds.txt.tmp" "$out/seeds.txt"
 fi
 
@@ -93,6 +97,8 @@ if [ ! -s "$out/packing.restart" ]; then
   lig "$out/fill.log" "$here/in.fill" -var N "$N" -var out "$out/packing.restart.tmp" \
       -var settle_time "$SETTLE_TIME" -var settle_speed "$SETTLE_SPEED" ${FILL_ARGS:-} ||
     { echo "run.sh: the fill failed, see $out/fill.log:" >&2; grep -m3 ERROR "$out/fill.log" >&2 || tail -5 "$out/fill.log" >&2; exit 1; }
+  got=$(sed -n 's/^FILL inserted N=\([0-9]*\).*/\1/p' "$out/fill.log")
+  [ "$got" = "$N" ] || { echo "run.sh: the fill inserted ${got:-no} grains of $N (see $out/fill.log)" >&2; exit 1; }
   mv "$out/packing.restart.tmp" "$out/packing.restart"
   say "$(grep '^FILL' "$out/fill.log" | tr '\n' ' ') ($(( $(date +%s) - t0 )) s)"
 fi

@@ -51,7 +51,11 @@ template <class T> std::string show_value(const T& v) {
     std::string o = "[";
     for (std::size_t i = 0; i < v.size(); ++i) o += (i ? ", " : "") + show_value(v[i]);
     return o + "]";
-  } else if constexpr (std::is_same_v<T, std::string>) return "\"" + v + "\"";
+  } else if constexpr (std::is_same_v<T, std::string>) {  // as TOML writes it: quotes, backslashes escaped
+    std::ostringstream o;
+    o << toml::toml_formatter(toml::value<std::string>(v), toml::format_flags::none);
+    return o.str();
+  }
   else if constexpr (std::is_same_v<T, bool>) return v ? "true" : "false";
   else if constexpr (std::is_floating_point_v<T>) {
     std::ostringstream o;
