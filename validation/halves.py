@@ -2,12 +2,15 @@
 """Are a study's error bars right? Splits every run of a recorded study in two halves
 in time, analyses each half from the recording, and compares them.
 
-    /usr/bin/python3 validation/halves.py STUDY_DIR [--siloflow build/siloflow] [--set KEY=VALUE ...]
+    /usr/bin/python3 validation/halves.py STUDY_DIR [--runs ID ...] [--siloflow build/siloflow] [--set KEY=VALUE ...]
 
 STUDY_DIR holds recording.h5 and report.json (a finished `siloflow study`). The halves
 are split at one time T after opening, the middle of the window every run averaged:
-the first half is the automatic transient to T (binning.end_time = T), the second T to
-the end (binning.transient_time = T). Printed:
+the first half is the study's own start-up (or the automatic one) to T
+(binning.end_time = T), the second T to the end (binning.transient_time = T); --runs
+limits both the runs and the choice of T to those runs (analyze.runs). Give the study's
+own binning keys with --set (e.g. binning.transient_time=0.2, binning.min_batch_time=0.1:
+the first half then starts at 0.2 s). Printed:
 
 - per run, the pulls (half 1 - half 2) / combined error of v_z(0,0), W and a_eff(0,0)/g;
 - per run, the mean squared pull of v_z over the disjoint bins of the collapse region
@@ -72,21 +75,30 @@ def main():
     ap.add_argument("study")
     ap.add_argument("--siloflow", default=str(pathlib.Path(__file__).resolve().parent.parent / "build/siloflow"))
     ap.add_argument("--set", action="append", default=[], help="extra analyzer/binning key for both halves")
+    ap.add_argument("--runs", nargs="+", help="only these run ids (default: every run of the report)")
     ap.add_argument("--json", help="write the figures here as JSON")
     a = ap.parse_args()
     study = pathlib.Path(a.study)
     whole = json.loads((study / "report.json").read_text())
-    starts = [x["discharge_time"] - x["averaged_time"] for x in whole["runs"] if x["discharge_time"] is not None]
-    ends = [x["discharge_time"] for x in whole["runs"] if x["discharge_time"] is not None]
+    chosen = [x for x in whole["runs"] if x["discharge_time"] is not None and (not a.runs or x["run_id"] in a.runs)]
+    if not chosen:
+        sys.exit("halves.py: no run with averaged snapshots" + (f" among {a.runs}" if a.runs else ""))
+    starts = [x["discharge_time"] - x["averaged_time"] for x in chosen]
+    ends = [x["discharge_time"] for x in chosen]
     T = 0.5 * (max(starts) + min(ends))
     dim, d = whole["dim"], whole["d"]
     z_window_d = 1.0 if dim == 3 else 1.5
     print(f"halves of {study}: split at T = {T:.4f} s after opening (runs averaged from "
           f"{min(starts):.3f}-{max(starts):.3f} s to {min(ends):.3f}-{max(ends):.3f} s)")
+    sets = list(a.set)
+    if a.runs:
+        sets.append("analyze.runs=[" + ", ".join(json.dumps(r) for r in a.runs) + "]")
+    # the second half's start replaces any transient_time given for the whole
+    second = [s for s in sets if not s.startswith("binning.transient_time=")] + [f"binning.transient_time={T}"]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
-        r1, f1 = analyse(a.siloflow, study / "recording.h5", tmp / "h1", a.set + [f"binning.end_time={T}"])
-        r2, f2 = analyse(a.siloflow, study / "recording.h5", tmp / "h2", a.set + [f"binning.transient_time={T}"])
+        r1, f1 = analyse(a.siloflow, study / "recording.h5", tmp / "h1", sets + [f"binning.end_time={T}"])
+        r2, f2 = analyse(a.siloflow, study / "recording.h5", tmp / "h2", second)
     rows = []
     print("| run | snapshots (half 1, half 2) | pull v_z(0,0) | pull W | pull a_eff(0,0)/g | bins | mean pull^2 of v_z bins |")
     print("|---|---|---|---|---|---|---|")
@@ -106,14 +118,20 @@ def main():
     # the spread of a mean of n squared unit normals is sqrt(2/n) (ignoring the bins' correlation)
     print(f"\nall runs: {len(all_p)} bins, mean pull^2 {m2_all:.2f} (1 +- {math.sqrt(2 / max(1, len(all_p))):.2f} "
           f"if the bin errors are right and the bins independent)")
+    if a.runs:  # the whole of the same runs
+        with tempfile.TemporaryDirectory() as tmp:
+            whole, _ = analyse(a.siloflow, study / "recording.h5", pathlib.Path(tmp) / "w", sets)
     c = [whole.get("collapse_chi2_per_dof"), r1.get("collapse_chi2_per_dof"), r2.get("collapse_chi2_per_dof")]
     print("collapse chi2/dof: whole {}, half 1 {}, half 2 {}".format(*("n/a" if v is None else f"{v:.2f}" for v in c)))
     if None not in c:
         print(f"  excess over 1: whole {c[0] - 1:.2f}, halves {c[1] - 1:.2f} and {c[2] - 1:.2f} "
               f"(errors too small: halves ~ whole; scaling form fails: halves ~ whole / 2)")
     for k in ("g_lambda", "k2"):
-        print(f"{k}: whole {whole[k]:.3f} ± {whole[k + '_err']:.3f}; half 1 {r1[k]:.3f} ± {r1[k + '_err']:.3f}; "
-              f"half 2 {r2[k]:.3f} ± {r2[k + '_err']:.3f}")
+        v = [r.get(k) for r in (whole, r1, r2)]
+        e = [r.get(k + "_err") for r in (whole, r1, r2)]
+        if None in v or None in e:
+            continue
+        print(f"{k}: whole {v[0]:.3f} ± {e[0]:.3f}; half 1 {v[1]:.3f} ± {e[1]:.3f}; half 2 {v[2]:.3f} ± {e[2]:.3f}")
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(dict(T=T, runs=rows, mean_pull2=m2_all, collapse_chi2=c), indent=1))
 
