@@ -7,7 +7,8 @@ Each row: the study (the report's directory name), the settings that vary betwee
 validation variants (H, grains, E, dt, polydispersity, read from the study file NAME.toml
 that the validation scripts write beside the directory NAME), then
 v_z(0,0), W and a_eff(0,0)/g with their errors. With --ref NAME, also each variant's
-shift from that one in v_z(0,0) and W, in percent and in combined standard errors.
+shift from that one's run at the same R in v_z(0,0) and W, in percent and in combined
+standard errors.
 """
 import argparse
 import json
@@ -58,24 +59,29 @@ def main():
                              time=run["averaged_time"], v0=run["v0"], v0_err=run["v0_err"], W=run["W"],
                              W_err=run["W_err"], aeff=run["a_eff00_over_g"], aeff_err=run["a_eff00_over_g_err"],
                              **s))
-    ref = next((x for x in rows if x["variant"] == a.ref), None) if a.ref else None
+    def ref_of(x):  # the reference variant's run at the same radius
+        return next((y for y in rows if y["variant"] == a.ref and y["R_d"] == x["R_d"]), None) if a.ref else None
+    ref = a.ref and any(y["variant"] == a.ref for y in rows)
     head = "| variant | R/d | H/d | grains | E [Pa] | dt [s] | poly | snapshots (s) | v_z(0,0) [m/s] | W [kg/s] | a_eff(0,0)/g |"
     if ref:
         head += f" v0 vs {a.ref} | W vs {a.ref} |"
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
     for x in rows:
-        line = (f"| {x['variant']} | {x['R_d']:g} | {x.get('H', '')} | {x.get('N', '')} | {x.get('E', '')} | "
-                f"{x.get('dt', '')} | {x.get('p', '')} | {x['snapshots']} ({x['time']:.2f}) | "
+        def cell(k):  # a setting the study file does not give is its preset's
+            return "preset" if x.get(k) is None else f"{x[k]:g}"
+        line = (f"| {x['variant']} | {x['R_d']:g} | {cell('H')} | {cell('N')} | {cell('E')} | "
+                f"{cell('dt')} | {cell('p')} | {x['snapshots']} ({x['time']:.2f}) | "
                 f"{pm(x['v0'], x['v0_err'])} | {pm(x['W'], x['W_err'], '{:.4e}')} | "
                 f"{pm(x['aeff'], x['aeff_err'], '{:.2f}')} |")
         if ref:
+            r = ref_of(x)
             for k in ("v0", "W"):
-                if x is ref or x[k] is None:
+                if r is None or x is r or x[k] is None:
                     line += " - |"
                     continue
-                shift = x[k] / ref[k] - 1
-                sig = (x[k] - ref[k]) / math.hypot(x[k + "_err"], ref[k + "_err"])
+                shift = x[k] / r[k] - 1
+                sig = (x[k] - r[k]) / math.hypot(x[k + "_err"], r[k + "_err"])
                 x[k + "_shift"] = shift
                 line += f" {100 * shift:+.1f}% ({sig:+.1f} σ) |"
         print(line)
