@@ -81,7 +81,8 @@ def main():
                     line += " - |"
                     continue
                 shift = x[k] / r[k] - 1
-                sig = (x[k] - r[k]) / math.hypot(x[k + "_err"], r[k + "_err"])
+                # in the sense of the percent shift (for v_z(0,0) < 0: of |v_z(0,0)|)
+                sig = math.copysign(abs(x[k] - r[k]) / math.hypot(x[k + "_err"], r[k + "_err"]), shift)
                 x[k + "_shift"] = shift
                 line += f" {100 * shift:+.1f}% ({sig:+.1f} σ) |"
         print(line)
