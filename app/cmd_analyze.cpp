@@ -13,7 +13,8 @@ namespace {
 
 struct AnalyzeOptions {
   analyzer::AnalyzerSpec spec;
-  std::string from, config;
+  std::vector<std::string> from;
+  std::string config;
   std::vector<std::string> sets;
   bool no_plots = false;
   bool list_keys = false;
@@ -27,7 +28,9 @@ Command add_analyze(CLI::App& app) {
   app.add_option("--fields", s.fields, "the collector's field publisher")->capture_default_str();
   app.add_option("--requests", s.requests, "the collector's request socket (late join; stop controls)")
       ->capture_default_str();
-  app.add_option("--from", o->from, "analyse this HDF5 recording once instead of listening to a collector");
+  app.add_option("--from", o->from,
+                 "analyse this HDF5 recording once instead of listening to a collector (repeatable: the runs of "
+                 "several recordings, e.g. a radius added by another study, analysed together)");
   app.add_option("--out", s.out, "directory for report.json, fields.json and the plots")->capture_default_str();
   app.add_flag("--no-plots", o->no_plots, "write the report only");
   app.add_flag("--stop-converged", s.stop_converged,
@@ -58,7 +61,7 @@ Command add_analyze(CLI::App& app) {
     spec.code_version = SILOFLOW_VERSION;
     analyzer::validate(spec);
     const auto study = o->from.empty() ? analyzer::run_live(env.zmq, spec, env.log, env.stop)
-                                       : analyzer::run_from_recording(o->from, spec, env.log, env.stop);
+                                       : analyzer::run_from_recordings(o->from, spec, env.log, env.stop);
     if (!o->from.empty()) std::fputs(analyzer::summary_table(study).c_str(), stdout);
     if (!spec.out.empty()) env.log.info("analyzer: report in {}/report.json", spec.out);
     return 0;

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <map>
 #include <stdexcept>
@@ -121,19 +122,35 @@ bool make_plots(const std::string& dir, const AnalyzerSpec& spec, spdlog::logger
   return true;
 }
 
-StudyAnalysis run_from_recording(const std::string& path, const AnalyzerSpec& spec, spdlog::logger& log,
-                                 const std::atomic<bool>& stop) {
+StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const AnalyzerSpec& spec,
+                                  spdlog::logger& log, const std::atomic<bool>& stop) {
   validate(spec);
-  collector::RecordingReader rec(path);
-  const auto ids = rec.run_ids();
+  if (paths.empty()) throw std::invalid_argument("analyze --from: no recording given");
+  // every run of every recording, in the order given; a run id in two recordings is refused
+  std::deque<collector::RecordingReader> recs;  // not moved as it grows
+  std::vector<std::pair<std::size_t, std::string>> all;  // (recording, run id)
+  std::vector<std::string> all_ids;
+  for (const auto& path : paths) {
+    recs.emplace_back(path);
+    for (const auto& id : recs.back().run_ids()) {
+      const auto seen = std::find(all_ids.begin(), all_ids.end(), id);
+      if (seen != all_ids.end())
+        throw std::invalid_argument(fmt::format("analyze --from: run {} is in both {} and {}; give each run once", id,
+                                                paths[all[static_cast<std::size_t>(seen - all_ids.begin())].first],
+                                                path));
+      all.emplace_back(recs.size() - 1, id);
+      all_ids.push_back(id);
+    }
+  }
   for (const auto& want : spec.runs)
-    if (std::find(ids.begin(), ids.end(), want) == ids.end())
-      throw std::invalid_argument(fmt::format("analyze.runs: {} is not in {} (its runs: {})", want, path,
-                                              fmt::join(ids, ", ")));
+    if (std::find(all_ids.begin(), all_ids.end(), want) == all_ids.end())
+      throw std::invalid_argument(fmt::format("analyze.runs: {} is not in {} (its runs: {})", want,
+                                              fmt::join(paths, ", "), fmt::join(all_ids, ", ")));
   std::vector<RunAnalysis> runs;
-  for (const auto& id : ids) {
+  for (const auto& [k, id] : all) {
     if (stop) break;
     if (!spec.runs.empty() && std::find(spec.runs.begin(), spec.runs.end(), id) == spec.runs.end()) continue;
+    auto& rec = recs[k];
     const auto info = rec.run_info(id);
     collector::FieldUpdate u;
     u.run = info;
@@ -163,7 +180,7 @@ StudyAnalysis run_from_recording(const std::string& path, const AnalyzerSpec& sp
     runs.push_back(analyze_run(u, spec.analysis));
   }
   auto s = analyze_study(std::move(runs), spec.analysis);
-  write_outputs(s, spec, path, log);
+  write_outputs(s, spec, fmt::format("{}", fmt::join(paths, ", ")), log);
   if (!spec.out.empty() && spec.plots) make_plots(spec.out, spec, log);
   return s;
 }

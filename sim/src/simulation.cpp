@@ -233,6 +233,17 @@ void Simulation::exit_and_reinsert() {
   std::vector<std::size_t> near;
   for (std::size_t j = 0; j < n; ++j)
     if (p_.z[j] >= top - 2.0 * r_max) near.push_back(j);
+  // the packing's top layer (centres 2-6 d below the insertion height) sets the speed the
+  // grains put back start with: they join it as it sinks (summed in index order: the same
+  // on any thread count, and after a restart)
+  double vz_sum = 0.0;
+  std::size_t in_layer = 0;
+  for (std::size_t j = 0; j < n; ++j)
+    if (p_.z[j] >= top - 6.0 * d && p_.z[j] <= top - 2.0 * d && p_.z[j] >= z_exit_) {
+      vz_sum += p_.vz[j];
+      ++in_layer;
+    }
+  reinsert_vz_ = in_layer > 0 ? std::min(0.0, vz_sum / static_cast<double>(in_layer)) : 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     if (p_.z[i] >= z_exit_) continue;
     ++counters_.left;
@@ -269,7 +280,8 @@ void Simulation::exit_and_reinsert() {
       ++counters_.reinsert_failed;
       continue;  // stays below the exit; tried again next step
     }
-    p_.vx[i] = p_.vy[i] = p_.vz[i] = 0.0;
+    p_.vx[i] = p_.vy[i] = 0.0;
+    p_.vz[i] = reinsert_vz_;
     p_.wx[i] = p_.wy[i] = p_.wz[i] = 0.0;
     for (int s = 0; s < Walls::kSlots; ++s) wall_xi_[Walls::kSlots * i + s] = Vec3{};
     fresh_[i] = 1;

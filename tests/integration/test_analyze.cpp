@@ -132,6 +132,30 @@ TEST(AnalyzePipeline, SyntheticStudyLiveFromReplayAndFromTheRecording) {
   EXPECT_EQ(sub["runs"][0]["run_id"], "synthetic-R8");
   EXPECT_EQ(sub["runs"][1]["run_id"], "synthetic-R22");
   EXPECT_EQ(sub["runs"][1]["v0"], again["runs"][2]["v0"]);
+  // the same three runs recorded in two files (a radius added later by another study),
+  // analysed together: the same report as from the one recording; a run in both is refused
+  {
+    collector::Recorder a(p.path("first.h5")), b(p.path("added.h5"));
+    for (std::size_t i = 0; i < radii.size(); ++i) st.stream(radii[i] * st.d, 17 + i, i < 2 ? a : b);
+    a.close();
+    b.close();
+  }
+  Process one({"analyze", "--from", p.path("synthetic.h5"), "--out", p.path("one"), "--set", "analyze.plots=false"},
+              p.path("one.log"));
+  Process both({"analyze", "--from", p.path("first.h5"), "--from", p.path("added.h5"), "--out", p.path("both"), "--set",
+                "analyze.plots=false"},
+               p.path("both.log"));
+  ASSERT_EQ(one.wait(120), 0) << one.output();
+  ASSERT_EQ(both.wait(120), 0) << both.output();
+  const json whole = read_json(p.path("one/report.json")), joined = read_json(p.path("both/report.json"));
+  ASSERT_EQ(joined["runs"].size(), 3u);
+  expect_same(whole, joined, "");
+  EXPECT_NE(joined["source"].get<std::string>().find("added.h5"), std::string::npos) << joined["source"];
+  Process twice({"analyze", "--from", p.path("first.h5"), "--from", p.path("synthetic.h5"), "--out", p.path("twice")},
+                p.path("twice.log"));
+  EXPECT_EQ(twice.wait(60), 1);
+  EXPECT_NE(twice.output().find("run synthetic-R8 is in both"), std::string::npos) << twice.output();
+
   Process wrong({"analyze", "--from", p.path("live.h5"), "--out", p.path("wrong"), "--set",
                  "analyze.runs=[\"synthetic-R9\"]"},
                 p.path("wrong.log"));

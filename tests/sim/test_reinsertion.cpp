@@ -6,7 +6,9 @@
 #include <spdlog/logger.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -14,6 +16,22 @@
 #include "siloflow/sim/spec.hpp"
 
 using namespace siloflow::sim;
+
+// A monodisperse quasi-2D silo (walls at +-H, slot half-width R, in d) settled briefly and
+// discharged for `discharge` s on one thread, not streamed.
+SimSpec fast_2d_silo(std::int64_t grains, double H_d, double R_d, double discharge) {
+  SimSpec spec = spec_from_preset("quick-2d");
+  spec.particles.count = grains;
+  spec.particles.polydispersity = 0.0;
+  spec.geometry.silo_radius_d = H_d;
+  spec.geometry.aperture_radius_d = R_d;
+  spec.run.settle_time = 0.1;
+  spec.run.discharge_time = discharge;
+  spec.run.threads = 1;
+  spec.stream.enabled = false;
+  spec.io.progress_seconds = 0;
+  return spec;
+}
 
 TEST(Reinsertion, NewGrainsStartJustAboveThePackingWithoutOverlap) {
   SimSpec s = spec_from_preset("quick-2d");
@@ -58,16 +76,7 @@ TEST(Reinsertion, NewGrainsStartJustAboveThePackingWithoutOverlap) {
 // the rain itself raised it: here the top climbed ~10 d in 0.5 s, in the 2D lab silo at R = 25 d
 // from 130 d to 390 d in 1 s, and the packing below thinned.)
 TEST(Reinsertion, FastDischargeKeepsTheInsertionHeightAndThePackingHeight) {
-  SimSpec spec = spec_from_preset("quick-2d");
-  spec.particles.count = 2500;
-  spec.particles.polydispersity = 0.0;
-  spec.geometry.silo_radius_d = 60.0;
-  spec.geometry.aperture_radius_d = 12.0;
-  spec.run.settle_time = 0.1;
-  spec.run.discharge_time = 0.5;
-  spec.run.threads = 1;
-  spec.stream.enabled = false;
-  spec.io.progress_seconds = 0;
+  const SimSpec spec = fast_2d_silo(2500, 60.0, 12.0, 0.5);
   const double d = spec.d();
   auto log = std::make_shared<spdlog::logger>("t");
   double top_at_open = -1, insert = -1, z99_end = 0;
@@ -97,4 +106,46 @@ TEST(Reinsertion, FastDischargeKeepsTheInsertionHeightAndThePackingHeight) {
   EXPECT_FALSE(insert_moved);
   EXPECT_NEAR(insert, top_at_open, 2.0 * d);
   EXPECT_LT(z99_end, top_at_open + 5.0 * d) << "the top of the packing rose from " << top_at_open / d << " d";
+}
+
+// A narrow quasi-2D silo with a wide slot (R = 10 d of H = 25 d): the packing's top sinks at
+// ~0.2 m/s, as the top of the paper-2d-lab silo at R = 25 d does. A grain put back at rest
+// 0.5-1.5 d above the packing needs ~14 ms to fall its first diameter, while ~170 more arrive;
+// the band filled, grains waited below the silo for a place and the search for one slowed the
+// sim 20-fold. Put back moving with the packing's top layer, each grain clears the band as the
+// grains below it sink, and every grain is placed when it leaves.
+TEST(Reinsertion, GrainsArePlacedAsFastAsTheyLeaveAndJoinThePackingAtItsSpeed) {
+  const SimSpec spec = fast_2d_silo(2000, 25.0, 10.0, 0.4);
+  const double d = spec.d();
+  const double z_exit = -spec.run.exit_depth_d * d;
+  auto log = std::make_shared<spdlog::logger>("t");
+  std::size_t most_waiting = 0;
+  double top_speed_sum = 0.0, new_speed_sum = 0.0;
+  std::int64_t samples = 0, k = 0;
+  RunHooks hooks;
+  hooks.on_step = [&](const Simulation& sim, const DriverState& ds) {
+    if (ds.phase != Phase::discharge) return;
+    const auto& p = sim.particles();
+    std::size_t waiting = 0;
+    for (double z : p.z) waiting += z < z_exit;
+    most_waiting = std::max(most_waiting, waiting);
+    const double top = sim.insertion_height();
+    if (top <= 0 || ++k % 500 != 0 || sim.time() - ds.open_time < 0.15) return;
+    // the packing's top layer, 3-8 d below the insertion height
+    double vt = 0;
+    int nt = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (p.z[i] > top - 8 * d && p.z[i] < top - 3 * d) { vt += p.vz[i]; ++nt; }
+    if (nt == 0) return;
+    top_speed_sum += vt / nt;
+    new_speed_sum += sim.reinsertion_velocity();
+    ++samples;
+  };
+  const RunSummary sum = run(spec, *log, hooks);
+  ASSERT_GT(sum.flow_rate_grains, 8000.0) << "not the fast discharge this test is about";
+  ASSERT_GT(samples, 10);
+  const double top_speed = top_speed_sum / samples, new_speed = new_speed_sum / samples;
+  ASSERT_LT(top_speed, -0.1) << "the packing's top barely sinks: not the case this test is about";
+  EXPECT_NEAR(new_speed, top_speed, 0.25 * std::fabs(top_speed)) << "grains put back at another speed than the packing's top";
+  EXPECT_LE(most_waiting, 3u) << "grains waited below the silo for a place";
 }

@@ -11,9 +11,16 @@
 // y-force and the x, z torques are discarded.
 // Flow counting: every crossing of z = 0 downwards adds one (and the grain's
 // mass), upwards subtracts one. A grain below z = -exit_depth has left; with
-// re-insertion on it is put back at rest, without overlap, at a random place
-// 0.5 to 1.5 d above the insertion height (higher, by a diameter per 50 tries,
-// where that band is full), its id kept, its contact history cleared. The
+// re-insertion on it is put back, without overlap, at a random place 0.5 to
+// 1.5 d above the insertion height (higher, by a diameter per 50 tries, where
+// that band is full), its id kept, its contact history cleared, without spin,
+// moving down with the packing's top layer: v = (0, 0, mean v_z of the grains
+// 2-6 d below the insertion height), zero while the top is still at rest. (Put
+// back at rest, a grain needs ~14 ms to fall its first diameter: where the top
+// sinks fast, at R = 25 d in the 2D lab silo 0.2 m/s, 45,000 grains/s, the band
+// filled, ~330 grains waited below the silo and the sim slowed 20-fold. Started
+// with the layer's speed, the rain is as dense as the packing it lands on
+// allows, and it lands at the packing's own speed.) The
 // insertion height is fixed: the top of the packing (the highest grain touching
 // a grain or a wall) when the first grain leaves, i.e. of the packing as it was
 // at the opening, kept in checkpoints. (A height taken afresh at every
@@ -63,6 +70,8 @@ class Simulation {
   const FlowCounters& counters() const { return counters_; }
   // The height re-inserted grains are placed above [m] (< 0 until the first re-insertion).
   double insertion_height() const { return insert_z_; }
+  // The vertical velocity the grains put back at the last re-insertion started with [m/s].
+  double reinsertion_velocity() const { return reinsert_vz_; }
   const NeighborList& neighbor_list() const { return list_; }
   int threads() const { return threads_; }
 
@@ -116,6 +125,7 @@ class Simulation {
   bool reinsert_;
   double z_exit_;
   double insert_z_ = -1.0;  // fixed at the first re-insertion (< 0: not yet)
+  double reinsert_vz_ = 0.0;  // last re-insertion's start velocity (recomputed at each)
   FlowCounters counters_;
   std::vector<std::int64_t> cross_count_;  // per thread
   std::vector<double> cross_mass_;
