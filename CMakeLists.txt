@@ -40,6 +40,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 pkg_check_modules(ZMQ REQUIRED IMPORTED_TARGET libzmq)
 
+add_subdirectory(common)
 add_subdirectory(proto)
 add_subdirectory(sim)
 add_subdirectory(collector)

@@ -36,6 +36,7 @@
 #include "study_spec.hpp"
 #include "text_file.hpp"
 #include "siloflow/analyzer/report.hpp"
+#include "siloflow/common/atomic_file.hpp"
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
@@ -235,7 +236,7 @@ Command add_study(CLI::App& app) {
     }
     fs::create_directories(out / "logs");
     fs::create_directories(out / "checkpoints");
-    if (!resuming) analyzer::write_atomic(out / "study.toml", to_toml(spec));
+    if (!resuming) common::write_text_atomically(out / "study.toml", to_toml(spec));
 
     const unsigned cores = usable_cores();
     const int per_sim = spec.threads_per_sim > 0 ? spec.threads_per_sim : static_cast<int>(cores);
@@ -271,7 +272,7 @@ Command add_study(CLI::App& app) {
       const std::string log = (out / "logs/fill.log").string();
       env.log.info("study {}: filling and settling the shared packing ({} threads; progress in {})", spec.name, cores,
                    log);
-      analyzer::write_atomic(out / "status.json",
+      common::write_text_atomically(out / "status.json",
                              json{{"study", spec.name}, {"state", "filling"}, {"out", out.string()}}.dump(1));
       ChildProcess fill(fill_arguments(spec, part.string(), static_cast<int>(cores)), log);
       bool asked = false;
@@ -322,7 +323,7 @@ Command add_study(CLI::App& app) {
                       {"log", (out / "logs" / (r.run.id + ".log")).string()}});
       j["runs"] = rs;
       try {
-        analyzer::write_atomic(out / "status.json", j.dump(1));
+        common::write_text_atomically(out / "status.json", j.dump(1));
       } catch (const std::exception& e) {  // only the views need it: say so once and go on
         if (!status_warned) env.log.warn("study: {} (the study goes on; only the live views miss it)", e.what());
         status_warned = true;

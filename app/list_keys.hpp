@@ -4,12 +4,12 @@
 #include <cstdio>
 #include <vector>
 
-#include "siloflow/collector/key_table.hpp"
+#include "siloflow/common/key_table.hpp"
 
 namespace siloflow::app {
 
 template <class Spec>
-void print_keys(const std::vector<collector::ConfigKey<Spec>>& keys, const Spec& defaults) {
+void print_keys(const std::vector<common::ConfigKey<Spec>>& keys, const Spec& defaults) {
   for (const auto& k : keys)
     std::printf("%-28s %-8s %-5s default %-24s %s\n", k.name.c_str(), k.type.c_str(), ("[" + k.unit + "]").c_str(),
                 k.show(defaults).c_str(), k.doc.c_str());

@@ -14,7 +14,7 @@
 #include "siloflow/analyzer/service.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
-#include "siloflow/collector/key_table.hpp"
+#include "siloflow/common/key_table.hpp"
 #include "siloflow/sim/spec.hpp"
 #include "siloflow_study_presets.hpp"  // generated from studies/*.toml: kPresets {name, text}
 #include "text_file.hpp"
@@ -24,10 +24,10 @@ namespace {
 
 [[noreturn]] void fail(const std::string& m) { throw std::invalid_argument(m); }
 
-using collector::config_key;
+using common::config_key;
 using S = StudySpec;
-const std::vector<collector::ConfigKey<S>>& study_keys() {
-  static const std::vector<collector::ConfigKey<S>> k{
+const std::vector<common::ConfigKey<S>>& study_keys() {
+  static const std::vector<common::ConfigKey<S>> k{
       config_key<S>("study.name", "-", "run ids are NAME-R<R/d>", [](S& s) -> auto& { return s.name; }),
       config_key<S>("study.sim_preset", "-", "sim preset every run starts from (siloflow sim --list-presets)", [](S& s) -> auto& { return s.sim_preset; }),
       config_key<S>("study.sim_config", "-", "sim TOML file to start from instead of the preset", [](S& s) -> auto& { return s.sim_config; }),
@@ -141,7 +141,7 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
   if (const auto* st = t["study"].as_table()) {
     for (const auto& [k, v] : *st) {
       try {
-        collector::apply_key(study_keys(), s, "study." + std::string(k.str()), v);
+        common::apply_key(study_keys(), s, "study." + std::string(k.str()), v, "siloflow study --list-keys");
       } catch (const std::invalid_argument& e) {
         fail(fmt::format("{}: {}", origin, e.what()));
       }
@@ -168,7 +168,7 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
   }
 }
 
-void apply_study_override(StudySpec& s, std::string_view a) { collector::apply_override(study_keys(), s, a); }
+void apply_study_override(StudySpec& s, std::string_view a) { common::apply_override(study_keys(), s, a, "siloflow study --list-keys"); }
 
 void validate(const StudySpec& s) {
   if (s.name.empty() || s.name.find_first_of(" /\\\"'") != std::string::npos)

@@ -22,7 +22,7 @@ add_library(siloflow_sim
   ${SILOFLOW_PRESETS_HPP})
 target_include_directories(siloflow_sim PUBLIC include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(siloflow_sim
-  PUBLIC OpenMP::OpenMP_CXX spdlog::spdlog siloflow_proto
+  PUBLIC siloflow_common OpenMP::OpenMP_CXX spdlog::spdlog siloflow_proto
   PRIVATE tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(siloflow_sim PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(siloflow_sim PRIVATE SILOFLOW_VERSION="${PROJECT_VERSION}")

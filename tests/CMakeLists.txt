@@ -2,7 +2,8 @@ include(GoogleTest)
 # Unit and integration tests (CI): tests/sim/*.cpp ...
 file(GLOB SILOFLOW_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/proto/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/collector/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/integration/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/analyzer/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/integration/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/analyzer/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
 add_executable(siloflow_tests ${SILOFLOW_TEST_SOURCES})
 # ... and long physics validations (label `long`, not run by CI): tests/long/*.cpp
 file(GLOB SILOFLOW_LONG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/long/*.cpp)

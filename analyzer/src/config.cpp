@@ -4,7 +4,7 @@
 
 namespace siloflow::analyzer {
 
-using collector::config_key;
+using common::config_key;
 using S = AnalyzerSpec;
 
 const std::vector<AnalyzerKey>& analyzer_keys() {
@@ -48,11 +48,11 @@ const std::vector<AnalyzerKey>& analyzer_keys() {
 }
 
 void apply_toml(AnalyzerSpec& spec, std::string_view text, std::string_view origin) {
-  collector::apply_toml(analyzer_keys(), spec, text, origin);
+  common::apply_toml(analyzer_keys(), spec, text, origin, "siloflow analyze --list-keys");
 }
 
 void apply_override(AnalyzerSpec& spec, std::string_view assignment) {
-  collector::apply_override(analyzer_keys(), spec, assignment);
+  common::apply_override(analyzer_keys(), spec, assignment, "siloflow analyze --list-keys");
 }
 
 }  // namespace siloflow::analyzer

@@ -12,6 +12,8 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "siloflow/common/atomic_file.hpp"
+
 namespace siloflow::analyzer {
 namespace {
 
@@ -44,20 +46,6 @@ std::string now_utc() {
 
 
 }  // namespace
-
-void write_atomic(const std::filesystem::path& path, const std::string& text) {
-  const auto tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    if (!out) throw std::runtime_error(fmt::format("{}: cannot write ({})", tmp, std::strerror(errno)));
-    out << text;
-    out.flush();
-    if (!out) throw std::runtime_error(fmt::format("{}: write failed (disk full?)", tmp));
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw std::runtime_error(fmt::format("{}: cannot replace ({})", path.string(), ec.message()));
-}
 
 json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportMeta& meta) {
   json j;
@@ -192,8 +180,8 @@ void write_report(const std::string& dir, const StudyAnalysis& s, const Analysis
   std::filesystem::create_directories(dir, ec);
   if (ec) throw std::runtime_error(fmt::format("{}: cannot create the output directory ({})", dir, ec.message()));
   const std::filesystem::path d(dir);
-  write_atomic(d / "report.json", report_json(s, spec, meta).dump(2) + "\n");
-  write_atomic(d / "fields.json", fields_json(s).dump() + "\n");
+  common::write_text_atomically(d / "report.json", report_json(s, spec, meta).dump(2) + "\n");
+  common::write_text_atomically(d / "fields.json", fields_json(s).dump() + "\n");
 }
 
 }  // namespace siloflow::analyzer

@@ -58,10 +58,12 @@
 #include <limits>
 #include <stdexcept>
 #include <string_view>
+#include <system_error>
 #include <utility>
 
 #include "fields_table.hpp"
-#include "hdf5_util.hpp"
+#include "siloflow/common/atomic_file.hpp"
+#include "siloflow/common/hdf5.hpp"
 #include "siloflow/collector/recording.hpp"
 
 namespace siloflow::collector {
@@ -73,9 +75,9 @@ constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::ma
 static_assert(std::endian::native == std::endian::little, "the recorder writes raw little-endian chunks");
 
 // ---------------------------------------------------------------------------
-// HDF5 helpers: the shared ones are in hdf5_util.hpp (failures throw Hdf5Error).
+// HDF5 helpers: the shared ones are in siloflow/common/hdf5.hpp (failures throw Hdf5Error).
 
-using namespace hdf5_util;
+using namespace common::hdf5;
 
 // Objects cannot be created now, and nothing was changed (not a failure of the recording).
 class Busy : public std::runtime_error {
@@ -694,26 +696,24 @@ struct Recorder::Impl {
   // The new file is built under a temporary name and renamed over the empty
   // file at `path`, so a kill while creating leaves no half-made recording.
   void create() {
-    const std::string tmp = path + ".creating";
     try {
-      const Hid fapl = writer_fapl(false);
-      const Hid fcpl = paged_fcpl();
-      Hid f = own(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose, "cannot create the file");
-      write_attribute<std::int64_t>(f.get(), "siloflow_recording_version", kRecordingVersion);
-      write_text_attribute(f.get(), "description",
-                           "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
-      {
-        // room for 80 runs: a header of about 3.9 kB, within a 4 kB page (128: 6 kB, two pages)
-        const Hid gcpl = group_cpl(128, true, 80);
-        const Hid runs_group =
-            own(H5Gcreate2(f.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create /runs");
-      }
-      check(f.close(), "cannot create the file");
-      if (::rename(tmp.c_str(), path.c_str()) != 0)
-        throw Hdf5Error("cannot create the file", Cause{errno, std::strerror(errno)});
-    } catch (...) {
-      ::unlink(tmp.c_str());
-      throw;
+      common::replace_atomically(path, [&](const std::string& tmp) {
+        const Hid fapl = writer_fapl(false);
+        const Hid fcpl = paged_fcpl();
+        Hid f = own(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose, "cannot create the file");
+        write_attribute<std::int64_t>(f.get(), "siloflow_recording_version", kRecordingVersion);
+        write_text_attribute(f.get(), "description",
+                             "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
+        {
+          // room for 80 runs: a header of about 3.9 kB, within a 4 kB page (128: 6 kB, two pages)
+          const Hid gcpl = group_cpl(128, true, 80);
+          const Hid runs_group =
+              own(H5Gcreate2(f.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create /runs");
+        }
+        check(f.close(), "cannot create the file");
+      }, ".creating");
+    } catch (const std::system_error& e) {  // the flush or the rename
+      throw Hdf5Error("cannot create the file", Cause{e.code().value(), std::strerror(e.code().value())});
     }
     // the lock moves to the new file
     const int locked = ::open(path.c_str(), O_RDWR | O_CLOEXEC);

@@ -22,7 +22,7 @@
 #include <utility>
 
 #include "fields_table.hpp"
-#include "hdf5_util.hpp"
+#include "siloflow/common/hdf5.hpp"
 #include "siloflow/collector/recording.hpp"
 
 namespace siloflow::collector {
@@ -32,11 +32,11 @@ namespace {
 constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::max();
 
 // ---------------------------------------------------------------------------
-// HDF5 helpers: the shared ones are in hdf5_util.hpp. They throw
+// HDF5 helpers: the shared ones are in siloflow/common/hdf5.hpp. They throw
 // std::runtime_error (Hdf5Error among them) with messages that do not name the
 // file; the public functions prefix it.
 
-using namespace hdf5_util;
+using namespace common::hdf5;
 
 std::string path_of(hid_t loc, const std::string& name) {
   const std::string base = name_of(loc);

@@ -8,6 +8,7 @@
 #include <toml++/toml.h>
 #include <type_traits>
 
+#include "siloflow/common/key_table.hpp"
 #include "siloflow/sim/contact/damping.hpp"
 #include "siloflow_presets.hpp"  // generated: kPresets {name, text}
 
@@ -34,74 +35,21 @@ std::string kind_name(GeometryKind k) {
   return "?";
 }
 
-// Type-checked readers; `key` names the key in the error.
-double as_float(const toml::node& n, const std::string& key) {
-  if (auto v = n.as_floating_point()) return v->get();
-  if (auto v = n.as_integer()) return static_cast<double>(v->get());
-  fail(key + ": expected a number");
-}
-std::int64_t as_int(const toml::node& n, const std::string& key) {
-  if (auto v = n.as_integer()) return v->get();
-  fail(key + ": expected an integer");
-}
-bool as_bool(const toml::node& n, const std::string& key) {
-  if (auto v = n.as_boolean()) return v->get();
-  fail(key + ": expected true or false");
-}
-std::string as_string(const toml::node& n, const std::string& key) {
-  if (auto v = n.as_string()) return v->get();
-  fail(key + ": expected a string");
-}
-
-template <class T> T read(const toml::node& n, const std::string& key);
-template <> double read<double>(const toml::node& n, const std::string& key) { return as_float(n, key); }
-template <> bool read<bool>(const toml::node& n, const std::string& key) { return as_bool(n, key); }
-template <> std::string read<std::string>(const toml::node& n, const std::string& key) { return as_string(n, key); }
-
-std::string show_value(double v) { return fmt(v); }
-std::string show_value(bool v) { return v ? "true" : "false"; }
-std::string show_value(const std::string& v) {  // as TOML writes it: quotes, backslashes escaped
-  std::ostringstream o;
-  o << toml::toml_formatter(toml::value<std::string>(v), toml::format_flags::none);
-  return o.str();
-}
-template <class I> requires std::is_integral_v<I> std::string show_value(I v) { return std::to_string(v); }
-
-template <class T> const char* type_name() {
-  if constexpr (std::is_same_v<T, double>) return "float";
-  else if constexpr (std::is_same_v<T, bool>) return "bool";
-  else if constexpr (std::is_same_v<T, std::string>) return "string";
-  else return "integer";
-}
-
-// One row of the key table: `get` returns a reference to the field.
-struct KeyRow {
-  ConfigKey info;
-  std::function<void(SimSpec&, const toml::node&)> set;
-};
+using common::config_key;
+using SimKey = common::ConfigKey<SimSpec>;
+constexpr std::string_view kLister = "siloflow sim --list-keys";
 
 template <class Get>
-KeyRow key(const char* name, const char* unit, const char* doc, Get get) {
-  using T = std::remove_cvref_t<decltype(get(std::declval<SimSpec&>()))>;
-  KeyRow k;
-  k.info.name = name;
-  k.info.unit = unit;
-  k.info.doc = doc;
-  k.info.type = type_name<T>();
-  k.set = [get, name = std::string(name)](SimSpec& s, const toml::node& n) {
-    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) get(s) = static_cast<T>(as_int(n, name));
-    else get(s) = read<T>(n, name);
-  };
-  k.info.show = [get](const SimSpec& s) { return show_value(get(const_cast<SimSpec&>(s))); };
-  return k;
+SimKey key(const char* name, const char* unit, const char* doc, Get get) {
+  return config_key<SimSpec>(name, unit, doc, get);
 }
 
-const std::vector<KeyRow>& key_rows() {
-  static const std::vector<KeyRow> keys{
-      KeyRow{{"geometry.kind", "-", "silo (flat bottom with aperture, walls), floor (plane z = 0), none (free space)",
-                "string", [](const SimSpec& s) { return "\"" + kind_name(s.geometry.kind) + "\""; }},
-                [](SimSpec& s, const toml::node& n) {
-                  const auto v = as_string(n, "geometry.kind");
+const std::vector<SimKey>& key_rows() {
+  static const std::vector<SimKey> keys{
+      SimKey{"geometry.kind", "string", "-", "silo (flat bottom with aperture, walls), floor (plane z = 0), none (free space)",
+                [](const SimSpec& s) { return "\"" + kind_name(s.geometry.kind) + "\""; },
+                [](SimSpec& s, const toml::node& n, const std::string& k) {
+                  const auto v = common::key_detail::as_string(n, k);
                   if (v == "silo") s.geometry.kind = GeometryKind::silo;
                   else if (v == "floor") s.geometry.kind = GeometryKind::floor;
                   else if (v == "none") s.geometry.kind = GeometryKind::none;
@@ -160,47 +108,16 @@ const std::vector<KeyRow>& key_rows() {
   return keys;
 }
 
-const KeyRow& find_key(const std::string& name) {
-  for (const auto& k : key_rows())
-    if (k.info.name == name) return k;
-  fail(name + ": unknown key (`siloflow sim --list-keys` lists them)");
-}
-
-void apply_table(SimSpec& spec, const toml::table& t, const std::string& prefix) {
-  for (const auto& [k, node] : t) {
-    const std::string name = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
-    if (const auto* sub = node.as_table()) {
-      apply_table(spec, *sub, name);
-      continue;
-    }
-    find_key(name).set(spec, node);
-  }
-}
-
 }  // namespace
 
-const std::vector<ConfigKey>& config_keys() {
-  static const std::vector<ConfigKey> keys = [] {
-    std::vector<ConfigKey> v;
-    for (const auto& r : key_rows()) v.push_back(r.info);
-    return v;
-  }();
-  return keys;
-}
+const std::vector<common::ConfigKey<SimSpec>>& config_keys() { return key_rows(); }
 
 void apply_toml(SimSpec& spec, std::string_view text, std::string_view origin) {
-  toml::table t;
-  try {
-    t = toml::parse(text, origin);
-  } catch (const toml::parse_error& e) {
-    std::ostringstream o;
-    o << origin << ":" << e.source().begin.line << ": " << e.description();
-    fail(o.str());
-  }
+  const toml::table t = common::parse_toml(text, origin);
   // material values given without wall values carry over to the walls
   const auto* mat = t["material"].as_table();
   const auto* wall = t["wall"].as_table();
-  apply_table(spec, t, "");
+  common::apply_table(key_rows(), spec, t, origin, kLister);
   if (mat && !(wall && wall->contains("youngs_modulus")) && mat->contains("youngs_modulus"))
     spec.material.wall.youngs_modulus = spec.material.particle.youngs_modulus;
   if (mat && !(wall && wall->contains("poisson")) && mat->contains("poisson"))
@@ -212,22 +129,8 @@ void apply_toml(SimSpec& spec, std::string_view text, std::string_view origin) {
 }
 
 void apply_override(SimSpec& spec, std::string_view assignment) {
-  const auto eq = assignment.find('=');
-  if (eq == std::string_view::npos || eq == 0)
-    fail("--set " + std::string(assignment) + ": expected key=value");
-  std::string key(assignment.substr(0, eq));
-  std::string value(assignment.substr(eq + 1));
-  while (!key.empty() && key.back() == ' ') key.pop_back();
-  const KeyRow& k = find_key(key);
-  toml::table t;
-  try {
-    t = toml::parse("v = " + value);
-  } catch (const toml::parse_error&) {
-    if (k.info.type != "string") fail(key + " = " + value + ": expected a " + k.info.type);
-    t = toml::table{{"v", value}};
-  }
-  if (k.info.type == "string" && !t["v"].is_string()) t = toml::table{{"v", value}};
-  k.set(spec, *t.get("v"));
+  common::apply_override(key_rows(), spec, assignment, kLister);
+  const std::string key(assignment.substr(0, assignment.find_first_of("= ")));
   // overriding a grain property does not silently leave the walls behind
   if (key == "material.youngs_modulus") spec.material.wall.youngs_modulus = spec.material.particle.youngs_modulus;
   if (key == "material.poisson") spec.material.wall.poisson = spec.material.particle.poisson;
@@ -341,18 +244,6 @@ double safe_time_step(const SimSpec& s) { return 0.2 * rayleigh_time(s); }
 
 double time_step(const SimSpec& s) { return s.run.dt > 0.0 ? s.run.dt : safe_time_step(s); }
 
-std::string to_toml(const SimSpec& s) {
-  std::string out, section;
-  for (const auto& k : config_keys()) {
-    const auto dot = k.name.find('.');
-    const std::string sec = k.name.substr(0, dot);
-    if (sec != section) {
-      out += (out.empty() ? "[" : "\n[") + sec + "]\n";
-      section = sec;
-    }
-    out += k.name.substr(dot + 1) + " = " + k.show(s) + "\n";
-  }
-  return out;
-}
+std::string to_toml(const SimSpec& s) { return common::to_toml(key_rows(), s); }
 
 }  // namespace siloflow::sim

@@ -23,6 +23,8 @@
 #include <utility>
 #include <vector>
 
+#include "siloflow/common/atomic_file.hpp"
+#include "siloflow/common/hdf5.hpp"
 #include "siloflow/sim/walls.hpp"
 
 namespace siloflow::sim::io {
@@ -44,34 +46,7 @@ Format format_of(const std::string& path) {
   throw std::runtime_error(path + ": unknown state file type \"" + ext + "\" (expected .csv, .h5 or .hdf5)");
 }
 
-// Flushes a written file to the disk, so that the rename below cannot leave an
-// empty file behind after a crash of the machine.
-void sync_to_disk(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY);
-  if (fd < 0) throw std::runtime_error(path + ": cannot reopen to flush it: " + std::strerror(errno));
-  const int status = ::fsync(fd);
-  const int saved = errno;
-  ::close(fd);
-  if (status != 0) throw std::runtime_error(path + ": cannot flush to disk: " + std::strerror(saved));
-}
-
-// Writes `path` atomically: write(PATH.tmp), flush, rename over PATH. PATH is
-// always either the previous complete file or the new one.
-template <class Write>
-void replace_atomically(const std::string& path, Write&& write) {
-  const std::string tmp = path + ".tmp";
-  try {
-    write(tmp);
-    sync_to_disk(tmp);
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) throw std::runtime_error(path + ": cannot rename " + tmp + " over it: " + ec.message());
-  } catch (...) {
-    std::error_code ignored;
-    std::filesystem::remove(tmp, ignored);
-    throw;
-  }
-}
+using common::replace_atomically;  // write PATH.tmp, fsync, rename over PATH
 
 // ---------------------------------------------------------------------------
 // Grain rows, shared by CSV and HDF5 state files
@@ -241,51 +216,11 @@ void write_csv(const std::string& path, const Particles& p) {
 }
 
 // ---------------------------------------------------------------------------
-// HDF5 helpers. They throw std::runtime_error with messages that do not name
-// the file; the public functions prefix the path (see `naming`).
+// HDF5 helpers. They throw std::runtime_error (common::hdf5::Hdf5Error) with
+// messages that do not name the file; the public functions prefix the path (see
+// `naming`).
 
-// Owns one HDF5 identifier and closes it with the matching H5?close.
-class Hid {
- public:
-  using Close = herr_t (*)(hid_t);
-  Hid(hid_t id, Close close) : id_(id), close_(close) {}
-  Hid(Hid&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
-  Hid& operator=(Hid&&) = delete;
-  ~Hid() { close(); }
-  hid_t get() const { return id_; }
-  // Closes now; the status tells whether the close (for a file: the flush) worked.
-  herr_t close() { return id_ >= 0 ? close_(std::exchange(id_, -1)) : 0; }
-
- private:
-  hid_t id_;
-  Close close_;
-};
-
-Hid own(hid_t id, Hid::Close close, const std::string& what) {
-  if (id < 0) throw std::runtime_error(what);
-  return Hid(id, close);
-}
-
-void check(herr_t status, const std::string& what) {
-  if (status < 0) throw std::runtime_error(what);
-}
-
-// While alive, HDF5 prints no error stacks of its own: its failures become our
-// exceptions, with our messages.
-class QuietHdf5 {
- public:
-  QuietHdf5() {
-    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietHdf5() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
-  QuietHdf5(const QuietHdf5&) = delete;
-  QuietHdf5& operator=(const QuietHdf5&) = delete;
-
- private:
-  H5E_auto2_t func_ = nullptr;
-  void* data_ = nullptr;
-};
+using namespace common::hdf5;  // Hid, own, check, QuietHdf5, H5Type
 
 // Runs `body`, naming `path` in the message of any std::runtime_error from it.
 template <class Body>
@@ -296,35 +231,6 @@ auto naming(const std::string& path, Body&& body) {
     throw std::runtime_error(path + ": " + e.what());
   }
 }
-
-// The stored (little-endian, fixed-width) and in-memory types of T.
-template <class T>
-struct H5Type;
-template <>
-struct H5Type<double> {
-  static hid_t file() { return H5T_IEEE_F64LE; }
-  static hid_t memory() { return H5T_NATIVE_DOUBLE; }
-};
-template <>
-struct H5Type<std::int64_t> {
-  static hid_t file() { return H5T_STD_I64LE; }
-  static hid_t memory() { return H5T_NATIVE_INT64; }
-};
-template <>
-struct H5Type<std::int32_t> {
-  static hid_t file() { return H5T_STD_I32LE; }
-  static hid_t memory() { return H5T_NATIVE_INT32; }
-};
-template <>
-struct H5Type<std::uint32_t> {
-  static hid_t file() { return H5T_STD_U32LE; }
-  static hid_t memory() { return H5T_NATIVE_UINT32; }
-};
-template <>
-struct H5Type<std::uint8_t> {
-  static hid_t file() { return H5T_STD_U8LE; }
-  static hid_t memory() { return H5T_NATIVE_UINT8; }
-};
 
 Hid create_file(const std::string& path) {
   return own(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,

@@ -2,16 +2,16 @@
 // The analyzer's configuration keys: `[analyze]` (sockets, outputs, exit rules,
 // estimation and convergence: AnalyzerSpec and AnalysisSpec) and `[binning]`
 // (how `--from` rebuilds fields; the collector's keys and defaults), from TOML
-// and `--set key=value` (collector/key_table.hpp).
+// and `--set key=value` (common/key_table.hpp).
 #include <string_view>
 #include <vector>
 
 #include "siloflow/analyzer/service.hpp"
-#include "siloflow/collector/key_table.hpp"
+#include "siloflow/common/key_table.hpp"
 
 namespace siloflow::analyzer {
 
-using AnalyzerKey = collector::ConfigKey<AnalyzerSpec>;
+using AnalyzerKey = common::ConfigKey<AnalyzerSpec>;
 const std::vector<AnalyzerKey>& analyzer_keys();
 
 void apply_toml(AnalyzerSpec& spec, std::string_view toml_text, std::string_view origin);

@@ -26,10 +26,6 @@ struct ReportMeta {
 nlohmann::json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportMeta& meta);
 nlohmann::json fields_json(const StudyAnalysis& s);
 
-// Writes `text` to PATH.tmp and renames it over `path`, so a reader never sees half
-// a file. Throws std::runtime_error naming the file (disk full, no permission).
-void write_atomic(const std::filesystem::path& path, const std::string& text);
-
 // Writes DIR/report.json and DIR/fields.json (DIR is created). Throws
 // std::runtime_error naming the file when it cannot.
 void write_report(const std::string& dir, const StudyAnalysis& s, const AnalysisSpec& spec, const ReportMeta& meta);

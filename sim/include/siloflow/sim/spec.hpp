@@ -10,6 +10,7 @@
 #include <string_view>
 #include <vector>
 
+#include "siloflow/common/key_table.hpp"
 #include "siloflow/sim/contact/material.hpp"
 
 namespace siloflow::sim {
@@ -95,17 +96,8 @@ struct SimSpec {
   double aperture_radius() const { return geometry.aperture_radius_d * particles.diameter; }
 };
 
-// One configuration key: dotted name, unit, meaning, and its value in a spec.
-struct ConfigKey {
-  std::string name;
-  std::string unit;
-  std::string doc;
-  std::string type;  // "float", "integer", "bool", "string"
-  std::function<std::string(const SimSpec&)> show;  // value as TOML
-};
-
 // The table of every key, in documentation order.
-const std::vector<ConfigKey>& config_keys();
+const std::vector<common::ConfigKey<SimSpec>>& config_keys();
 
 // Applies a TOML document (text) on top of `spec`. Unknown keys and wrong types
 // throw std::invalid_argument naming the key; `origin` names the source in errors.

@@ -1,5 +1,7 @@
-// HDF5 C-API helpers shared by recorder.cpp and recording_reader.cpp (private to
-// the collector library; as in sim/src/state_io.cpp).
+// HDF5 C-API helpers shared by the sim's state files and checkpoints
+// (sim/src/state_io.cpp) and the collector's recording (recorder.cpp,
+// recording_reader.cpp): owned identifiers, checked calls, quiet error stacks,
+// the stored and in-memory type of each value type.
 //
 // Failures throw Hdf5Error, a std::runtime_error whose message does not name the
 // file and which carries the cause HDF5 recorded (the errno of a failed system
@@ -18,7 +20,7 @@
 #include <string_view>
 #include <utility>
 
-namespace siloflow::collector::hdf5_util {
+namespace siloflow::common::hdf5 {
 
 struct Cause {
   int errnum = 0;    // errno of the failed system call, 0 if none was recorded
@@ -122,6 +124,16 @@ struct H5Type<std::uint64_t> {
   static hid_t memory() { return H5T_NATIVE_UINT64; }
 };
 template <>
+struct H5Type<std::int32_t> {
+  static hid_t file() { return H5T_STD_I32LE; }
+  static hid_t memory() { return H5T_NATIVE_INT32; }
+};
+template <>
+struct H5Type<std::uint32_t> {
+  static hid_t file() { return H5T_STD_U32LE; }
+  static hid_t memory() { return H5T_NATIVE_UINT32; }
+};
+template <>
 struct H5Type<std::uint8_t> {
   static hid_t file() { return H5T_STD_U8LE; }
   static hid_t memory() { return H5T_NATIVE_UINT8; }
@@ -157,4 +169,4 @@ inline Hid variable_string_type(H5T_cset_t cset) {
   return type;
 }
 
-}  // namespace siloflow::collector::hdf5_util
+}  // namespace siloflow::common::hdf5

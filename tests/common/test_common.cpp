@@ -1,0 +1,129 @@
+// The shared library every stage uses: the configuration key table (values shown as
+// TOML that reads back to the same value, nested tables, string overrides, errors that
+// name the key) and the atomic file replacement (a failed write leaves the previous
+// file and no temporary).
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "siloflow/common/atomic_file.hpp"
+#include "siloflow/common/key_table.hpp"
+
+namespace siloflow::common {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Demo {
+  double x = 0.1;
+  int n = 3;
+  bool on = true;
+  std::string name = "a \"quoted\" \\ name";
+  std::vector<double> radii{8, 10.5};
+  double nested = 0;
+};
+
+const std::vector<ConfigKey<Demo>>& demo_keys() {
+  static const std::vector<ConfigKey<Demo>> k{
+      config_key<Demo>("s.x", "m", "a float", [](Demo& d) -> auto& { return d.x; }),
+      config_key<Demo>("s.n", "-", "an integer", [](Demo& d) -> auto& { return d.n; }),
+      config_key<Demo>("s.on", "-", "a flag", [](Demo& d) -> auto& { return d.on; }),
+      config_key<Demo>("s.name", "-", "a string", [](Demo& d) -> auto& { return d.name; }),
+      config_key<Demo>("s.radii", "d", "floats", [](Demo& d) -> auto& { return d.radii; }),
+      config_key<Demo>("s.sub.nested", "-", "in a nested table", [](Demo& d) -> auto& { return d.nested; }),
+  };
+  return k;
+}
+
+std::string error_of(const auto& f) {
+  try {
+    f();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+TEST(KeyTable, ShownValuesReadBackExactly) {
+  for (double v : {0.1, 0.1 + 0.2, 5e-6, 7.2e10, 1.0, -0.0, 1e-300, 123456789.123456789,
+                   std::numeric_limits<double>::max()}) {
+    const std::string s = show_value(v);
+    EXPECT_NE(s.find_first_of(".eE"), std::string::npos) << s << ": must read back as a float";
+    EXPECT_EQ(toml::parse("v = " + s)["v"].value<double>().value(), v) << s;
+  }
+  Demo d;
+  d.x = 0.1 + 0.2;
+  Demo back{0, 0, false, "", {}, 0};
+  apply_toml(demo_keys(), back, to_toml(demo_keys(), d), "round trip");
+  EXPECT_EQ(back.x, d.x);
+  EXPECT_EQ(back.n, d.n);
+  EXPECT_EQ(back.on, d.on);
+  EXPECT_EQ(back.name, d.name);
+  EXPECT_EQ(back.radii, d.radii);
+}
+
+TEST(KeyTable, NestedTablesOverridesAndErrorsThatNameTheKey) {
+  Demo d;
+  apply_toml(demo_keys(), d, "[s]\nn = 7\n[s.sub]\nnested = 2.5\n", "demo.toml");
+  EXPECT_EQ(d.n, 7);
+  EXPECT_EQ(d.nested, 2.5);
+  apply_override(demo_keys(), d, "s.name=run1");  // a bare word for a string key
+  EXPECT_EQ(d.name, "run1");
+  apply_override(demo_keys(), d, "s.name=42");  // a number, but the key is a string
+  EXPECT_EQ(d.name, "42");
+  apply_override(demo_keys(), d, "s.radii=[4, 6]");
+  EXPECT_EQ(d.radii, (std::vector<double>{4, 6}));
+  EXPECT_EQ(error_of([&] { apply_override(demo_keys(), d, "s.x=abc"); }), "s.x = abc: expected a float");
+  EXPECT_EQ(error_of([&] { apply_override(demo_keys(), d, "s.n=1.5"); }), "s.n: expected an integer");
+  EXPECT_EQ(error_of([&] { apply_override(demo_keys(), d, "s.n=1e12"); }), "s.n: expected an integer");
+  EXPECT_EQ(error_of([&] { apply_override(demo_keys(), d, "s.n=10000000000"); }), "s.n = 10000000000: out of range");
+  EXPECT_EQ(error_of([&] { apply_override(demo_keys(), d, "s.y=1", "demo --list-keys"); }),
+            "s.y: unknown key (`demo --list-keys` lists them)");
+  EXPECT_NE(error_of([&] { apply_override(demo_keys(), d, "s.y=1"); }).find("known: s.x, s.n"), std::string::npos);
+  EXPECT_EQ(error_of([&] { apply_override(demo_keys(), d, "s.x"); }), "--set s.x: expected key=value");
+  EXPECT_EQ(error_of([&] { apply_toml(demo_keys(), d, "x = 1\n", "f.toml"); }), "f.toml: x: expected a [section]");
+  EXPECT_EQ(error_of([&] { apply_toml(demo_keys(), d, "[s]\nx = \n", "f.toml"); }).rfind("f.toml:2: ", 0), 0u);
+}
+
+TEST(AtomicFile, ReplacesWholeOrLeavesThePreviousFile) {
+  const fs::path dir = fs::temp_directory_path() / ("siloflow_common_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path f = dir / "report.json";
+  write_text_atomically(f, "first\n");
+  write_text_atomically(f, "second\n");
+  auto text = [&] {
+    std::ifstream in(f);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  };
+  EXPECT_EQ(text(), "second\n");
+  // a writer that fails half-way: the previous file stays, the temporary goes
+  EXPECT_THROW(replace_atomically(f,
+                                  [](const std::string& tmp) {
+                                    std::ofstream(tmp) << "half";
+                                    throw std::runtime_error("disk full");
+                                  }),
+               std::runtime_error);
+  EXPECT_EQ(text(), "second\n");
+  EXPECT_FALSE(fs::exists(dir / "report.json.tmp"));
+  // a file in a directory that does not exist: an error naming the temporary
+  try {
+    write_text_atomically(dir / "no" / "such.json", "x");
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("such.json.tmp: cannot write"), std::string::npos) << e.what();
+  }
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace siloflow::common
