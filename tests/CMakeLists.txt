@@ -1,13 +1,15 @@
 include(GoogleTest)
-# Unit and integration tests (CI): tests/sim/*.cpp ...
+# Unit tests (label `unit`, CI): one part or one formula at a time, in this process
 file(GLOB SILOFLOW_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/proto/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/collector/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/integration/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/analyzer/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/analyzer/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
 add_executable(siloflow_tests ${SILOFLOW_TEST_SOURCES})
+# ... integration tests (label `integration`, CI): real `siloflow` processes over ZeroMQ and HDF5
+file(GLOB SILOFLOW_INTEGRATION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/*.cpp)
+add_executable(siloflow_integration_tests ${SILOFLOW_INTEGRATION_SOURCES})
 # ... and long physics validations (label `long`, not run by CI): tests/long/*.cpp
 file(GLOB SILOFLOW_LONG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/long/*.cpp)
-set(targets siloflow_tests)
+set(targets siloflow_tests siloflow_integration_tests)
 if(SILOFLOW_LONG_SOURCES)
   add_executable(siloflow_long_tests ${SILOFLOW_LONG_SOURCES})
   list(APPEND targets siloflow_long_tests)
@@ -20,6 +22,7 @@ foreach(t ${targets})
 endforeach()
 # passive OpenMP waiting: ctest -j2 runs 2-thread tests side by side on 2 cores
 gtest_discover_tests(siloflow_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit ENVIRONMENT OMP_WAIT_POLICY=passive)
+gtest_discover_tests(siloflow_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration ENVIRONMENT OMP_WAIT_POLICY=passive)
 if(SILOFLOW_LONG_SOURCES)
   gtest_discover_tests(siloflow_long_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS long TIMEOUT 3600 ENVIRONMENT OMP_WAIT_POLICY=passive)
 endif()
