@@ -126,7 +126,8 @@ StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const A
                                   spdlog::logger& log, const std::atomic<bool>& stop) {
   validate(spec);
   if (paths.empty()) throw std::invalid_argument("analyze --from: no recording given");
-  // every run of every recording, in the order given; a run id in two recordings is refused
+  // every run of every recording, in the order given; a run id found in several is taken
+  // from the last (a radius run again later replaces the first try), and the log says so
   std::deque<collector::RecordingReader> recs;  // not moved as it grows
   std::vector<std::pair<std::size_t, std::string>> all;  // (recording, run id)
   std::vector<std::string> all_ids;
@@ -134,10 +135,12 @@ StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const A
     recs.emplace_back(path);
     for (const auto& id : recs.back().run_ids()) {
       const auto seen = std::find(all_ids.begin(), all_ids.end(), id);
-      if (seen != all_ids.end())
-        throw std::invalid_argument(fmt::format("analyze --from: run {} is in both {} and {}; give each run once", id,
-                                                paths[all[static_cast<std::size_t>(seen - all_ids.begin())].first],
-                                                path));
+      if (seen != all_ids.end()) {
+        const auto at = static_cast<std::size_t>(seen - all_ids.begin());
+        log.warn("analyzer: run {} is in {} and in {}: taken from {}", id, paths[all[at].first], path, path);
+        all[at].first = recs.size() - 1;
+        continue;
+      }
       all.emplace_back(recs.size() - 1, id);
       all_ids.push_back(id);
     }

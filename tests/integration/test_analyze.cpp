@@ -133,7 +133,8 @@ TEST(AnalyzePipeline, SyntheticStudyLiveFromReplayAndFromTheRecording) {
   EXPECT_EQ(sub["runs"][1]["run_id"], "synthetic-R22");
   EXPECT_EQ(sub["runs"][1]["v0"], again["runs"][2]["v0"]);
   // the same three runs recorded in two files (a radius added later by another study),
-  // analysed together: the same report as from the one recording; a run in both is refused
+  // analysed together: the same report as from the one recording; a run in both is taken
+  // from the last file given
   {
     collector::Recorder a(p.path("first.h5")), b(p.path("added.h5"));
     for (std::size_t i = 0; i < radii.size(); ++i) st.stream(radii[i] * st.d, 17 + i, i < 2 ? a : b);
@@ -151,10 +152,17 @@ TEST(AnalyzePipeline, SyntheticStudyLiveFromReplayAndFromTheRecording) {
   ASSERT_EQ(joined["runs"].size(), 3u);
   expect_same(whole, joined, "");
   EXPECT_NE(joined["source"].get<std::string>().find("added.h5"), std::string::npos) << joined["source"];
-  Process twice({"analyze", "--from", p.path("first.h5"), "--from", p.path("synthetic.h5"), "--out", p.path("twice")},
+  Process twice({"analyze", "--from", p.path("first.h5"), "--from", p.path("synthetic.h5"), "--out", p.path("twice"),
+                 "--set", "analyze.plots=false"},
                 p.path("twice.log"));
-  EXPECT_EQ(twice.wait(60), 1);
-  EXPECT_NE(twice.output().find("run synthetic-R8 is in both"), std::string::npos) << twice.output();
+  ASSERT_EQ(twice.wait(120), 0) << twice.output();
+  EXPECT_NE(twice.output().find("run synthetic-R8 is in " + p.path("first.h5") + " and in " + p.path("synthetic.h5") +
+                                ": taken from " + p.path("synthetic.h5")),
+            std::string::npos)
+      << twice.output();
+  const json retaken = read_json(p.path("twice/report.json"));
+  ASSERT_EQ(retaken["runs"].size(), 3u);
+  EXPECT_EQ(retaken["runs"][0]["run_id"], "synthetic-R8");
 
   Process wrong({"analyze", "--from", p.path("live.h5"), "--out", p.path("wrong"), "--set",
                  "analyze.runs=[\"synthetic-R9\"]"},

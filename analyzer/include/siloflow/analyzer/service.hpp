@@ -55,9 +55,10 @@ void validate(const AnalyzerSpec& s);
 
 // Live; returns the last analysis when stopped or an exit rule is met.
 StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::logger& log, const std::atomic<bool>& stop);
-// Once, from one or more recordings: every run of each, in the order given (a run id
-// found in two of them is refused; a study extended later by another study's runs is
-// analysed whole). std::runtime_error for a missing or unreadable file.
+// Once, from one or more recordings: every run of each, in the order given (a study
+// extended later by another study's runs is analysed whole); a run id found in several
+// is taken from the last one given (a radius run again replaces the first try; the log
+// says so). std::runtime_error for a missing or unreadable file.
 StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const AnalyzerSpec& spec,
                                   spdlog::logger& log, const std::atomic<bool>& stop);
 
