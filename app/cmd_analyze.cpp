@@ -43,20 +43,20 @@ Command add_analyze(CLI::App& app) {
   app.add_option("--client-key", s.client_key, "this analyzer's CURVE key pair file, for a collector with an allow-list");
   app.add_option("--config", o->config, "TOML file with [analyze] and [binning] keys");
   app.add_option("--set", o->sets, "override one key: --set analyze.v0_rel_err=0.01 (repeatable; --list-keys)");
-  app.add_flag("--list-keys", o->list_keys, "print every [analyze] and [binning] key with its default and meaning");
+  app.add_flag("--list-keys", o->list_keys, "print every [analyze] and [binning] key with the value this command line runs and its meaning");
   app.footer(
       "Live (default): prints a table of every run (v_z(0,0), W, a_eff(0,0)/g with errors, convergence) and the\n"
       "study (g lambda, k2, collapse, flow-rate laws) as field updates arrive, and rewrites OUT/report.json.\n"
       "Ctrl-C writes the report and the plots and exits. --from RECORDING.h5 rebuilds every run's fields with\n"
       "the collector's binning (binning.* keys) and writes the same outputs. docs/report.md lists every key.\n");
   return [o](Env& env) {
-    if (o->list_keys) {
-      print_keys(analyzer::analyzer_keys(), analyzer::AnalyzerSpec{});
-      return 0;
-    }
     analyzer::AnalyzerSpec spec = o->spec;
     if (!o->config.empty()) analyzer::apply_toml(spec, read_text_file(o->config), o->config);
     for (const auto& a : o->sets) analyzer::apply_override(spec, a);
+    if (o->list_keys) {
+      print_keys(analyzer::analyzer_keys(), spec);
+      return 0;
+    }
     if (o->no_plots) spec.plots = false;
     spec.code_version = SILOFLOW_VERSION;
     analyzer::validate(spec);

@@ -43,17 +43,17 @@ Command add_collect(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--config", o->config, "TOML file with [collect] and [binning] keys");
   app.add_option("--set", o->sets, "override one key: --set binning.spacing_d=0.25 (repeatable; --list-keys)");
-  app.add_flag("--list-keys", o->list_keys, "print every [collect] and [binning] key with its default and meaning");
+  app.add_flag("--list-keys", o->list_keys, "print every [collect] and [binning] key with the value this command line runs and its meaning");
   app.footer("Defaults listen on this machine only; binning follows the paper (windows d x d in 3D, d x 1.5 d in 2D,\n"
              "centres 0.5 d apart). Ctrl-C flushes the recording and exits.\n");
   return [o](Env& env) {
-    if (o->list_keys) {
-      print_keys(collector::collector_keys(), collector::CollectorSpec{});
-      return 0;
-    }
     collector::CollectorSpec spec = o->spec;
     if (!o->config.empty()) collector::apply_toml(spec, read_text_file(o->config), o->config);
     for (const auto& a : o->sets) collector::apply_override(spec, a);
+    if (o->list_keys) {
+      print_keys(collector::collector_keys(), spec);
+      return 0;
+    }
     if (o->no_record) spec.recording.clear();
     const auto st = collector::run_collector(env.zmq, spec, env.log, env.stop);
     env.log.info("collector: {} messages, {} snapshots ({} grains binned), {} runs ({} ended), {} field updates, "

@@ -161,7 +161,8 @@ Command add_study(CLI::App& app) {
   app.add_option("--set", o->sets, "override one [study] key: --set study.radii_d=[4,6,8] (repeatable)");
   app.add_option("--http", o->http, "serve the live page at HOST:PORT (PORT 0: any free port; off: none)")
       ->capture_default_str();
-  app.add_flag("--list-keys", o->list_keys, "print every [study] key with its default and meaning");
+  app.add_flag("--list-keys", o->list_keys,
+               "print every [study] key with the value this command line runs (bare: the quick-2d study) and its meaning");
   app.add_flag("--list-presets", o->list_presets, "print the shipped studies");
   app.add_flag("--print-config", o->print_config, "print the resolved study as TOML and exit");
   app.footer(
@@ -173,7 +174,7 @@ Command add_study(CLI::App& app) {
       "their fields so far, not ended); 130 interrupted; 1 no report, every run failed, or a stage kept dying.\n");
   return [o](Env& env) {
     if (o->list_keys) {
-      print_study_keys();
+      print_study_keys(resolve(*o, std::nullopt));
       return 0;
     }
     if (o->list_presets) {

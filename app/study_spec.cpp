@@ -224,7 +224,7 @@ std::vector<std::string> changed_keys(const StudySpec& a, const StudySpec& b) {
   return out;
 }
 
-void print_study_keys() { print_keys(study_keys(), StudySpec{}); }
+void print_study_keys(const StudySpec& values) { print_keys(study_keys(), values); }
 
 std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l) {
   const sim::SimSpec spec = sim_spec_of(s, run);

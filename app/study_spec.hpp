@@ -58,7 +58,7 @@ std::string to_toml(const StudySpec& s);
 std::vector<std::string> changed_keys(const StudySpec& a, const StudySpec& b);
 
 // `--list-keys`
-void print_study_keys();
+void print_study_keys(const StudySpec& values);
 
 // The arguments of `siloflow sim` for one run (after the binary's name).
 struct SimLaunch {

@@ -5,7 +5,7 @@ Usage: siloflow_plots.py DIR [--formats png,svg]        (default format: png)
 
 Reads DIR/report.json and DIR/fields.json and writes, into DIR, one file per
 figure and format (printing "wrote PATH" for each):
-  v0sq_vs_R  v0^2 vs R with the fit line g_lambda (R + k2 d)
+  v0sq_vs_R  v0^2 vs R with the fit line g_lambda (R + k2 d) and the paper's line
   vz_vs_r    v_z vs r at z/R_z = 0, 0.4, 0.9 (top: raw, bottom: f = v_z/v0 vs r/R_r)
   vz_vs_z    v_z vs z at r/R_r = 0, 0.4, 0.9 (top: raw, bottom: f vs z/R_z)
   vz_maps    v_z(r, z) maps per run (top: raw, bottom: f vs (r/R_r, z/R_z))
@@ -144,6 +144,9 @@ def frame_R(ax, left_mm, Rmax_mm):
     ax.set_ylim(0, 1.12 * ax.get_ylim()[1])
 
 
+PAPER_LINE = {3: (26.3, -1.0), 2: (48.7, 0.1)}  # Hu et al.: g lambda [m/s^2], k2
+
+
 def fig_v0sq(rep, runs, d):
     fig, ax = new_fig()
     notes = [f"{r.label}: v0 null, not plotted" for r in runs if r.v0 is None or r.R is None]
@@ -159,6 +162,14 @@ def fig_v0sq(rep, runs, d):
         left = (x[0] - 0.5 * d) * 1e3
     else:
         notes.append("one radius: no fit" if len(good) < 2 else "fit not estimable")
+    # the paper's line for comparison (Hu et al.: 3D 26.3 m/s^2, k2 = -1.0; 2D 48.7, 0.1)
+    paper = PAPER_LINE.get(rep.get("dim"))
+    if paper and good:
+        pgl, pk2 = paper
+        x = np.array([-pk2 * d, Rmax])
+        ax.plot(x * 1e3, pgl * (x + pk2 * d), "--", lw=0.8, color="0.5",
+                label=rf"paper: $g\lambda$ = {pgl:g} m/s$^2$, $k_2$ = {pk2:g}")
+        left = min(left, (x[0] - 0.5 * d) * 1e3)
     ax.text(0.03, 0.97, rf"$g\lambda$ = {pm(gl, rep.get('g_lambda_err'))} m/s$^2$"
             f"\n$k_2$ = {pm(k2, rep.get('k2_err'))}\n"
             rf"$\chi^2$/dof = {pm(rep.get('fit_chi2_per_dof'))}",

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <map>
+#include <sstream>
 #include <cstdio>
 #include <string>
 #include <sys/wait.h>
@@ -75,4 +77,46 @@ TEST(Cli, SmallRunWritesItsEndState) {
   std::fclose(f);
   EXPECT_EQ(lines, 101);  // header + 100 grains
   std::remove(out.c_str());
+}
+
+// --list-keys shows the values the same command line runs: a bare `siloflow sim` runs the
+// quick-2d preset (2D, E = 7.2e7 Pa), so its listing shows them, line for line the values
+// of --print-config; a --config file alone starts from the built-in values (3D).
+TEST(Cli, ListKeysShowsTheValuesTheCommandLineRuns) {
+  auto values = [](const std::string& listing) {
+    std::map<std::string, std::string> m;
+    std::istringstream in(listing);
+    std::string line;
+    while (std::getline(in, line)) {
+      std::istringstream f(line);
+      std::string key, type, unit, word, value;
+      if (f >> key >> type >> unit >> word >> value && word == "value") m[key] = value;
+    }
+    return m;
+  };
+  auto printed = [](const std::string& toml) {  // [section] key = value
+    std::map<std::string, std::string> m;
+    std::istringstream in(toml);
+    std::string line, section;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      if (line.front() == '[') { section = line.substr(1, line.find(']') - 1); continue; }
+      const auto eq = line.find(" = ");
+      if (eq != std::string::npos) m[section + "." + line.substr(0, eq)] = line.substr(eq + 3);
+    }
+    return m;
+  };
+  const auto bare = run("sim --list-keys"), config = run("sim --print-config");
+  ASSERT_EQ(bare.status, 0) << bare.output;
+  ASSERT_EQ(config.status, 0) << config.output;
+  const auto listed = values(bare.output), resolved = printed(config.output);
+  ASSERT_GT(listed.size(), 40u) << bare.output;
+  for (const auto& [k, v] : resolved)
+    if (v.find(' ') == std::string::npos) EXPECT_EQ(listed.count(k) ? listed.at(k) : "(missing)", v) << k;
+  EXPECT_EQ(listed.at("geometry.dim"), "2");
+  EXPECT_EQ(std::stod(listed.at("material.youngs_modulus")), 7.2e7);
+  const auto builtin = run("sim --list-keys --config /dev/null --set particles.count=123");
+  ASSERT_EQ(builtin.status, 0) << builtin.output;
+  EXPECT_EQ(values(builtin.output).at("geometry.dim"), "3");
+  EXPECT_EQ(values(builtin.output).at("particles.count"), "123");
 }
