@@ -17,6 +17,8 @@ add_library(siloflow_sim
   src/fill.cpp
   src/driver.cpp
   src/state_io.cpp
+  src/state_csv.cpp
+  src/checkpoint_io.cpp
   src/vtk.cpp
   src/bench.cpp
   ${SILOFLOW_PRESETS_HPP})

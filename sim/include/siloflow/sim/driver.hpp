@@ -10,6 +10,8 @@
 #include <memory>
 #include <string>
 
+#include "siloflow/sim/checkpoint.hpp"
+#include "siloflow/sim/driver_state.hpp"
 #include "siloflow/sim/simulation.hpp"
 #include "siloflow/sim/spec.hpp"
 
@@ -17,28 +19,6 @@ namespace spdlog { class logger; }
 namespace siloflow::proto { class Sink; struct RunInfo; }
 
 namespace siloflow::sim {
-
-enum class Phase : int { settle = 0, discharge = 1, done = 2 };
-
-struct DriverState {
-  Phase phase = Phase::settle;
-  double phase_start = 0.0;          // simulated time the phase began [s]
-  double open_time = 0.0;            // time the aperture opened [s]
-  std::int64_t open_crossed = 0;     // counters at opening (flow rate since)
-  double open_crossed_mass = 0.0;
-  // the stream (kept in checkpoints so a restarted run continues its sequence)
-  std::string run_id;
-  std::uint64_t stream_seq = 0;      // next sequence number
-  std::int64_t snapshots = 0;        // snapshots sent
-  std::int64_t snap_crossed = 0;     // counters at the last snapshot (crossings since it)
-  double snap_crossed_mass = 0.0;
-};
-
-struct Checkpoint {
-  Simulation::State sim;
-  DriverState driver;
-  std::string spec_toml;  // the spec of the run that wrote it (for the record)
-};
 
 // What a run reports as it goes and at the end.
 struct RunSummary {

@@ -26,16 +26,13 @@
 // an id given twice; for CSV also the line number ("grains.csv:7: ...").
 #include <string>
 
-#include "siloflow/sim/driver.hpp"
+#include "siloflow/sim/checkpoint.hpp"  // write_checkpoint, read_checkpoint
 #include "siloflow/sim/particles.hpp"
 
 namespace siloflow::sim::io {
 
 Particles read_state(const std::string& path, double density);
 void write_state(const std::string& path, const Particles& grains);
-
-void write_checkpoint(const std::string& path, const Checkpoint& checkpoint);
-Checkpoint read_checkpoint(const std::string& path);
 
 // Legacy VTK (ASCII POLYDATA) of the grains: one vertex per grain with point
 // data diameter (the active scalars), velocity (the active vectors), id and
