@@ -1,16 +1,17 @@
 #include "siloflow/sim/driver.hpp"
 
 #include <spdlog/logger.h>
-
-#include <chrono>
-#include <cmath>
-#include <filesystem>
-#include <map>
-#include <sstream>
-
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <ctime>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <random>
+#include <sstream>
 
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/run_stream.hpp"
@@ -76,6 +77,11 @@ std::string make_run_id(const SimSpec& spec) {
 }
 
 proto::RunInfo run_info(const SimSpec& spec, const std::string& run_id, std::int64_t particles) {
+  return run_info(spec, run_id, particles, time_step(spec), to_toml(spec));
+}
+
+proto::RunInfo run_info(const SimSpec& spec, const std::string& run_id, std::int64_t particles, double dt,
+                        const std::string& spec_toml) {
   proto::RunInfo r;
   r.run_id = run_id;
   r.source = "siloflow sim";
@@ -86,232 +92,293 @@ proto::RunInfo run_info(const SimSpec& spec, const std::string& run_id, std::int
   r.silo_radius = spec.silo_radius();
   r.density = spec.material.particle.density;
   r.gravity = spec.run.gravity;
-  r.dt = time_step(spec);
+  r.dt = dt;
   r.snapshot_every = snapshot_steps(spec);
   r.snapshot_interval = static_cast<double>(r.snapshot_every) * r.dt;
   r.seed = spec.run.seed;
   r.particles = particles;
-  r.config_toml = to_toml(spec);
+  r.config_toml = spec_toml;
   return r;
 }
 
-RunSummary run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks) {
-  const auto& on_step = hooks.on_step;
-  const double dt = time_step(spec);
-  const double dt_safe = safe_time_step(spec);
-  if (spec.run.dt > 0.0 && spec.run.dt > dt_safe)
-    log.warn("run.dt = {:.3g} s exceeds the safe step {:.3g} s (20% of the Rayleigh time {:.3g} s of this "
-             "material); contacts may be under-resolved",
-             spec.run.dt, dt_safe, rayleigh_time(spec));
+namespace {
 
-  DriverState ds;
-  std::unique_ptr<Simulation> sim;
-  if (!spec.io.restart_file.empty()) {
-    Checkpoint cp = io::read_checkpoint(spec.io.restart_file);
-    sim = std::make_unique<Simulation>(spec, cp.sim.grains);
-    sim->restore(std::move(cp.sim));
-    ds = cp.driver;
-    // a finished run continues when the new spec asks for more discharge
-    if (ds.phase == Phase::done &&
-        std::llround((sim->time() - ds.open_time) / dt) < static_cast<std::int64_t>(std::ceil(spec.run.discharge_time / dt)))
-      ds.phase = Phase::discharge;
-    const auto changed = changed_keys(cp.spec_toml, to_toml(spec));
-    if (!changed.empty())
-      log.warn("restart: {} differ from the checkpoint's run; the continuation is not the uninterrupted run",
-               changed);
-    log.info("restarted from {} at step {} (t = {:.6g} s)", spec.io.restart_file, sim->steps(), sim->time());
-  } else if (!spec.io.init_file.empty()) {
-    sim = std::make_unique<Simulation>(spec, io::read_state(spec.io.init_file, spec.material.particle.density));
-    // a loaded packing is taken as settled
-    ds.phase = Phase::discharge;
-    if (spec.geometry.kind == GeometryKind::silo) sim->set_aperture_open(spec.run.open_aperture);
-    log.info("loaded {} grains from {}", sim->particles().size(), spec.io.init_file);
-  } else {
-    std::mt19937_64 rng(spec.run.seed ^ 0x9e3779b97f4a7c15ULL);
-    sim = std::make_unique<Simulation>(spec, fill_silo(spec, rng));
-    log.info("filled {} grains (dim {}, H = {} d, R = {} d), dt = {:.3g} s", sim->particles().size(),
-             spec.geometry.dim, spec.geometry.silo_radius_d, spec.geometry.aperture_radius_d, dt);
-  }
-  if (ds.phase == Phase::discharge && ds.open_time == 0.0 && spec.io.restart_file.empty()) {
-    ds.phase_start = ds.open_time = sim->time();
-    ds.open_crossed = ds.snap_crossed = sim->counters().crossed;
-    ds.open_crossed_mass = ds.snap_crossed_mass = sim->counters().crossed_mass;
+// One run of the driver: the spec's derived values worked out once (time step, step
+// counts, the spec as TOML), the Simulation and the DriverState, the stream, and the
+// outputs and progress lines at their intervals.
+class Run {
+ public:
+  Run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks)
+      : spec_(spec),
+        log_(log),
+        hooks_(hooks),
+        dt_(time_step(spec)),
+        spec_toml_(to_toml(spec)),
+        settle_steps_(static_cast<std::int64_t>(std::ceil(spec.run.settle_time / dt_))),
+        discharge_steps_(static_cast<std::int64_t>(std::ceil(spec.run.discharge_time / dt_))),
+        check_every_(std::max<std::int64_t>(1, static_cast<std::int64_t>(0.002 / dt_))),
+        snap_every_(snapshot_steps(spec)) {}
+
+  RunSummary execute() {
+    warn_time_step();
+    start();
+    open_stream();
+    t0_ = last_progress_ = last_heartbeat_ = Clock::now();
+    step0_ = sim_->steps();
+    loop();
+    progress(true);
+    end_stream();
+    write_outputs(true);
+    if (stream_) hooks_.sink->flush();
+    return summary();
   }
 
-  // the stream: run_start now, a snapshot every snapshot_steps() steps while discharging
-  std::unique_ptr<proto::RunStream> stream;
-  const std::int64_t snap_every = snapshot_steps(spec);
-  if (hooks.sink) {
-    if (ds.run_id.empty()) ds.run_id = make_run_id(spec);
-    stream = std::make_unique<proto::RunStream>(*hooks.sink, ds.run_id, ds.stream_seq);
-    log.info("run {}: a snapshot every {} steps ({:.4g} s) while discharging, to the collector", ds.run_id,
-             snap_every, static_cast<double>(snap_every) * dt);
-    stream->start(run_info(spec, ds.run_id, static_cast<std::int64_t>(sim->particles().size())));
-    ds.stream_seq = stream->next_seq();
+ private:
+  void warn_time_step() const {
+    const double dt_safe = safe_time_step(spec_);
+    if (spec_.run.dt > 0.0 && spec_.run.dt > dt_safe)
+      log_.warn("run.dt = {:.3g} s exceeds the safe step {:.3g} s (20% of the Rayleigh time {:.3g} s of this "
+                "material); contacts may be under-resolved",
+                spec_.run.dt, dt_safe, rayleigh_time(spec_));
   }
-  auto last_heartbeat = Clock::now();
-  auto maybe_snapshot = [&] {
-    if (!stream || ds.phase != Phase::discharge) return;
-    const std::int64_t since_open = std::llround((sim->time() - ds.open_time) / dt);
-    if (since_open % snap_every != 0) return;
-    const Particles& p = sim->particles();
+
+  // steps since the aperture opened (or since the phase began)
+  std::int64_t steps_since(double t) const { return std::llround((sim_->time() - t) / dt_); }
+
+  // The grains: from a checkpoint, from a packing, or filled afresh.
+  void start() {
+    if (!spec_.io.restart_file.empty()) {
+      Checkpoint cp = io::read_checkpoint(spec_.io.restart_file);
+      sim_ = std::make_unique<Simulation>(spec_, cp.sim.grains);
+      sim_->restore(std::move(cp.sim));
+      ds_ = cp.driver;
+      // a finished run continues when the new spec asks for more discharge
+      if (ds_.phase == Phase::done && steps_since(ds_.open_time) < discharge_steps_) ds_.phase = Phase::discharge;
+      const auto changed = changed_keys(cp.spec_toml, spec_toml_);
+      if (!changed.empty())
+        log_.warn("restart: {} differ from the checkpoint's run; the continuation is not the uninterrupted run",
+                  changed);
+      log_.info("restarted from {} at step {} (t = {:.6g} s)", spec_.io.restart_file, sim_->steps(), sim_->time());
+      return;
+    }
+    if (!spec_.io.init_file.empty()) {
+      sim_ = std::make_unique<Simulation>(spec_, io::read_state(spec_.io.init_file, spec_.material.particle.density));
+      // a loaded packing is taken as settled
+      ds_.phase = Phase::discharge;
+      if (spec_.geometry.kind == GeometryKind::silo) sim_->set_aperture_open(spec_.run.open_aperture);
+      log_.info("loaded {} grains from {}", sim_->particles().size(), spec_.io.init_file);
+      mark_opening();
+      return;
+    }
+    std::mt19937_64 rng(spec_.run.seed ^ 0x9e3779b97f4a7c15ULL);
+    sim_ = std::make_unique<Simulation>(spec_, fill_silo(spec_, rng));
+    log_.info("filled {} grains (dim {}, H = {} d, R = {} d), dt = {:.3g} s", sim_->particles().size(),
+              spec_.geometry.dim, spec_.geometry.silo_radius_d, spec_.geometry.aperture_radius_d, dt_);
+  }
+
+  // The discharge starts now: the flow counters from here.
+  void mark_opening() {
+    ds_.phase_start = ds_.open_time = sim_->time();
+    ds_.open_crossed = ds_.snap_crossed = sim_->counters().crossed;
+    ds_.open_crossed_mass = ds_.snap_crossed_mass = sim_->counters().crossed_mass;
+  }
+
+  // The stream: run_start now, a snapshot every snapshot_steps() steps while discharging.
+  void open_stream() {
+    if (!hooks_.sink) return;
+    if (ds_.run_id.empty()) ds_.run_id = make_run_id(spec_);
+    stream_ = std::make_unique<proto::RunStream>(*hooks_.sink, ds_.run_id, ds_.stream_seq);
+    log_.info("run {}: a snapshot every {} steps ({:.4g} s) while discharging, to the collector", ds_.run_id,
+              snap_every_, static_cast<double>(snap_every_) * dt_);
+    stream_->start(
+        run_info(spec_, ds_.run_id, static_cast<std::int64_t>(sim_->particles().size()), dt_, spec_toml_));
+    ds_.stream_seq = stream_->next_seq();
+  }
+
+  void maybe_snapshot() {
+    if (!stream_ || ds_.phase != Phase::discharge) return;
+    if (steps_since(ds_.open_time) % snap_every_ != 0) return;
+    const Particles& p = sim_->particles();
     proto::SnapshotHeader h;
-    h.step = sim->steps();
-    h.time = sim->time();
-    h.discharge_time = sim->time() - ds.open_time;
+    h.step = sim_->steps();
+    h.time = sim_->time();
+    h.discharge_time = sim_->time() - ds_.open_time;
     h.count = p.size();
-    h.crossed = sim->counters().crossed - ds.snap_crossed;
-    h.crossed_mass = sim->counters().crossed_mass - ds.snap_crossed_mass;
+    h.crossed = sim_->counters().crossed - ds_.snap_crossed;
+    h.crossed_mass = sim_->counters().crossed_mass - ds_.snap_crossed_mass;
     proto::SnapshotArrays a{p.id, p.x, p.y, p.z, p.vx, p.vy, p.vz, {}};
-    if (spec.particles.polydispersity > 0) a.radius = p.radius;
-    stream->snapshot(h, a);
-    ds.snap_crossed = sim->counters().crossed;
-    ds.snap_crossed_mass = sim->counters().crossed_mass;
-    ds.stream_seq = stream->next_seq();
-    ++ds.snapshots;
-  };
-  auto maybe_heartbeat = [&] {
-    if (!stream || spec.stream.heartbeat_seconds <= 0) return;
+    if (spec_.particles.polydispersity > 0) a.radius = p.radius;
+    stream_->snapshot(h, a);
+    ds_.snap_crossed = sim_->counters().crossed;
+    ds_.snap_crossed_mass = sim_->counters().crossed_mass;
+    ds_.stream_seq = stream_->next_seq();
+    ++ds_.snapshots;
+  }
+
+  void maybe_heartbeat() {
+    if (!stream_ || spec_.stream.heartbeat_seconds <= 0) return;
     const auto now = Clock::now();
-    if (std::chrono::duration<double>(now - last_heartbeat).count() < spec.stream.heartbeat_seconds) return;
-    last_heartbeat = now;
-    stream->heartbeat({sim->steps(), sim->time(),
-                       std::chrono::duration_cast<std::chrono::nanoseconds>(
-                           std::chrono::system_clock::now().time_since_epoch()).count()});
-  };
-  std::string end_reason = "completed";
+    if (std::chrono::duration<double>(now - last_heartbeat_).count() < spec_.stream.heartbeat_seconds) return;
+    last_heartbeat_ = now;
+    stream_->heartbeat({sim_->steps(), sim_->time(),
+                        std::chrono::duration_cast<std::chrono::nanoseconds>(
+                            std::chrono::system_clock::now().time_since_epoch())
+                            .count()});
+  }
 
-  const auto t0 = Clock::now();
-  auto last_progress = t0;
-  const std::int64_t step0 = sim->steps();
-  const std::int64_t settle_steps = static_cast<std::int64_t>(std::ceil(spec.run.settle_time / dt));
-  const std::int64_t discharge_steps = static_cast<std::int64_t>(std::ceil(spec.run.discharge_time / dt));
-  const std::int64_t check_every = std::max<std::int64_t>(1, static_cast<std::int64_t>(0.002 / dt));
-
-  auto write_outputs = [&](bool final) {
-    const std::int64_t st = sim->steps();
-    if (!spec.io.state_file.empty() && (final || (spec.io.state_every > 0 && st % spec.io.state_every == 0)))
-      io::write_state(final ? spec.io.state_file : with_step(spec.io.state_file, st), sim->particles());
-    if (!spec.io.checkpoint_file.empty() &&
-        (final || (spec.io.checkpoint_every > 0 && st % spec.io.checkpoint_every == 0))) {
+  void write_outputs(bool final) {
+    const std::int64_t st = sim_->steps();
+    const auto& io = spec_.io;
+    if (!io.state_file.empty() && (final || (io.state_every > 0 && st % io.state_every == 0)))
+      io::write_state(final ? io.state_file : with_step(io.state_file, st), sim_->particles());
+    if (!io.checkpoint_file.empty() && (final || (io.checkpoint_every > 0 && st % io.checkpoint_every == 0))) {
       // everything streamed so far is acknowledged first, so a run restarted from this checkpoint
       // continues its sequence without a hole the collector cannot fill
-      if (hooks.sink) hooks.sink->flush();
-      io::write_checkpoint(spec.io.checkpoint_file, Checkpoint{sim->state(), ds, to_toml(spec)});
+      if (hooks_.sink) hooks_.sink->flush();
+      io::write_checkpoint(io.checkpoint_file, Checkpoint{sim_->state(), ds_, spec_toml_});
     }
-    if (!spec.io.vtk_dir.empty() && (final || st % spec.io.vtk_every == 0)) {
-      std::filesystem::create_directories(spec.io.vtk_dir);
+    if (!io.vtk_dir.empty() && (final || st % io.vtk_every == 0)) {
+      std::filesystem::create_directories(io.vtk_dir);
       char name[48];
       std::snprintf(name, sizeof name, "grains_%09lld.vtk", static_cast<long long>(st));
-      io::write_vtk((std::filesystem::path(spec.io.vtk_dir) / name).string(), sim->particles(), sim->time());
+      io::write_vtk((std::filesystem::path(io.vtk_dir) / name).string(), sim_->particles(), sim_->time());
     }
-  };
+  }
 
-  auto flow = [&](RunSummary& r) {
-    r.discharge_time = ds.phase >= Phase::discharge ? sim->time() - ds.open_time : 0.0;
-    r.crossed = sim->counters().crossed - ds.open_crossed;
+  void flow(RunSummary& r) const {
+    r.discharge_time = ds_.phase >= Phase::discharge ? sim_->time() - ds_.open_time : 0.0;
+    r.crossed = sim_->counters().crossed - ds_.open_crossed;
     if (r.discharge_time > 0) {
-      r.flow_rate_mass = (sim->counters().crossed_mass - ds.open_crossed_mass) / r.discharge_time;
+      r.flow_rate_mass = (sim_->counters().crossed_mass - ds_.open_crossed_mass) / r.discharge_time;
       r.flow_rate_grains = r.crossed / r.discharge_time;
     }
-  };
+  }
 
-  auto progress = [&](bool force) {
-    if (spec.io.progress_seconds <= 0.0) return;
+  void progress(bool force) {
+    if (spec_.io.progress_seconds <= 0.0) return;
     const auto now = Clock::now();
-    if (!force && std::chrono::duration<double>(now - last_progress).count() < spec.io.progress_seconds) return;
-    last_progress = now;
-    const double wall = std::chrono::duration<double>(now - t0).count();
-    const double rate = wall > 0 ? static_cast<double>(sim->steps() - step0) * sim->particles().size() / wall : 0;
+    if (!force && std::chrono::duration<double>(now - last_progress_).count() < spec_.io.progress_seconds) return;
+    last_progress_ = now;
+    const double wall = std::chrono::duration<double>(now - t0_).count();
+    const double n = static_cast<double>(sim_->particles().size());
+    const double rate = wall > 0 ? static_cast<double>(sim_->steps() - step0_) * n / wall : 0;
     RunSummary r;
     flow(r);
     std::int64_t left_steps = 0;
-    if (ds.phase == Phase::settle)
-      left_steps = settle_steps - static_cast<std::int64_t>((sim->time() - ds.phase_start) / dt) + discharge_steps;
-    else if (ds.phase == Phase::discharge)
-      left_steps = discharge_steps - static_cast<std::int64_t>(std::llround((sim->time() - ds.open_time) / dt));
-    const double eta = rate > 0 ? static_cast<double>(left_steps) * sim->particles().size() / rate : NAN;
-    log.info("{:<9} step {:>9}  t = {:8.4f} s  in silo {:>7}  W = {:8.4g} kg/s ({:7.1f} grains/s)  "
-             "{:.3g} particle-steps/s  ETA {}",
-             ds.phase == Phase::settle ? "settle" : (ds.phase == Phase::discharge ? "discharge" : "done"),
-             sim->steps(), sim->time(), sim->grains_above_aperture(), r.flow_rate_mass, r.flow_rate_grains, rate,
-             eta_text(eta));
-  };
+    if (ds_.phase == Phase::settle)
+      left_steps = settle_steps_ - static_cast<std::int64_t>((sim_->time() - ds_.phase_start) / dt_) + discharge_steps_;
+    else if (ds_.phase == Phase::discharge)
+      left_steps = discharge_steps_ - steps_since(ds_.open_time);
+    const double eta = rate > 0 ? static_cast<double>(left_steps) * n / rate : NAN;
+    log_.info("{:<9} step {:>9}  t = {:8.4f} s  in silo {:>7}  W = {:8.4g} kg/s ({:7.1f} grains/s)  "
+              "{:.3g} particle-steps/s  ETA {}",
+              ds_.phase == Phase::settle ? "settle" : (ds_.phase == Phase::discharge ? "discharge" : "done"),
+              sim_->steps(), sim_->time(), sim_->grains_above_aperture(), r.flow_rate_mass, r.flow_rate_grains, rate,
+              eta_text(eta));
+  }
 
-  while (ds.phase != Phase::done) {
-    if (ds.phase == Phase::settle) {
-      const std::int64_t in_phase = std::llround((sim->time() - ds.phase_start) / dt);
-      const bool timed_out = in_phase >= settle_steps;
-      const bool settled = in_phase > 0 && in_phase % check_every == 0 && sim->max_speed() < spec.run.settle_speed;
-      if (timed_out || settled) {
-        log.info("settled at t = {:.4f} s (largest speed {:.3g} m/s{})", sim->time(), sim->max_speed(),
-                 settled ? "" : ", settle_time reached");
-        ds.phase = Phase::discharge;
-        ds.phase_start = ds.open_time = sim->time();
-        ds.open_crossed = ds.snap_crossed = sim->counters().crossed;
-        ds.open_crossed_mass = ds.snap_crossed_mass = sim->counters().crossed_mass;
-        if (spec.geometry.kind == GeometryKind::silo && spec.run.open_aperture) {
-          sim->set_aperture_open(true);
-          log.info("aperture open (R = {} d)", spec.geometry.aperture_radius_d);
-        }
-        maybe_snapshot();
-        continue;
-      }
-    } else if (ds.phase == Phase::discharge) {
-      if (std::llround((sim->time() - ds.open_time) / dt) >= discharge_steps) {
-        ds.phase = Phase::done;
+  // Settled (or settle_time reached): open the aperture. Returns true when it did.
+  bool settle_done() {
+    const std::int64_t in_phase = steps_since(ds_.phase_start);
+    const bool timed_out = in_phase >= settle_steps_;
+    const bool settled = in_phase > 0 && in_phase % check_every_ == 0 && sim_->max_speed() < spec_.run.settle_speed;
+    if (!timed_out && !settled) return false;
+    log_.info("settled at t = {:.4f} s (largest speed {:.3g} m/s{})", sim_->time(), sim_->max_speed(),
+              settled ? "" : ", settle_time reached");
+    ds_.phase = Phase::discharge;
+    mark_opening();
+    if (spec_.geometry.kind == GeometryKind::silo && spec_.run.open_aperture) {
+      sim_->set_aperture_open(true);
+      log_.info("aperture open (R = {} d)", spec_.geometry.aperture_radius_d);
+    }
+    maybe_snapshot();
+    return true;
+  }
+
+  // An end asked for from outside: a signal, or the analyzer's stop (the run converged).
+  bool asked_to_end() {
+    if (hooks_.stop && hooks_.stop->load(std::memory_order_relaxed)) {
+      end_reason_ = "interrupted";
+      log_.warn("interrupted at step {} (t = {:.4f} s): writing the final outputs", sim_->steps(), sim_->time());
+      return true;
+    }
+    if (hooks_.stop_requested && sim_->steps() % 100 == 0 && hooks_.stop_requested()) {
+      end_reason_ = "stopped";
+      log_.info("stop requested at step {} (t = {:.4f} s): the run's estimates have converged", sim_->steps(),
+                sim_->time());
+      return true;
+    }
+    return false;
+  }
+
+  void loop() {
+    while (ds_.phase != Phase::done) {
+      if (ds_.phase == Phase::settle) {
+        if (settle_done()) continue;
+      } else if (ds_.phase == Phase::discharge && steps_since(ds_.open_time) >= discharge_steps_) {
+        ds_.phase = Phase::done;
         break;
       }
+      if (asked_to_end()) break;
+      sim_->step();
+      maybe_snapshot();
+      if (hooks_.on_step) hooks_.on_step(*sim_, ds_);
+      write_outputs(false);
+      progress(false);
+      maybe_heartbeat();
     }
-    if (hooks.stop && hooks.stop->load(std::memory_order_relaxed)) {
-      end_reason = "interrupted";
-      log.warn("interrupted at step {} (t = {:.4f} s): writing the final outputs", sim->steps(), sim->time());
-      break;
-    }
-    if (hooks.stop_requested && sim->steps() % 100 == 0 && hooks.stop_requested()) {
-      end_reason = "stopped";
-      log.info("stop requested at step {} (t = {:.4f} s): the run's estimates have converged", sim->steps(),
-               sim->time());
-      break;
-    }
-    sim->step();
-    maybe_snapshot();
-    if (on_step) on_step(*sim, ds);
-    write_outputs(false);
-    progress(false);
-    maybe_heartbeat();
   }
-  progress(true);
-  if (stream) {
+
+  void end_stream() {
+    if (!stream_) return;
     proto::RunEnd e;
-    e.reason = end_reason;
-    e.steps = sim->steps();
-    e.time = sim->time();
-    e.snapshots = ds.snapshots;
-    e.crossed = sim->counters().crossed - ds.open_crossed;
-    e.crossed_mass = sim->counters().crossed_mass - ds.open_crossed_mass;
-    e.discharge_time = ds.phase >= Phase::discharge ? sim->time() - ds.open_time : 0.0;
-    stream->end(e);
-    // ds.stream_seq stays the run_end's number: a run continued from the final checkpoint
+    e.reason = end_reason_;
+    e.steps = sim_->steps();
+    e.time = sim_->time();
+    e.snapshots = ds_.snapshots;
+    e.crossed = sim_->counters().crossed - ds_.open_crossed;
+    e.crossed_mass = sim_->counters().crossed_mass - ds_.open_crossed_mass;
+    e.discharge_time = ds_.phase >= Phase::discharge ? sim_->time() - ds_.open_time : 0.0;
+    stream_->end(e);
+    // ds_.stream_seq stays the run_end's number: a run continued from the final checkpoint
     // (an interrupted run resumed, or one given more discharge time) sends its next snapshot
     // with it, and the collector lets that supersede the run_end
   }
-  write_outputs(true);
-  if (stream) hooks.sink->flush();
 
-  RunSummary r;
-  r.steps = sim->steps();
-  r.time = sim->time();
-  r.grains = static_cast<std::int64_t>(sim->particles().size());
-  r.wall_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  r.particle_steps_per_second =
-      r.wall_seconds > 0 ? static_cast<double>(sim->steps() - step0) * r.grains / r.wall_seconds : 0.0;
-  flow(r);
-  r.snapshots = ds.snapshots;
-  r.end_reason = end_reason;
-  log.info("done: {} steps, t = {:.4f} s, W = {:.5g} kg/s ({:.1f} grains/s over {:.3f} s), {:.3g} particle-steps/s",
-           r.steps, r.time, r.flow_rate_mass, r.flow_rate_grains, r.discharge_time, r.particle_steps_per_second);
-  return r;
+  RunSummary summary() const {
+    RunSummary r;
+    r.steps = sim_->steps();
+    r.time = sim_->time();
+    r.grains = static_cast<std::int64_t>(sim_->particles().size());
+    r.wall_seconds = std::chrono::duration<double>(Clock::now() - t0_).count();
+    r.particle_steps_per_second =
+        r.wall_seconds > 0 ? static_cast<double>(sim_->steps() - step0_) * r.grains / r.wall_seconds : 0.0;
+    flow(r);
+    r.snapshots = ds_.snapshots;
+    r.end_reason = end_reason_;
+    log_.info("done: {} steps, t = {:.4f} s, W = {:.5g} kg/s ({:.1f} grains/s over {:.3f} s), {:.3g} particle-steps/s",
+              r.steps, r.time, r.flow_rate_mass, r.flow_rate_grains, r.discharge_time, r.particle_steps_per_second);
+    return r;
+  }
+
+  const SimSpec& spec_;
+  spdlog::logger& log_;
+  const RunHooks& hooks_;
+  const double dt_;
+  const std::string spec_toml_;
+  const std::int64_t settle_steps_, discharge_steps_, check_every_, snap_every_;
+  DriverState ds_;
+  std::unique_ptr<Simulation> sim_;
+  std::unique_ptr<proto::RunStream> stream_;
+  std::string end_reason_ = "completed";
+  Clock::time_point t0_, last_progress_, last_heartbeat_;
+  std::int64_t step0_ = 0;
+};
+
+}  // namespace
+
+RunSummary run(const SimSpec& spec, spdlog::logger& log, const RunHooks& hooks) {
+  return Run(spec, log, hooks).execute();
 }
 
 }  // namespace siloflow::sim

@@ -62,6 +62,9 @@ inline RunSummary run(const SimSpec& spec, spdlog::logger& log,
 
 // The run_start record of a run: its parameters as the collector needs them.
 proto::RunInfo run_info(const SimSpec& spec, const std::string& run_id, std::int64_t particles);
+// The same with the time step and the spec's TOML already worked out.
+proto::RunInfo run_info(const SimSpec& spec, const std::string& run_id, std::int64_t particles, double dt,
+                        const std::string& spec_toml);
 // stream.run_id, or one made from dim, R, seed, the date and the process id.
 std::string make_run_id(const SimSpec& spec);
 
