@@ -109,6 +109,15 @@ sim::SimSpec sim_spec_of(const StudySpec& s, const StudyRun& run) {
 
 std::string num(double v) { return fmt::format("{:.17g}", v); }
 
+// `sim` on the study's preset or sim file, then the study's keys and `keys` as --set.
+std::vector<std::string> sim_command(const StudySpec& s, const std::vector<std::string>& keys) {
+  std::vector<std::string> a{"sim"};
+  if (!s.sim_config.empty()) a.insert(a.end(), {"--config", s.sim_config});
+  else a.insert(a.end(), {"--preset", s.sim_preset});
+  for (const auto& x : keys) a.insert(a.end(), {"--set", x});
+  return a;
+}
+
 }  // namespace
 
 std::vector<StudyRun> study_runs(const StudySpec& s) {
@@ -228,9 +237,6 @@ void print_study_keys(const StudySpec& values) { print_keys(study_keys(), values
 
 std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l) {
   const sim::SimSpec spec = sim_spec_of(s, run);
-  std::vector<std::string> a{"sim"};
-  if (!s.sim_config.empty()) a.insert(a.end(), {"--config", s.sim_config});
-  else a.insert(a.end(), {"--preset", s.sim_preset});
   std::vector<std::string> kv = s.sim_set;
   kv.insert(kv.end(), {"geometry.aperture_radius_d=" + num(run.R_d), "run.discharge_time=" + num(s.discharge_time),
                        "run.threads=" + std::to_string(s.threads_per_sim), "stream.endpoint=" + l.endpoint,
@@ -238,21 +244,16 @@ std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, 
                        "io.checkpoint_every=" + std::to_string(s.checkpoint_snapshots * sim::snapshot_steps(spec))});
   if (l.restart) kv.push_back("io.restart_file=" + l.checkpoint);
   else if (!l.init_file.empty()) kv.push_back("io.init_file=" + l.init_file);
-  for (const auto& x : kv) a.insert(a.end(), {"--set", x});
-  return a;
+  return sim_command(s, kv);
 }
 
 std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads) {
-  std::vector<std::string> a{"sim"};
-  if (!s.sim_config.empty()) a.insert(a.end(), {"--config", s.sim_config});
-  else a.insert(a.end(), {"--preset", s.sim_preset});
   std::vector<std::string> kv = s.sim_set;
   // the aperture stays closed, so the radius does not matter; the first run's keeps the spec valid
   kv.insert(kv.end(), {"geometry.aperture_radius_d=" + num(s.radii_d.front()), "run.open_aperture=false",
                        "run.discharge_time=0", "run.threads=" + std::to_string(threads), "stream.enabled=false",
                        "io.state_file=" + state_file, "io.progress_seconds=10"});
-  for (const auto& x : kv) a.insert(a.end(), {"--set", x});
-  return a;
+  return sim_command(s, kv);
 }
 
 }  // namespace siloflow::app
