@@ -228,21 +228,22 @@ void Simulation::exit_and_reinsert() {
     refresh_inverses();
     return;
   }
-  // Only grains near or above the top can touch a new grain (placed at least r_max
-  // above it): gather them once, and add each grain placed here.
-  std::vector<std::size_t> near;
-  for (std::size_t j = 0; j < n; ++j)
-    if (p_.z[j] >= top - 2.0 * r_max) near.push_back(j);
-  // the packing's top layer (centres 2-6 d below the insertion height) sets the speed the
+  // One pass over the grains. Only grains near or above the top can touch a new grain
+  // (placed at least r_max above it): gather them, and add each grain placed here. The
+  // packing's top layer (centres 2-6 d below the insertion height) sets the speed the
   // grains put back start with: they join it as it sinks (summed in index order: the same
-  // on any thread count, and after a restart)
+  // on any thread count, and after a restart).
+  std::vector<std::size_t> near;
   double vz_sum = 0.0;
   std::size_t in_layer = 0;
-  for (std::size_t j = 0; j < n; ++j)
-    if (p_.z[j] >= top - 6.0 * d && p_.z[j] <= top - 2.0 * d && p_.z[j] >= z_exit_) {
+  for (std::size_t j = 0; j < n; ++j) {
+    const double z = p_.z[j];
+    if (z >= top - 2.0 * r_max) near.push_back(j);
+    if (z >= top - 6.0 * d && z <= top - 2.0 * d && z >= z_exit_) {
       vz_sum += p_.vz[j];
       ++in_layer;
     }
+  }
   reinsert_vz_ = in_layer > 0 ? std::min(0.0, vz_sum / static_cast<double>(in_layer)) : 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     if (p_.z[i] >= z_exit_) continue;
