@@ -18,7 +18,7 @@ add_custom_command(
   DEPENDS ${SILOFLOW_STUDY_FILES} ${PROJECT_SOURCE_DIR}/cmake/embed_presets.cmake
   COMMENT "Embedding study presets")
 
-add_executable(siloflow main.cpp cmd_sim.cpp cmd_bench.cpp cmd_collect.cpp cmd_replay.cpp cmd_import_dump.cpp cmd_analyze.cpp
+add_executable(siloflow main.cpp cmd_sim.cpp cmd_bench.cpp cmd_collect.cpp cmd_replay.cpp cmd_import_dump.cpp cmd_analyze.cpp analyze_config.cpp
                cmd_study.cpp study_spec.cpp cmd_monitor.cpp monitor.cpp ${SILOFLOW_STUDIES_HPP})
 target_include_directories(siloflow PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(siloflow PRIVATE siloflow_sim siloflow_collector siloflow_analyzer siloflow_proto_zmq CLI11::CLI11 spdlog::spdlog

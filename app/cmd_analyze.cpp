@@ -4,15 +4,14 @@
 
 #include "commands.hpp"
 #include "list_keys.hpp"
+#include "analyze_config.hpp"
 #include "text_file.hpp"
-#include "siloflow/analyzer/config.hpp"
-#include "siloflow/analyzer/service.hpp"
 
 namespace siloflow::app {
 namespace {
 
 struct AnalyzeOptions {
-  analyzer::AnalyzerSpec spec;
+  AnalyzeConfig config_values;  // the options' own values; --config and --set apply on a copy
   std::vector<std::string> from;
   std::string config;
   std::vector<std::string> sets;
@@ -24,7 +23,7 @@ struct AnalyzeOptions {
 
 Command add_analyze(CLI::App& app) {
   auto o = std::make_shared<AnalyzeOptions>();
-  auto& s = o->spec;
+  auto& s = o->config_values.analyzer;
   app.add_option("--fields", s.fields, "the collector's field publisher")->capture_default_str();
   app.add_option("--requests", s.requests, "the collector's request socket (late join; stop controls)")
       ->capture_default_str();
@@ -50,18 +49,21 @@ Command add_analyze(CLI::App& app) {
       "Ctrl-C writes the report and the plots and exits. --from RECORDING.h5 rebuilds every run's fields with\n"
       "the collector's binning (binning.* keys) and writes the same outputs. docs/report.md lists every key.\n");
   return [o](Env& env) {
-    analyzer::AnalyzerSpec spec = o->spec;
-    if (!o->config.empty()) analyzer::apply_toml(spec, read_text_file(o->config), o->config);
-    for (const auto& a : o->sets) analyzer::apply_override(spec, a);
+    AnalyzeConfig c = o->config_values;
+    if (!o->config.empty()) apply_toml(c, read_text_file(o->config), o->config);
+    for (const auto& a : o->sets) apply_override(c, a);
     if (o->list_keys) {
-      print_keys(analyzer::analyzer_keys(), spec);
+      print_keys(analyze_keys(), c);
       return 0;
     }
+    auto& spec = c.analyzer;
     if (o->no_plots) spec.plots = false;
     spec.code_version = SILOFLOW_VERSION;
-    analyzer::validate(spec);
-    const auto study = o->from.empty() ? analyzer::run_live(env.zmq, spec, env.log, env.stop)
-                                       : analyzer::run_from_recordings(o->from, spec, env.log, env.stop);
+    validate(c);
+    const auto study = o->from.empty()
+                           ? analyzer::run_live(env.zmq, spec, env.log, env.stop)
+                           : analyzer::run_from_recordings(o->from, open_recordings(c.binning, env.log), spec, env.log,
+                                                           env.stop);
     if (!o->from.empty()) std::fputs(analyzer::summary_table(study).c_str(), stdout);
     if (!spec.out.empty()) env.log.info("analyzer: report in {}/report.json", spec.out);
     return 0;

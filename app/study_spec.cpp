@@ -9,9 +9,8 @@
 #include <stdexcept>
 #include <toml++/toml.h>
 
+#include "analyze_config.hpp"
 #include "list_keys.hpp"
-#include "siloflow/analyzer/config.hpp"
-#include "siloflow/analyzer/service.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
 #include "siloflow/common/key_table.hpp"
@@ -212,9 +211,9 @@ void validate(const StudySpec& s) {
       fail(fmt::format("run {} (study.radii_d {}): {}", run.id, run.R_d, e.what()));
     }
   }
-  analyzer::AnalyzerSpec a;
-  for (const auto& kv : s.analyze_set) analyzer::apply_override(a, kv);
-  analyzer::validate(a);
+  AnalyzeConfig a;
+  for (const auto& kv : s.analyze_set) apply_override(a, kv);
+  validate(a);
   collector::CollectorSpec c;
   for (const auto& kv : s.collect_set) collector::apply_override(c, kv);
   collector::validate(c);

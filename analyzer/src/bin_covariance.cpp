@@ -6,7 +6,7 @@
 
 namespace siloflow::analyzer {
 
-BinCovariance::BinCovariance(const collector::Fields& f, int b00)
+BinCovariance::BinCovariance(const proto::Fields& f, int b00)
     : dim_(f.dim), nr_(static_cast<int>(f.r.size())), r_(f.r), z_(f.z) {
   const bool box = f.kernel == "box" || f.kernel_width <= 0;
   hr_ = box ? f.r_half : f.kernel_width;

@@ -1,7 +1,5 @@
 #include "siloflow/analyzer/config.hpp"
 
-#include "siloflow/collector/config.hpp"
-
 namespace siloflow::analyzer {
 
 using common::config_key;
@@ -41,7 +39,6 @@ const std::vector<AnalyzerKey>& analyzer_keys() {
         config_key<S>("analyze.g_lambda_rel_err", "-", "the study has converged when err(g lambda) / g lambda is below this", [](S& s) -> auto& { return s.analysis.g_lambda_rel_err; }),
         config_key<S>("analyze.k2_abs_err", "-", "... and err(k2) is below this", [](S& s) -> auto& { return s.analysis.k2_abs_err; }),
     };
-    for (auto& b : collector::binning_keys<S>([](S& s) -> collector::BinningSpec& { return s.binning; })) v.push_back(b);
     return v;
   }();
   return k;

@@ -11,7 +11,7 @@
 namespace siloflow::analyzer {
 namespace {
 
-bool valid_bin(const collector::Fields& f, int b) {
+bool valid_bin(const proto::Fields& f, int b) {
   return std::isfinite(f.vz_mean[b]) && std::isfinite(f.vz_sem[b]) && f.vz_sem[b] > 0;
 }
 
@@ -67,7 +67,7 @@ std::optional<Linearized> RunAnalysis::f_bin(int b) const {
   return Linearized{v / u, {{b, 1.0 / u}, {b00, -v / (u * u)}}};
 }
 
-RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spec) {
+RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
   RunAnalysis a;
   const auto& F = u.fields;
   a.run_id = u.run.run_id.empty() ? F.run_id : u.run.run_id;
@@ -103,7 +103,7 @@ RunAnalysis analyze_run(const collector::FieldUpdate& u, const AnalysisSpec& spe
   }
 
   // the aperture centre bin
-  const int b00 = collector::aperture_centre_bin(F.r, F.z);
+  const int b00 = proto::aperture_centre_bin(F.r, F.z);
   if (b00 < 0) {
     a.v0 = Estimate::none("the grid has no bin at r = 0, z = 0 (binning.z_min_d must be a multiple of spacing_d <= 0)");
     a.notes.push_back(a.v0.note);

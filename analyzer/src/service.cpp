@@ -9,16 +9,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <deque>
 #include <filesystem>
 #include <map>
 #include <stdexcept>
 #include <zmq.hpp>
 
 #include "siloflow/analyzer/report.hpp"
-#include "siloflow/collector/accumulator.hpp"
-#include "siloflow/collector/fields_msg.hpp"
-#include "siloflow/collector/recording.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 
 namespace siloflow::analyzer {
@@ -46,7 +43,6 @@ void write_outputs(const StudyAnalysis& s, const AnalyzerSpec& spec, const std::
 
 void validate(const AnalyzerSpec& s) {
   validate(s.analysis);
-  collector::validate(s.binning);
   if (!(s.update_seconds > 0))
     throw std::invalid_argument(fmt::format("analyze.update_seconds = {}: must be > 0", s.update_seconds));
   if (s.exit_after_runs < 0)
@@ -122,18 +118,18 @@ bool make_plots(const std::string& dir, const AnalyzerSpec& spec, spdlog::logger
   return true;
 }
 
-StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const AnalyzerSpec& spec,
-                                  spdlog::logger& log, const std::atomic<bool>& stop) {
+StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const OpenRecording& open,
+                                  const AnalyzerSpec& spec, spdlog::logger& log, const std::atomic<bool>& stop) {
   validate(spec);
   if (paths.empty()) throw std::invalid_argument("analyze --from: no recording given");
   // every run of every recording, in the order given; a run id found in several is taken
   // from the last (a radius run again later replaces the first try), and the log says so
-  std::deque<collector::RecordingReader> recs;  // not moved as it grows
+  std::vector<std::unique_ptr<RecordedRuns>> recs;
   std::vector<std::pair<std::size_t, std::string>> all;  // (recording, run id)
   std::vector<std::string> all_ids;
   for (const auto& path : paths) {
-    recs.emplace_back(path);
-    for (const auto& id : recs.back().run_ids()) {
+    recs.push_back(open(path));
+    for (const auto& id : recs.back()->run_ids()) {
       const auto seen = std::find(all_ids.begin(), all_ids.end(), id);
       if (seen != all_ids.end()) {
         const auto at = static_cast<std::size_t>(seen - all_ids.begin());
@@ -153,34 +149,16 @@ StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const A
   for (const auto& [k, id] : all) {
     if (stop) break;
     if (!spec.runs.empty() && std::find(spec.runs.begin(), spec.runs.end(), id) == spec.runs.end()) continue;
-    auto& rec = recs[k];
-    const auto info = rec.run_info(id);
-    collector::FieldUpdate u;
-    u.run = info;
-    u.run_ended = rec.run_end(id).has_value();
     if (spec.stored_fields) {
-      auto f = rec.fields(id);
-      if (!f) {
+      auto u = recs[k]->stored_fields(id);
+      if (!u) {
         log.warn("analyzer: run {} has no recorded fields; it is left out (drop --stored-fields to rebuild them)", id);
         continue;
       }
-      u.fields = std::move(*f);
+      runs.push_back(analyze_run(*u, spec.analysis));
     } else {
-      collector::RunAccumulator acc(spec.binning, info);
-      const auto n = rec.snapshots(id);
-      auto t = Clock::now();
-      for (std::uint64_t i = 0; i < n && !stop; ++i) {
-        const auto snap = rec.snapshot(id, i);
-        acc.add(snap.seq, snap.header, proto::arrays_of(snap));
-        if (since(t) > 10) {
-          log.info("analyzer: run {}: {} of {} snapshots", id, i + 1, n);
-          t = Clock::now();
-        }
-      }
-      u.fields = acc.fields();
-      log.info("analyzer: run {}: fields from {} recorded snapshots", id, n);
+      runs.push_back(analyze_run(recs[k]->rebuilt_fields(id, stop), spec.analysis));
     }
-    runs.push_back(analyze_run(u, spec.analysis));
   }
   auto s = analyze_study(std::move(runs), spec.analysis);
   write_outputs(s, spec, fmt::format("{}", fmt::join(paths, ", ")), log);
@@ -203,7 +181,7 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
            spec.stop_converged ? "; converged runs are told to stop" : "");
 
   struct Entry {
-    collector::FieldUpdate u;
+    proto::FieldUpdate u;
     std::optional<RunAnalysis> a;
     bool dirty = true;
     bool stop_sent = false;
@@ -230,7 +208,7 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
       heard = true;
       if (m.kind != proto::Kind::field_update) continue;  // field_request_end and others
       try {
-        auto u = collector::parse_field_update(m);
+        auto u = proto::parse_field_update(m);
         const auto [it, fresh] = runs.try_emplace(u.fields.run_id);
         Entry& e = it->second;
         // keep the latest: more snapshots, or as many and (now) ended; a late

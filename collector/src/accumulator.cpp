@@ -549,9 +549,9 @@ void RunAccumulator::add(std::uint64_t seq, const proto::SnapshotHeader& h, cons
   m.use(h, a, gap_before);
 }
 
-Fields RunAccumulator::fields() const {
+proto::Fields RunAccumulator::fields() const {
   const Impl& m = *impl_;
-  Fields f;
+  proto::Fields f;
   f.run_id = m.run.run_id;
   f.dim = m.dim;
   f.r = m.ax_r.centres();
@@ -590,7 +590,7 @@ Fields RunAccumulator::fields() const {
     f.snapshots_with_data[b] = v.n;
   }
   // covariance with the aperture-centre bin
-  if (const int b00 = aperture_centre_bin(f.r, f.z); b00 >= 0) {
+  if (const int b00 = proto::aperture_centre_bin(f.r, f.z); b00 >= 0) {
     f.vz_cov00.resize(N);
     for (std::size_t b = 0; b < N; ++b) f.vz_cov00[b] = m.vzb.cov_of_means(b, static_cast<std::size_t>(b00));
   }

@@ -12,7 +12,7 @@
 #include <zmq.hpp>
 
 #include "siloflow/collector/accumulator.hpp"
-#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
@@ -266,7 +266,7 @@ class Service {
           r.end_is_last = true;
           r.end_reason = e.reason;
           ++stats_.runs_ended;
-          const Fields f = r.acc.fields();
+          const proto::Fields f = r.acc.fields();
           log_.info("collector: run {} ended ({}): {} snapshots, {} used, W = {:.5g} +- {:.2g} kg/s", m.run_id,
                     e.reason, f.snapshots_total, f.snapshots_used, f.W, f.W_err);
         }
@@ -278,13 +278,13 @@ class Service {
     }
   }
 
-  FieldUpdate update_of(const RunState& r) const { return {r.info, r.acc.fields(), r.ended}; }
+  proto::FieldUpdate update_of(const RunState& r) const { return {r.info, r.acc.fields(), r.ended}; }
 
   void publish(RunState& r) {
-    const FieldUpdate u = update_of(r);
+    const proto::FieldUpdate u = update_of(r);
     if (recorder_) recorder_->write_fields(u.fields);
     std::string body;
-    proto::send(pub_, field_update_message(u, body), true);
+    proto::send(pub_, proto::field_update_message(u, body), true);
     r.since_update = 0;
     ++stats_.field_updates;
   }
@@ -302,9 +302,9 @@ class Service {
         // every run (or the one named), then the end marker
         for (const auto& [id, r] : runs_) {
           if (!m.run_id.empty() && m.run_id != id) continue;
-          const FieldUpdate u = update_of(r);
+          const proto::FieldUpdate u = update_of(r);
           std::string body;
-          proto::send_to(req_, *msg.routing_id, field_update_message(u, body));
+          proto::send_to(req_, *msg.routing_id, proto::field_update_message(u, body));
         }
         proto::send_to(req_, *msg.routing_id, proto::body_message(proto::Kind::field_request_end, "", ""));
       } else if (m.kind == proto::Kind::control) {
@@ -324,7 +324,7 @@ class Service {
   void status() {
     if (runs_.empty()) return;
     for (const auto& [id, r] : runs_) {
-      const Fields f = r.acc.fields();
+      const proto::Fields f = r.acc.fields();
       const double silent = since(r.last_heard);
       log_.info("collector: {} {}: {} snapshots ({} used), W = {:.5g} +- {:.2g} kg/s{}", id,
                 r.ended ? "ended" : "running", f.snapshots_total, f.snapshots_used, f.W, f.W_err,

@@ -2,6 +2,28 @@
 
 namespace siloflow::collector {
 
+const std::vector<BinningKey>& binning_keys() {
+  using common::config_key;
+  using S = BinningSpec;
+  static const std::vector<BinningKey> k{
+      config_key<S>("binning.spacing_d", "d", "distance between bin centres in r and z", [](S& s) -> auto& { return s.spacing_d; }),
+      config_key<S>("binning.r_window_d", "d", "full width of a bin in r (paper: 1)", [](S& s) -> auto& { return s.r_window_d; }),
+      config_key<S>("binning.z_window_d", "d", "full height of a bin in z; 0 = paper: 1 (3D), 1.5 (2D)", [](S& s) -> auto& { return s.z_window_d; }),
+      config_key<S>("binning.r_max_d", "d", "last r centre; 0 = the silo radius H", [](S& s) -> auto& { return s.r_max_d; }),
+      config_key<S>("binning.z_min_d", "d", "first z centre (z = 0: the aperture plane)", [](S& s) -> auto& { return s.z_min_d; }),
+      config_key<S>("binning.z_max_d", "d", "last z centre; 0 = max(4 R, 10 d)", [](S& s) -> auto& { return s.z_max_d; }),
+      config_key<S>("binning.kernel", "-", "box (the paper's bins), lucy or gaussian (smooth coarse-graining)", [](S& s) -> auto& { return s.kernel; }),
+      config_key<S>("binning.kernel_width_d", "d", "lucy: support radius; gaussian: sigma (cut at 3 sigma)", [](S& s) -> auto& { return s.kernel_width_d; }),
+      config_key<S>("binning.batches", "-", "batch means keep between this many and twice as many batches", [](S& s) -> auto& { return s.batches; }),
+      config_key<S>("binning.min_batch_time", "s", "shortest batch of the batch-means errors (longer than the flow's correlation time); 0 = one snapshot", [](S& s) -> auto& { return s.min_batch_time; }),
+      config_key<S>("binning.transient_time", "s", "time after opening left out; < 0 = detected from the flow rate", [](S& s) -> auto& { return s.transient_time; }),
+      config_key<S>("binning.end_time", "s", "snapshots later than this after opening are left out; 0 = none", [](S& s) -> auto& { return s.end_time; }),
+      config_key<S>("binning.transient_window", "-", "snapshots per window of the automatic transient detection", [](S& s) -> auto& { return s.transient_window; }),
+      config_key<S>("binning.field_every", "-", "publish and record a run's fields every this many of its snapshots", [](S& s) -> auto& { return s.field_every; }),
+  };
+  return k;
+}
+
 const std::vector<CollectorKey>& collector_keys() {
   static const std::vector<CollectorKey> k = [] {
     std::vector<CollectorKey> v{
@@ -17,7 +39,7 @@ const std::vector<CollectorKey>& collector_keys() {
         common::config_key<CollectorSpec>("collect.exit_when_idle", "s", "exit when no message came for this long; 0 = never", [](CollectorSpec& s) -> auto& { return s.exit_when_idle; }),
         common::config_key<CollectorSpec>("collect.status_seconds", "s", "wall-clock seconds between status lines; 0 = none", [](CollectorSpec& s) -> auto& { return s.status_seconds; }),
     };
-    for (auto& b : binning_keys<CollectorSpec>([](CollectorSpec& s) -> BinningSpec& { return s.binning; })) v.push_back(b);
+    for (auto& b : common::lift_keys(binning_keys(), &CollectorSpec::binning)) v.push_back(std::move(b));
     return v;
   }();
   return k;

@@ -305,7 +305,7 @@ struct FieldsLayout {
   std::size_t kernel_bytes = 0;  // size of the stored kernel string
 };
 
-FieldsLayout layout_of(const Fields& f) {
+FieldsLayout layout_of(const proto::Fields& f) {
   FieldsLayout l;
   l.nr = f.r.size();
   l.nz = f.z.size();
@@ -868,7 +868,7 @@ struct Recorder::Impl {
     link(set.get(), g.get(), "run_end");
   }
 
-  void build_fields(hid_t f, const RunState& r, const Fields& v, const FieldsLayout& l) {
+  void build_fields(hid_t f, const RunState& r, const proto::Fields& v, const FieldsLayout& l) {
     const Hid g = open_group(f, "runs/" + r.link);
     const Hid gcpl = group_cpl(48, false);
     const Hid fg = own(H5Gcreate_anon(f, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create the fields group");
@@ -900,7 +900,7 @@ struct Recorder::Impl {
   }
 
   // Rewrites stored fields of the same layout in place (allowed under SWMR).
-  void rewrite_fields(const RunState& r, const Fields& v, const FieldsLayout& l) {
+  void rewrite_fields(const RunState& r, const proto::Fields& v, const FieldsLayout& l) {
     const Hid fg = open_group(r.group.get(), "fields");
     const auto put = [&](const char* name, hid_t memory_type, const void* data) {
       const Hid set = own(H5Dopen2(fg.get(), name, H5P_DEFAULT), H5Dclose, std::string("cannot open fields/") + name);
@@ -1030,7 +1030,7 @@ struct Recorder::Impl {
     r->last_seq = std::max(r->last_seq, m.seq);
   }
 
-  void on_fields(const Fields& v) {
+  void on_fields(const proto::Fields& v) {
     RunState* r = find(v.run_id);
     const std::string where = prefix() + "fields of run " + v.run_id;
     if (!r) throw std::invalid_argument(where + ": no run_start recorded for this run");
@@ -1113,7 +1113,7 @@ void Recorder::do_write(const proto::MessageView& m) {
   }
 }
 
-void Recorder::write_fields(const Fields& fields) {
+void Recorder::write_fields(const proto::Fields& fields) {
   const QuietHdf5 quiet;
   impl_->ensure_writable();
   impl_->on_fields(fields);

@@ -218,9 +218,9 @@ std::vector<T> read_bins(hid_t g, const char* name, std::size_t nz, std::size_t 
   return v;
 }
 
-Fields read_fields(hid_t run_group, const std::string& run_id) {
+proto::Fields read_fields(hid_t run_group, const std::string& run_id) {
   const Hid g = open_group(run_group, "fields");
-  Fields f;
+  proto::Fields f;
   f.run_id = run_id;
   f.dim = static_cast<int>(read_scalar<std::int64_t>(g.get(), "dim"));
   f.r = read_1d<double>(g.get(), "r");
@@ -471,9 +471,9 @@ std::optional<proto::RunEnd> RecordingReader::run_end(const std::string& run_id)
   });
 }
 
-std::optional<Fields> RecordingReader::fields(const std::string& run_id) const {
+std::optional<proto::Fields> RecordingReader::fields(const std::string& run_id) const {
   const QuietHdf5 quiet;
-  return naming(impl_->path, [&]() -> std::optional<Fields> {
+  return naming(impl_->path, [&]() -> std::optional<proto::Fields> {
     const RunIndex& r = impl_->find(run_id);
     if (!r.rec.has_fields) return std::nullopt;
     const Hid g = impl_->run_group(r);

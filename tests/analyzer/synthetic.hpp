@@ -22,7 +22,7 @@
 
 #include "siloflow/collector/accumulator.hpp"
 #include "siloflow/collector/binning_spec.hpp"
-#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/run_stream.hpp"
 
@@ -164,7 +164,7 @@ struct SyntheticStudy {
   }
 
   // The collector's fields of one synthetic run (the real accumulator).
-  collector::FieldUpdate fields(double R, std::uint64_t seed) const {
+  proto::FieldUpdate fields(double R, std::uint64_t seed) const {
     const auto inf = info(R, "synthetic-R" + std::to_string(static_cast<int>(std::lround(R / d))));
     collector::RunAccumulator acc(binning(R), inf);
     Rng rng(seed);
@@ -199,8 +199,8 @@ namespace siloflow::analyzer::testing {
 
 // Noise-free fields of the same study: every bin holds the exact field at its
 // centre (no window averaging), errors `rel` of the value, W exact.
-inline collector::FieldUpdate exact_update(const SyntheticStudy& st, double R, double rel = 1e-3) {
-  collector::FieldUpdate u;
+inline proto::FieldUpdate exact_update(const SyntheticStudy& st, double R, double rel = 1e-3) {
+  proto::FieldUpdate u;
   u.run = st.info(R, "exact-R" + std::to_string(static_cast<int>(std::lround(R / st.d))));
   u.run_ended = true;
   auto& F = u.fields;

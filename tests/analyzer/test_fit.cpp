@@ -77,7 +77,7 @@ TEST(Fit, OneSidedQuadraticDerivativeIsExactOnAQuadratic) {
 // uniformly placed grains with independent velocities (Monte Carlo).
 TEST(BinCovariance, OverlapCorrelationMatchesIndependentGrains) {
   for (int dim : {2, 3}) {
-    collector::Fields F;
+    proto::Fields F;
     F.dim = dim;
     const double d = 1.0, hz = dim == 2 ? 0.75 : 0.5;
     F.r = {0.0, 0.5, 1.0, 3.0, 3.5};
@@ -121,7 +121,7 @@ TEST(BinCovariance, OverlapCorrelationMatchesIndependentGrains) {
     }
   }
   // the values the header states: adjacent default bins share half
-  collector::Fields F;
+  proto::Fields F;
   F.dim = 2;
   F.r = {0, 0.5, 1, 1.5};
   F.z = {0, 0.5};

@@ -45,7 +45,7 @@ TEST(AccumulatorMixedRadii, LaterRadiiOfHalfDGiveTheSamePacking) {
     plain.add(static_cast<std::uint64_t>(k + 1), h, proto::arrays_of(s));
     mixed.add(static_cast<std::uint64_t>(k + 1), h, proto::arrays_of(r));
   }
-  const Fields a = plain.fields(), m = mixed.fields();
+  const proto::Fields a = plain.fields(), m = mixed.fields();
   ASSERT_EQ(a.packing_mean.size(), m.packing_mean.size());
   int compared = 0;
   for (std::size_t i = 0; i < a.packing_mean.size(); ++i) {

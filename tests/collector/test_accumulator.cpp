@@ -38,7 +38,7 @@ proto::RunInfo run_info(int dim, double H_d, double R_d, double interval = 0.01)
 TEST(BinningGrid, PaperDefaults3D) {
   BinningSpec sp;
   RunAccumulator acc(sp, run_info(3, 60, 10));
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   ASSERT_EQ(f.r.size(), 121u);  // 0, 0.5 d, ..., 60 d
   ASSERT_EQ(f.z.size(), 81u);   // 0 .. 4 R = 40 d
   EXPECT_NEAR(f.r.back(), 60 * d, 1e-12);
@@ -59,7 +59,7 @@ TEST(BinningGrid, PaperDefaults3D) {
 TEST(BinningGrid, PaperDefaults2DAndSmallAperture) {
   BinningSpec sp;
   RunAccumulator acc(sp, run_info(2, 100, 2));
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_EQ(f.r.size(), 201u);
   EXPECT_EQ(f.z.size(), 21u);               // z_max = max(4 R, 10 d) = 10 d
   EXPECT_DOUBLE_EQ(f.z_half, 0.75 * d);     // dh = 1.5 d in 2D
@@ -68,7 +68,7 @@ TEST(BinningGrid, PaperDefaults2DAndSmallAperture) {
   sp2.z_max_d = 3;
   sp2.r_max_d = 4;
   sp2.z_window_d = 2;
-  const Fields g = RunAccumulator(sp2, run_info(2, 100, 2)).fields();
+  const proto::Fields g = RunAccumulator(sp2, run_info(2, 100, 2)).fields();
   EXPECT_EQ(g.r.size(), 9u);
   ASSERT_EQ(g.z.size(), 11u);
   EXPECT_NEAR(g.z.front(), -2 * d, 1e-15);
@@ -119,7 +119,7 @@ void check_against_brute_force(const Cfg& c, std::uint64_t seed) {
   sp.transient_time = 0;
   const proto::RunInfo ri = run_info(c.dim, c.H_d, c.R_d, 0.01);
   RunAccumulator acc(sp, ri);
-  const Fields g = acc.fields();
+  const proto::Fields g = acc.fields();
   const std::size_t nr = g.r.size(), nz = g.z.size(), nb = nr * nz;
   // the grid itself, from the spec's formulas
   const double s = c.spacing * d;
@@ -212,7 +212,7 @@ void check_against_brute_force(const Cfg& c, std::uint64_t seed) {
     for (char a : in_any) outside += a ? 0 : 1;
   }
 
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   ASSERT_EQ(f.bins(), nb);
   EXPECT_EQ(f.snapshots_used, snaps);
   EXPECT_EQ(f.outside, outside);
@@ -280,7 +280,7 @@ TEST(AccumKnownField, BoxMeansAndDensityMatchTheAnalyticBinAverages) {
   Field3D fld;
   std::mt19937_64 rng(11);
   for (int t = 1; t <= S; ++t) acc.add(t, header(0.01 * t), uniform_cylinder(rng, N, Rg, Lz, fld, true).arrays());
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   const std::size_t nr = f.r.size();
   double chi2_v = 0, chi2_n = 0;
   int m = 0;
@@ -358,7 +358,7 @@ void check_smooth_uniform(const std::string& kernel, double width_d, std::uint64
   Field3D fld;
   std::mt19937_64 rng(seed);
   for (int t = 1; t <= S; ++t) acc.add(t, header(0.01 * t), uniform_cylinder(rng, N, Rg, Lz, fld, false).arrays());
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_EQ(f.kernel, kernel);
   EXPECT_DOUBLE_EQ(f.kernel_width, width_d * d);
   const double sup = (kernel == "lucy" ? 1 : 3) * width_d * d;
@@ -404,7 +404,7 @@ TEST(AccumKnownField, Box2DDensityIsPerUnitAreaOfThePlane) {
     for (int k = 0; k < N; ++k) s.push(Xg * (2 * u(rng) - 1), 0, Lz * u(rng), -1.0);
     acc.add(t, header(0.01 * t), s.arrays());
   }
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   const std::size_t nr = f.r.size();
   for (std::size_t b = 0; b < f.bins(); ++b) {
     const double V = ref_volume(2, f.r[b % nr], f.r_half, f.z_half);
@@ -431,7 +431,7 @@ TEST(AccumBatchMeans, SemEqualsOfflineBatchMeansAfterMerges) {
   sp.transient_time = 0;
   const proto::RunInfo ri = run_info(2, 60, 5, 0.01);
   RunAccumulator acc(sp, ri);
-  const Fields g = acc.fields();
+  const proto::Fields g = acc.fields();
   const std::size_t nr = g.r.size(), nb = g.bins();
   ASSERT_EQ(nb, 12u);
   std::mt19937_64 rng(41);
@@ -466,7 +466,7 @@ TEST(AccumBatchMeans, SemEqualsOfflineBatchMeansAfterMerges) {
     int bs = 1;
     while (n / bs >= 2 * K) bs *= 2;
     const int B = n / bs;
-    const Fields f = acc.fields();
+    const proto::Fields f = acc.fields();
     ASSERT_EQ(f.batch_size, bs) << "after " << n;
     ASSERT_EQ(f.batches, B) << "after " << n;
     auto offline = [&](auto value_of, bool skip_nan) {
@@ -513,7 +513,7 @@ TEST(AccumBatchMeans, SemEqualsOfflineBatchMeansAfterMerges) {
     ASSERT_TRUE(same(f.W_grains_err, sw)) << "after " << n << ": " << f.W_grains_err << " vs " << sw;
     ASSERT_TRUE(same(f.W_err, offline([&](int q) { return rate[q] * 1e-6; }, false))) << "after " << n;
   }
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_EQ(f.batch_size, 16);  // 100 snapshots, K = 4: 6 batches of 16
   EXPECT_EQ(f.batches, 6);
 }
@@ -534,7 +534,7 @@ TEST(AccumBatchMeans, SemOfIndependentNoiseAndPullCoverage) {
   double ratio_sum = 0;
   for (int sd = 0; sd < seeds; ++sd) {
     RunAccumulator acc(sp, run_info(2, 60, 5));
-    const Fields g = acc.fields();
+    const proto::Fields g = acc.fields();
     const std::size_t nr = g.r.size();
     std::mt19937_64 rng(100 + sd);
     std::normal_distribution<double> noise(0, sigma);
@@ -543,7 +543,7 @@ TEST(AccumBatchMeans, SemOfIndependentNoiseAndPullCoverage) {
       for (std::size_t b = 0; b < g.bins(); ++b) s.push(g.r[b % nr] + 0.1 * d, 0, g.z[b / nr] + 0.1 * d, mu + noise(rng));
       acc.add(t, header(0.01 * t), s.arrays());
     }
-    const Fields f = acc.fields();
+    const proto::Fields f = acc.fields();
     ASSERT_EQ(f.bins(), 100u);
     for (std::size_t b = 0; b < f.bins(); ++b) {
       ASSERT_EQ(f.count[b], S);
@@ -580,7 +580,7 @@ TEST(AccumFlowRate, WAndItsErrorMatchAKnownPoissonRate) {
     if (k > 0) total += c;
     acc.add(k + 1, header(k * dt, c, c * m), empty.arrays());
   }
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_EQ(f.snapshots_used, S);
   EXPECT_EQ(f.crossed, total);
   EXPECT_NEAR(f.averaged_time, S * dt, 1e-9);
@@ -601,7 +601,7 @@ TEST(AccumFlowRate, GapUsesTheSnapshotInterval) {
   Snap empty;
   const int seqs[] = {1, 2, 3, 6, 7};
   for (int q : seqs) acc.add(q, header(0.1 * (q - 1), 10, 0), empty.arrays());
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_EQ(f.gaps, 2);
   EXPECT_EQ(f.snapshots_used, 4);
   EXPECT_NEAR(f.averaged_time, 0.4, 1e-12);
@@ -619,14 +619,14 @@ TEST(AccumTransient, ConfiguredTimeExcludesEarlySnapshots) {
     Snap s;
     s.push(0.2 * d, 0, 2 * d, t <= 0.5 + 1e-12 ? 5.0 : -1.0);
     acc.add(k, header(t, t <= 0.5 + 1e-12 ? 1000 : 7, 0), s.arrays());
-    const Fields f = acc.fields();
+    const proto::Fields f = acc.fields();
     if (t < 0.55) {
       EXPECT_FALSE(f.transient_done) << t;
       EXPECT_EQ(f.snapshots_used, 0);
       EXPECT_TRUE(std::isnan(f.vz_mean[4 * f.r.size()]));
     }
   }
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_TRUE(f.transient_done);
   EXPECT_FALSE(f.transient_auto);
   EXPECT_NEAR(f.transient_end, 0.5, 1e-12);
@@ -660,7 +660,7 @@ TEST(AccumTransient, EndTimeLeavesOutLaterSnapshotsSoTwoWindowsSplitTheRun) {
   second.transient_time = 1.0 + 1e-9;
   RunAccumulator c(second, run_info(3, 10, 2, 0.1));
   feed(c);
-  const Fields fa = a.fields(), fc = c.fields();
+  const proto::Fields fa = a.fields(), fc = c.fields();
   const std::size_t bin = 4 * fa.r.size();  // r = 0, z = 2 d
   EXPECT_EQ(fa.snapshots_total, 20);
   EXPECT_EQ(fa.snapshots_used, 7);  // t = 0.4 ... 1.0
@@ -687,7 +687,7 @@ TEST(AccumBatchMeans, MinBatchTimeSetsTheFirstBatchInSnapshotsOfTheRunsInterval)
   Snap s;
   s.push(0.2 * d, 0, 2 * d, -1.0);
   for (int k = 1; k <= 21; ++k) acc.add(k, header(0.1 * k, 5, 0), s.arrays());
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_EQ(f.batch_size, 4);
   EXPECT_EQ(f.batches, 5);  // 20 snapshots in complete batches, the 21st in the open one
   RunAccumulator unknown(sp, run_info(3, 10, 2, 0.0));  // no interval: batches of one snapshot
@@ -702,7 +702,7 @@ TEST(AccumTransient, ExplicitZeroUsesTheSnapshotIntervalOrSkipsTheFirst) {
   {
     RunAccumulator acc(sp, run_info(3, 10, 2, 0.1));
     for (int k = 1; k <= 5; ++k) acc.add(k, header(0.1 * k, 3, 0), empty.arrays());
-    const Fields f = acc.fields();
+    const proto::Fields f = acc.fields();
     EXPECT_EQ(f.snapshots_used, 5);
     EXPECT_NEAR(f.averaged_time, 0.5, 1e-12);
     EXPECT_NEAR(f.transient_end, 0.0, 1e-12);
@@ -710,7 +710,7 @@ TEST(AccumTransient, ExplicitZeroUsesTheSnapshotIntervalOrSkipsTheFirst) {
   {
     RunAccumulator acc(sp, run_info(3, 10, 2, 0.0));  // interval unknown
     for (int k = 1; k <= 5; ++k) acc.add(k, header(0.1 * k, 3, 0), empty.arrays());
-    const Fields f = acc.fields();
+    const proto::Fields f = acc.fields();
     EXPECT_EQ(f.snapshots_used, 4);
     EXPECT_NEAR(f.averaged_time, 0.4, 1e-12);
     EXPECT_NEAR(f.transient_end, 0.1, 1e-12);
@@ -731,7 +731,7 @@ TEST(AccumTransient, AutomaticDetectionEndsAfterARampNotDuringIt) {
     Snap s;
     s.push(0, 0, 2 * d, -0.5);
     acc.add(k, header(0.01 * k, c, 0), s.arrays());
-    const Fields f = acc.fields();
+    const proto::Fields f = acc.fields();
     if (f.transient_done && ended_at < 0) {
       ended_at = k;
       EXPECT_NEAR(f.transient_end, 0.01 * k, 1e-12);
@@ -744,7 +744,7 @@ TEST(AccumTransient, AutomaticDetectionEndsAfterARampNotDuringIt) {
   }
   ASSERT_GT(ended_at, ramp_end);
   EXPECT_LE(ended_at, ramp_end + 2 * w + 5);
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_TRUE(f.transient_auto);
   EXPECT_EQ(f.snapshots_used, 120 - ended_at);
   EXPECT_NEAR(f.W_grains, 1000 / 0.01, 5 * std::sqrt(1000.0 * (120 - ended_at)) / (0.01 * (120 - ended_at)));
@@ -761,7 +761,7 @@ TEST(AccumSequence, GapsAreCountedAndDuplicatesIgnored) {
   const int seqs[] = {3, 4, 5, 7, 8, 8, 6, 12};
   double t = 0;
   for (int q : seqs) acc.add(q, header(t += 0.1), s.arrays());
-  const Fields f = acc.fields();
+  const proto::Fields f = acc.fields();
   EXPECT_EQ(f.gaps, 2 + 1 + 3);  // 1-2 before the first, 6, 9-11
   EXPECT_EQ(f.last_seq, 12);
   EXPECT_EQ(f.snapshots_total, 6);  // the repeated 8 and the late 6 are ignored

@@ -143,10 +143,10 @@ void send_run_end(proto::Sink& sink, const std::string& run_id, const proto::Run
   sink.write(m);
 }
 
-Fields make_fields(const std::string& run_id, std::size_t nr, std::size_t nz, std::uint64_t seed) {
+proto::Fields make_fields(const std::string& run_id, std::size_t nr, std::size_t nz, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
-  Fields f;
+  proto::Fields f;
   f.run_id = run_id;
   f.dim = 3;
   for (std::size_t i = 0; i < nr; ++i) f.r.push_back(5e-4 * static_cast<double>(i));
@@ -207,7 +207,7 @@ bool same_values(const std::vector<double>& a, const std::vector<double>& b) {
   return true;
 }
 
-void expect_same(const Fields& got, const Fields& want) {
+void expect_same(const proto::Fields& got, const proto::Fields& want) {
   EXPECT_EQ(got.run_id, want.run_id);
   EXPECT_EQ(got.dim, want.dim);
   EXPECT_EQ(got.r, want.r);
@@ -281,7 +281,7 @@ TEST(Recording, RoundTripOfRunStartSnapshotsRunEndAndFields) {
   const proto::RunInfo info = make_info("run-a", 3e-3);
   const std::vector<std::size_t> counts = {150, 0, 333, 1, 400, 257};  // chunk 128: rows cross chunks
   std::vector<proto::Snapshot> sent;
-  const Fields first = make_fields("run-a", 7, 5, 1), second = make_fields("run-a", 7, 5, 2);
+  const proto::Fields first = make_fields("run-a", 7, 5, 1), second = make_fields("run-a", 7, 5, 2);
   {
     RecordingOptions opt;
     opt.chunk = 128;
@@ -460,7 +460,7 @@ TEST(Recording, MalformedMessagesThrowAndRecordNothing) {
     EXPECT_THROW(rec.write(m), std::invalid_argument);
     e = error_of([&] { rec.write_fields(make_fields("nobody", 2, 2, 1)); });
     EXPECT_NE(e.find("fields of run nobody"), std::string::npos) << e;
-    Fields bad = make_fields("run-a", 2, 2, 1);
+    proto::Fields bad = make_fields("run-a", 2, 2, 1);
     bad.vz_mean.pop_back();
     EXPECT_THROW(rec.write_fields(bad), std::invalid_argument);
     send_snapshot(rec, make_snapshot("run-a", 2, 10));  // still recording

@@ -52,6 +52,33 @@ std::string error_of(const auto& f) {
   return "(no error)";
 }
 
+// A part's rows lifted into a table of a whole (the [binning] keys in the collector's
+// and the analyze command's tables) set and show the part inside the whole, keep
+// name, type, unit and meaning, and leave the rest of the whole alone.
+TEST(KeyTable, LiftedRowsSetAndShowThePartInsideTheWhole) {
+  struct Whole {
+    int other = 5;
+    Demo part;
+  };
+  const auto lifted = lift_keys(demo_keys(), &Whole::part);
+  ASSERT_EQ(lifted.size(), demo_keys().size());
+  for (std::size_t i = 0; i < lifted.size(); ++i) {
+    EXPECT_EQ(lifted[i].name, demo_keys()[i].name);
+    EXPECT_EQ(lifted[i].type, demo_keys()[i].type);
+    EXPECT_EQ(lifted[i].unit, demo_keys()[i].unit);
+    EXPECT_EQ(lifted[i].doc, demo_keys()[i].doc);
+  }
+  Whole w;
+  apply_override(lifted, w, "s.x=2.5");
+  apply_toml(lifted, w, "[s]\nn = 9\n[s.sub]\nnested = -1.5\n", "whole.toml");
+  EXPECT_EQ(w.part.x, 2.5);
+  EXPECT_EQ(w.part.n, 9);
+  EXPECT_EQ(w.part.nested, -1.5);
+  EXPECT_EQ(w.other, 5);
+  EXPECT_EQ(find_key(lifted, "s.x").show(w), "2.5");
+  EXPECT_EQ(error_of([&] { apply_override(lifted, w, "s.n=1.5"); }), "s.n: expected an integer");
+}
+
 TEST(KeyTable, ShownValuesReadBackExactly) {
   for (double v : {0.1, 0.1 + 0.2, 5e-6, 7.2e10, 1.0, -0.0, 1e-300, 123456789.123456789,
                    std::numeric_limits<double>::max()}) {

@@ -13,7 +13,7 @@
 #include <zmq.hpp>
 
 #include "siloflow/collector/accumulator.hpp"
-#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
@@ -33,7 +33,7 @@ using test::request_fields;
 using test::sim_args;
 
 // Fields recomputed offline from a run's recorded snapshots, in a fresh accumulator.
-collector::Fields recompute(const collector::RecordingReader& rec, const std::string& id) {
+proto::Fields recompute(const collector::RecordingReader& rec, const std::string& id) {
   collector::BinningSpec b;
   b.transient_time = 0;
   collector::RunAccumulator acc(b, rec.run_info(id));
@@ -52,7 +52,7 @@ void expect_same_doubles(const std::vector<double>& a, const std::vector<double>
     }
 }
 
-void expect_same_fields(const collector::Fields& a, const collector::Fields& b) {
+void expect_same_fields(const proto::Fields& a, const proto::Fields& b) {
   EXPECT_EQ(a.snapshots_total, b.snapshots_total);
   EXPECT_EQ(a.snapshots_used, b.snapshots_used);
   expect_same_doubles(a.vz_mean, b.vz_mean, "vz_mean");
@@ -89,7 +89,7 @@ TEST(Pipeline, TwoSimsInterleavedIntoOneCollectorStaySeparate) {
   proto::Received r;
   while (proto::receive(sub, r, false, true)) {
     ASSERT_TRUE(r.ok()) << r.decoded.error;
-    const auto u = collector::parse_field_update(r.message());
+    const auto u = proto::parse_field_update(r.message());
     ++updates[u.fields.run_id];
     ended[u.fields.run_id] = u.run_ended;
   }

@@ -13,7 +13,7 @@
 #include <vector>
 #include <zmq.hpp>
 
-#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
@@ -47,13 +47,13 @@ struct Place {
 };
 
 // Asks the collector for every run's fields; nullopt if it does not answer in time.
-inline std::optional<std::vector<collector::FieldUpdate>> request_fields(zmq::context_t& ctx, const std::string& ep,
+inline std::optional<std::vector<proto::FieldUpdate>> request_fields(zmq::context_t& ctx, const std::string& ep,
                                                                   double seconds) {
   zmq::socket_t s(ctx, zmq::socket_type::dealer);
   s.set(zmq::sockopt::linger, 0);
   s.connect(ep);
   proto::send(s, proto::body_message(proto::Kind::field_request, "", ""));
-  std::vector<collector::FieldUpdate> out;
+  std::vector<proto::FieldUpdate> out;
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < end) {
     zmq::pollitem_t it{s.handle(), 0, ZMQ_POLLIN, 0};
@@ -62,7 +62,7 @@ inline std::optional<std::vector<collector::FieldUpdate>> request_fields(zmq::co
     while (proto::receive(s, r, false, true)) {
       if (!r.ok()) return std::nullopt;
       if (r.message().kind == proto::Kind::field_request_end) return out;
-      out.push_back(collector::parse_field_update(r.message()));
+      out.push_back(proto::parse_field_update(r.message()));
     }
   }
   return std::nullopt;

@@ -43,7 +43,7 @@
 #include <utility>
 #include <vector>
 
-#include "siloflow/collector/fields.hpp"
+#include "siloflow/proto/fields.hpp"
 
 namespace siloflow::analyzer {
 
@@ -53,7 +53,7 @@ class BinCovariance {
  public:
   BinCovariance() = default;
   // `b00`: the (0, 0) bin (-1: none; no common mode then).
-  BinCovariance(const collector::Fields& f, int b00);
+  BinCovariance(const proto::Fields& f, int b00);
   double correlation(int bin_a, int bin_b) const;  // of the grain noise (window overlap)
   double bin_cov(int a, int b) const;              // of the two bins' means, both parts
   double cov(const LinearForm& a, const LinearForm& b) const;

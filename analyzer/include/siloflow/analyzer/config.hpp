@@ -1,8 +1,8 @@
 #pragma once
 // The analyzer's configuration keys: `[analyze]` (sockets, outputs, exit rules,
-// estimation and convergence: AnalyzerSpec and AnalysisSpec) and `[binning]`
-// (how `--from` rebuilds fields; the collector's keys and defaults), from TOML
-// and `--set key=value` (common/key_table.hpp).
+// estimation and convergence: AnalyzerSpec and AnalysisSpec), from TOML and
+// `--set key=value` (common/key_table.hpp). `siloflow analyze` adds the
+// collector's `[binning]` keys for `--from` (app/analyze_config.hpp).
 #include <string_view>
 #include <vector>
 

@@ -46,7 +46,7 @@
 #include "siloflow/analyzer/analysis_spec.hpp"
 #include "siloflow/analyzer/bin_covariance.hpp"
 #include "siloflow/analyzer/estimate.hpp"
-#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/proto/field_update.hpp"
 
 namespace siloflow::analyzer {
 
@@ -70,7 +70,7 @@ struct RunAnalysis {
   std::string convergence;  // what is still short of the precision asked for
   std::vector<std::string> notes;
 
-  collector::Fields fields;  // the run's fields as received
+  proto::Fields fields;  // the run's fields as received
   int k0 = -1;               // z index of the aperture plane (-1: none)
   std::vector<double> f, f_err, a_eff, a_eff_err;  // per bin; NaN where not estimable
 
@@ -81,6 +81,6 @@ struct RunAnalysis {
   BinCovariance error_model;
 };
 
-RunAnalysis analyze_run(const collector::FieldUpdate& update, const AnalysisSpec& spec);
+RunAnalysis analyze_run(const proto::FieldUpdate& update, const AnalysisSpec& spec);
 
 }  // namespace siloflow::analyzer

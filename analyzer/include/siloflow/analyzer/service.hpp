@@ -13,9 +13,9 @@
 // once; the sim ends its run with reason "stopped". Off by default.
 //
 // From a recording: every run's fields are rebuilt from its recorded snapshots
-// with the collector's own accumulator (binning from `binning.*`, the same
-// defaults as the collector, so a recording gives the live report), or taken as
-// recorded (`stored_fields`).
+// (RecordedRuns, implemented by the front end with the collector's own
+// accumulator, so a recording gives the live report), or taken as recorded
+// (`stored_fields`).
 //
 // Either way the outputs are report.json and fields.json in `out` (report.hpp)
 // and, with `plots`, the figures made by siloflow_plots.py (Python 3 with
@@ -25,8 +25,8 @@
 #include <string>
 
 #include "siloflow/analyzer/analysis_spec.hpp"
+#include "siloflow/analyzer/recorded_runs.hpp"
 #include "siloflow/analyzer/study.hpp"
-#include "siloflow/collector/binning_spec.hpp"
 
 namespace spdlog { class logger; }
 namespace zmq { class context_t; }
@@ -47,7 +47,6 @@ struct AnalyzerSpec {
   double exit_when_idle = 0;                      // exit after this long without an update [s] (0: never)
   std::string code_version;
   AnalysisSpec analysis;
-  collector::BinningSpec binning;                 // --from: how to rebuild the fields
   bool stored_fields = false;                     // --from: use the recorded fields instead
   std::vector<std::string> runs;                  // --from: analyse only these run ids (empty: all)
 };
@@ -59,8 +58,9 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
 // extended later by another study's runs is analysed whole); a run id found in several
 // is taken from the last one given (a radius run again replaces the first try; the log
 // says so). std::runtime_error for a missing or unreadable file.
-StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const AnalyzerSpec& spec,
-                                  spdlog::logger& log, const std::atomic<bool>& stop);
+// Each recording is opened with `open`.
+StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const OpenRecording& open,
+                                  const AnalyzerSpec& spec, spdlog::logger& log, const std::atomic<bool>& stop);
 
 // The table `siloflow analyze` prints (one line per run, then the study).
 std::string summary_table(const StudyAnalysis& s);

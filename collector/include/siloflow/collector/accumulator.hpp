@@ -40,7 +40,7 @@
 #include <memory>
 
 #include "siloflow/collector/binning_spec.hpp"
-#include "siloflow/collector/fields.hpp"
+#include "siloflow/proto/fields.hpp"
 #include "siloflow/proto/messages.hpp"
 
 namespace siloflow::collector {
@@ -54,7 +54,7 @@ class RunAccumulator {
 
   // One snapshot (header + SoA arrays, as received).
   void add(std::uint64_t seq, const proto::SnapshotHeader& h, const proto::SnapshotArrays& a);
-  Fields fields() const;
+  proto::Fields fields() const;
   std::int64_t snapshots() const;  // received so far
 
  private:

@@ -39,7 +39,7 @@
 #include <string>
 #include <vector>
 
-#include "siloflow/collector/fields.hpp"
+#include "siloflow/proto/fields.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/sink.hpp"
 
@@ -79,7 +79,7 @@ class Recorder final : public proto::Sink {
 
   // Stores the current fields of a run (recorded run_start required),
   // overwriting the previous ones; durable at the next flush().
-  void write_fields(const Fields& fields);
+  void write_fields(const proto::Fields& fields);
   // Makes everything written so far durable (see the header comment).
   void flush() override;
   // Flushes and closes the file; later writes throw. Idempotent.
@@ -122,7 +122,7 @@ class RecordingReader {
   // to f64 (as proto::to_snapshot does); std::out_of_range past the end.
   proto::Snapshot snapshot(const std::string& run_id, std::uint64_t i) const;
   std::optional<proto::RunEnd> run_end(const std::string& run_id) const;
-  std::optional<Fields> fields(const std::string& run_id) const;
+  std::optional<proto::Fields> fields(const std::string& run_id) const;
 
   // Re-opens the file to see what was recorded since.
   void refresh();

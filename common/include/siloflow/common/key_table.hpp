@@ -17,6 +17,7 @@
 #include <string>
 #include <string_view>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace siloflow::common {
@@ -105,12 +106,24 @@ ConfigKey<Spec> config_key(const char* name, const char* unit, const char* doc, 
     else if constexpr (std::is_floating_point_v<T>) get(s) = as_float(n, k);
     else {
       const std::int64_t v = as_int(n, k);
-      if (v < std::numeric_limits<T>::min() || v > std::numeric_limits<T>::max())
+      if (!std::in_range<T>(v))
         fail(k + " = " + std::to_string(v) + ": out of range");
       get(s) = static_cast<T>(v);
     }
   };
   return r;
+}
+
+// The rows of a part's table as rows of a whole that holds the part at `member`
+// (the [binning] keys of the collector's spec and of `siloflow analyze`'s options).
+template <class Whole, class Part>
+std::vector<ConfigKey<Whole>> lift_keys(const std::vector<ConfigKey<Part>>& keys, Part Whole::*member) {
+  std::vector<ConfigKey<Whole>> out;
+  out.reserve(keys.size());
+  for (const auto& k : keys)
+    out.push_back({k.name, k.type, k.unit, k.doc, [show = k.show, member](const Whole& w) { return show(w.*member); },
+                   [set = k.set, member](Whole& w, const toml::node& n, const std::string& key) { set(w.*member, n, key); }});
+  return out;
 }
 
 // The row named `key`. Unknown: "KEY: unknown key (`LISTER` lists them)", or with no

@@ -1,4 +1,4 @@
-#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/proto/field_update.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -7,7 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
-namespace siloflow::collector {
+namespace siloflow::proto {
 namespace {
 using nlohmann::json;
 // JSON has no NaN: a missing value travels as null
@@ -20,21 +20,21 @@ double num_of(const json& j, const char* k) {
 }
 
 template <class T>
-std::vector<T> array_of(const proto::MessageView& m, const char* name, std::size_t n) {
-  const proto::ArrayView* a = m.array(name);
+std::vector<T> array_of(const MessageView& m, const char* name, std::size_t n) {
+  const ArrayView* a = m.array(name);
   if (!a) throw std::invalid_argument(std::string("field_update: array ") + name + " missing");
-  if (a->dtype != proto::dtype_of<T>() || a->width != 1 || a->count != n)
+  if (a->dtype != dtype_of<T>() || a->width != 1 || a->count != n)
     throw std::invalid_argument(std::string("field_update: array ") + name + " must be " + std::to_string(n) + " x " +
-                                std::string(proto::dtype_name(proto::dtype_of<T>())));
+                                std::string(dtype_name(dtype_of<T>())));
   std::vector<T> v(n);
   if (n) std::memcpy(v.data(), a->data, n * sizeof(T));
   return v;
 }
 }  // namespace
 
-proto::MessageView field_update_message(const FieldUpdate& u, std::string& body) {
+MessageView field_update_message(const FieldUpdate& u, std::string& body) {
   const Fields& f = u.fields;
-  json j = {{"run", json::parse(proto::run_info_json(u.run))},
+  json j = {{"run", json::parse(run_info_json(u.run))},
             {"run_ended", u.run_ended},
             {"dim", f.dim},
             {"r", f.r},
@@ -60,11 +60,10 @@ proto::MessageView field_update_message(const FieldUpdate& u, std::string& body)
             {"last_seq", f.last_seq},
             {"gaps", f.gaps}};
   body = j.dump();
-  proto::MessageView m;
-  m.kind = proto::Kind::field_update;
+  MessageView m;
+  m.kind = Kind::field_update;
   m.run_id = f.run_id;
   m.body = body;
-  using proto::ArrayView;
   m.arrays = {ArrayView::of<double>("vz_mean", f.vz_mean),
               ArrayView::of<double>("vz_sem", f.vz_sem),
               ArrayView::of<double>("density_mean", f.density_mean),
@@ -78,13 +77,13 @@ proto::MessageView field_update_message(const FieldUpdate& u, std::string& body)
   return m;
 }
 
-FieldUpdate parse_field_update(const proto::MessageView& m) {
-  if (m.kind != proto::Kind::field_update) throw std::invalid_argument("not a field_update message");
+FieldUpdate parse_field_update(const MessageView& m) {
+  if (m.kind != Kind::field_update) throw std::invalid_argument("not a field_update message");
   const json j = json::parse(m.body.begin(), m.body.end(), nullptr, false);
   if (j.is_discarded() || !j.is_object()) throw std::invalid_argument("field_update: body is not a JSON object");
   FieldUpdate u;
   try {
-    u.run = proto::parse_run_info(j.at("run").dump());
+    u.run = parse_run_info(j.at("run").dump());
     u.run_ended = j.value("run_ended", false);
     Fields& f = u.fields;
     f.run_id = m.run_id;
@@ -129,4 +128,4 @@ FieldUpdate parse_field_update(const proto::MessageView& m) {
   return u;
 }
 
-}  // namespace siloflow::collector
+}  // namespace siloflow::proto

@@ -5,20 +5,20 @@
 // joins late has everything it needs from one message.
 #include <string>
 
-#include "siloflow/collector/fields.hpp"
+#include "siloflow/proto/fields.hpp"
 #include "siloflow/proto/messages.hpp"
 
-namespace siloflow::collector {
+namespace siloflow::proto {
 
 struct FieldUpdate {
-  proto::RunInfo run;
+  RunInfo run;
   Fields fields;
   bool run_ended = false;
 };
 
 // The message views point into `u` and `body`, which must outlive them.
-proto::MessageView field_update_message(const FieldUpdate& u, std::string& body);
+MessageView field_update_message(const FieldUpdate& u, std::string& body);
 // Throws std::invalid_argument naming the missing or inconsistent field/array.
-FieldUpdate parse_field_update(const proto::MessageView& m);
+FieldUpdate parse_field_update(const MessageView& m);
 
-}  // namespace siloflow::collector
+}  // namespace siloflow::proto

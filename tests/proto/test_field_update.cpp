@@ -5,10 +5,10 @@
 #include <cmath>
 #include <limits>
 
-#include "siloflow/collector/fields_msg.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/proto/sink.hpp"
 
-namespace siloflow::collector {
+namespace siloflow::proto {
 namespace {
 
 TEST(FieldsMsg, RoundTripThroughTheWire) {
@@ -72,4 +72,4 @@ TEST(FieldsMsg, RoundTripThroughTheWire) {
 }
 
 }  // namespace
-}  // namespace siloflow::collector
+}  // namespace siloflow::proto

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-namespace siloflow::collector {
+namespace siloflow::proto {
 
 struct Fields {
   std::string run_id;
@@ -57,4 +57,4 @@ inline int aperture_centre_bin(const std::vector<double>& r, const std::vector<d
   return -1;
 }
 
-}  // namespace siloflow::collector
+}  // namespace siloflow::proto
