@@ -45,6 +45,7 @@ add_subdirectory(proto)
 add_subdirectory(sim)
 add_subdirectory(collector)
 add_subdirectory(analyzer)
+add_subdirectory(study)
 add_subdirectory(app)
 
 enable_testing()

@@ -4,14 +4,14 @@
 
 #include "commands.hpp"
 #include "list_keys.hpp"
-#include "analyze_config.hpp"
-#include "text_file.hpp"
+#include "siloflow/study/analyze_config.hpp"
+#include "siloflow/common/text_file.hpp"
 
 namespace siloflow::app {
 namespace {
 
 struct AnalyzeOptions {
-  AnalyzeConfig config_values;  // the options' own values; --config and --set apply on a copy
+  study::AnalyzeConfig config_values;  // the options' own values; --config and --set apply on a copy
   std::vector<std::string> from;
   std::string config;
   std::vector<std::string> sets;
@@ -49,11 +49,11 @@ Command add_analyze(CLI::App& app) {
       "Ctrl-C writes the report and the plots and exits. --from RECORDING.h5 rebuilds every run's fields with\n"
       "the collector's binning (binning.* keys) and writes the same outputs. docs/report.md lists every key.\n");
   return [o](Env& env) {
-    AnalyzeConfig c = o->config_values;
-    if (!o->config.empty()) apply_toml(c, read_text_file(o->config), o->config);
+    study::AnalyzeConfig c = o->config_values;
+    if (!o->config.empty()) apply_toml(c, common::read_text_file(o->config), o->config);
     for (const auto& a : o->sets) apply_override(c, a);
     if (o->list_keys) {
-      print_keys(analyze_keys(), c);
+      print_keys(study::analyze_keys(), c);
       return 0;
     }
     auto& spec = c.analyzer;
@@ -62,7 +62,7 @@ Command add_analyze(CLI::App& app) {
     validate(c);
     const auto study = o->from.empty()
                            ? analyzer::run_live(env.zmq, spec, env.log, env.stop)
-                           : analyzer::run_from_recordings(o->from, open_recordings(c.binning, env.log), spec, env.log,
+                           : analyzer::run_from_recordings(o->from, study::open_recordings(c.binning, env.log), spec, env.log,
                                                            env.stop);
     if (!o->from.empty()) std::fputs(analyzer::summary_table(study).c_str(), stdout);
     if (!spec.out.empty()) env.log.info("analyzer: report in {}/report.json", spec.out);

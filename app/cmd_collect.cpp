@@ -6,10 +6,9 @@
 
 #include "commands.hpp"
 #include "list_keys.hpp"
-#include "text_file.hpp"
+#include "siloflow/common/text_file.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
-#include "siloflow/proto/zmq_io.hpp"
 
 namespace siloflow::app {
 namespace {
@@ -48,7 +47,7 @@ Command add_collect(CLI::App& app) {
              "centres 0.5 d apart). Ctrl-C flushes the recording and exits.\n");
   return [o](Env& env) {
     collector::CollectorSpec spec = o->spec;
-    if (!o->config.empty()) collector::apply_toml(spec, read_text_file(o->config), o->config);
+    if (!o->config.empty()) collector::apply_toml(spec, common::read_text_file(o->config), o->config);
     for (const auto& a : o->sets) collector::apply_override(spec, a);
     if (o->list_keys) {
       print_keys(collector::collector_keys(), spec);
@@ -60,20 +59,6 @@ Command add_collect(CLI::App& app) {
                  "{} bad messages, {} out of order (sent again), {} missing",
                  st.messages, st.snapshots, st.grains_binned, st.runs, st.runs_ended, st.field_updates,
                  st.bad_messages, st.out_of_order, st.gaps);
-    return 0;
-  };
-}
-
-Command add_keygen(CLI::App& app) {
-  auto out = std::make_shared<std::string>("siloflow-curve");
-  app.add_option("--out", *out, "writes OUT.key (the pair; keep it secret) and OUT.pub (give it to clients)")
-      ->capture_default_str();
-  return [out](Env& env) {
-    const auto keys = proto::generate_curve_keys();
-    proto::write_curve_keys(*out, keys);
-    env.log.info("wrote {0}.key (secret, mode 0600) and {0}.pub; start `siloflow collect --curve-key {0}.key` and "
-                 "give clients --set stream.server_key={0}.pub",
-                 *out);
     return 0;
   };
 }

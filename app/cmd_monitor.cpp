@@ -1,4 +1,4 @@
-// `siloflow monitor DIR`: the live views of a study directory (monitor.hpp) on
+// `siloflow monitor DIR`: the live views of a study directory (study/monitor.hpp) on
 // their own, for a study run elsewhere (a Slurm job, a systemd analyzer) whose
 // directory this machine can read.
 #include <spdlog/logger.h>
@@ -10,7 +10,7 @@
 #include <thread>
 
 #include "commands.hpp"
-#include "monitor.hpp"
+#include "siloflow/study/monitor.hpp"
 
 namespace siloflow::app {
 
@@ -35,18 +35,18 @@ Command add_monitor(CLI::App& app) {
     if (!std::filesystem::is_directory(o->dir))
       throw std::invalid_argument(o->dir + ": no such directory (give a study's --out or an analysis's --out)");
     if (o->once) {
-      std::fputs(study_view(o->dir).c_str(), stdout);
+      std::fputs(study::study_view(o->dir).c_str(), stdout);
       return 0;
     }
-    std::unique_ptr<HttpMonitor> http;
+    std::unique_ptr<study::HttpMonitor> http;
     if (o->http != "off") {
-      http = std::make_unique<HttpMonitor>(o->dir, o->http);
+      http = std::make_unique<study::HttpMonitor>(o->dir, o->http);
       std::printf("monitor: serving %s\n", http->url().c_str());
       std::fflush(stdout);
     }
-    TerminalView view(::isatty(1));
+    study::TerminalView view(::isatty(1));
     while (!env.stop) {
-      if (!o->no_terminal) view.show(study_view(o->dir));
+      if (!o->no_terminal) view.show(study::study_view(o->dir));
       for (int i = 0; i < o->every * 10 && !env.stop; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     return 0;

@@ -6,7 +6,7 @@
 #include <stdexcept>
 
 #include "commands.hpp"
-#include "text_file.hpp"
+#include "siloflow/common/text_file.hpp"
 #include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/spec.hpp"
@@ -60,7 +60,7 @@ Command add_sim(CLI::App& app) {
     }
     sim::SimSpec spec;
     if (!o->preset.empty() || o->config.empty()) spec = sim::spec_from_preset(o->preset.empty() ? "quick-2d" : o->preset);
-    if (!o->config.empty()) sim::apply_toml(spec, read_text_file(o->config), o->config);
+    if (!o->config.empty()) sim::apply_toml(spec, common::read_text_file(o->config), o->config);
     for (const auto& s : o->sets) sim::apply_override(spec, s);
     if (o->list_keys) {  // the values this command line runs with
       for (const auto& k : sim::config_keys())

@@ -1,5 +1,5 @@
 # proto: the wire format. Depends on nothing else of siloflow's.
-add_library(siloflow_proto src/message.cpp src/messages.cpp src/field_update.cpp src/sink.cpp src/run_stream.cpp)
+add_library(siloflow_proto src/codec.cpp src/messages.cpp src/field_update.cpp src/sink.cpp src/run_stream.cpp)
 target_include_directories(siloflow_proto PUBLIC include)
 target_link_libraries(siloflow_proto PRIVATE PkgConfig::XXHASH nlohmann_json::nlohmann_json)
 # The ZeroMQ transport of the format: send/receive, endpoint rules, the stream sinks.

@@ -10,7 +10,7 @@
 #include "siloflow/analyzer/bin_covariance.hpp"
 #include "siloflow/analyzer/fit.hpp"
 #include "siloflow/analyzer/run_analysis.hpp"
-#include "siloflow/analyzer/study.hpp"
+#include "siloflow/analyzer/study_analysis.hpp"
 #include "analyzer/synthetic.hpp"
 
 namespace siloflow::analyzer {

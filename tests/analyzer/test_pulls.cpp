@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "siloflow/analyzer/run_analysis.hpp"
-#include "siloflow/analyzer/study.hpp"
+#include "siloflow/analyzer/study_analysis.hpp"
 #include "analyzer/synthetic.hpp"
 
 namespace siloflow::analyzer {

@@ -14,11 +14,11 @@
 #include <thread>
 #include <vector>
 
-#include "child_process.hpp"
+#include "siloflow/study/child_process.hpp"
 
 namespace siloflow::test {
 
-class Process : public app::ChildProcess {
+class Process : public study::ChildProcess {
  public:
   Process(std::vector<std::string> args, std::string log_path)
       : ChildProcess(std::move(args), truncated(std::move(log_path)), SILOFLOW_BINARY) {}

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Real-browser test of the monitor page (app/monitor/page.html) served by `siloflow monitor`.
+"""Real-browser test of the monitor page (study/monitor/page.html) served by `siloflow monitor`.
 
     python3 tests/web/test_monitor_page.py BUILD/siloflow [--screenshot PNG] [--keep]
     python3 tests/web/test_monitor_page.py --stand-in       (a Python stand-in for the server)
@@ -43,7 +43,7 @@ import zlib
 from datetime import datetime, timedelta, timezone
 
 HERE = os.path.dirname(os.path.realpath(__file__))
-PAGE_FILE = os.path.normpath(os.path.join(HERE, "..", "..", "app", "monitor", "page.html"))
+PAGE_FILE = os.path.normpath(os.path.join(HERE, "..", "..", "study", "monitor", "page.html"))
 TOTAL_BUDGET_S = 55.0
 PM = " \u00b1 "
 FIGURES = ["v0sq_vs_R", "vz_vs_r", "vz_vs_z", "vz_maps", "aeff_vs_z", "W_vs_R", "k2_scan"]
@@ -577,7 +577,7 @@ def check_http(base, study):
     with open(PAGE_FILE, "rb") as fh:
         want = fh.read()
     if body != want:
-        raise Failure(f"GET / is not app/monitor/page.html ({len(body)} bytes served, {len(want)} in the file): "
+        raise Failure(f"GET / is not study/monitor/page.html ({len(body)} bytes served, {len(want)} in the file): "
                       "the binary embeds an older page? rebuild")
     for name in ("report.json", "fields.json", "status.json"):
         code, hdr, body = http_get(base + name)

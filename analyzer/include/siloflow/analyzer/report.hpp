@@ -12,7 +12,7 @@
 #include <string>
 
 #include "siloflow/analyzer/analysis_spec.hpp"
-#include "siloflow/analyzer/study.hpp"
+#include "siloflow/analyzer/study_analysis.hpp"
 
 namespace siloflow::analyzer {
 

@@ -26,7 +26,7 @@
 
 #include "siloflow/analyzer/analysis_spec.hpp"
 #include "siloflow/analyzer/recorded_runs.hpp"
-#include "siloflow/analyzer/study.hpp"
+#include "siloflow/analyzer/study_analysis.hpp"
 
 namespace spdlog { class logger; }
 namespace zmq { class context_t; }

@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "siloflow/proto/message.hpp"
+#include "siloflow/proto/codec.hpp"
 
 namespace siloflow::proto {
 

@@ -15,7 +15,7 @@
 #include <string_view>
 #include <vector>
 
-#include "siloflow/proto/message.hpp"
+#include "siloflow/proto/codec.hpp"
 
 namespace siloflow::proto {
 

@@ -16,7 +16,7 @@
 #include "siloflow/collector/binning_spec.hpp"
 #include "siloflow/common/key_table.hpp"
 
-namespace siloflow::app {
+namespace siloflow::study {
 
 struct AnalyzeConfig {
   analyzer::AnalyzerSpec analyzer;
@@ -32,4 +32,4 @@ void validate(const AnalyzeConfig& c);  // both parts; std::invalid_argument nam
 // (progress in `log` every 10 s of a long rebuild).
 analyzer::OpenRecording open_recordings(const collector::BinningSpec& binning, spdlog::logger& log);
 
-}  // namespace siloflow::app
+}  // namespace siloflow::study

@@ -1,4 +1,4 @@
-#include "analyze_config.hpp"
+#include "siloflow/study/analyze_config.hpp"
 
 #include <chrono>
 
@@ -7,7 +7,7 @@
 #include "siloflow/collector/recorded_fields.hpp"
 #include "siloflow/collector/recording.hpp"
 
-namespace siloflow::app {
+namespace siloflow::study {
 namespace {
 
 constexpr std::string_view kLister = "siloflow analyze --list-keys";
@@ -71,4 +71,4 @@ analyzer::OpenRecording open_recordings(const collector::BinningSpec& binning, s
   };
 }
 
-}  // namespace siloflow::app
+}  // namespace siloflow::study

@@ -1,4 +1,4 @@
-#include "siloflow/proto/message.hpp"
+#include "siloflow/proto/codec.hpp"
 
 #include <xxhash.h>
 

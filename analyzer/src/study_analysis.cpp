@@ -1,4 +1,4 @@
-#include "siloflow/analyzer/study.hpp"
+#include "siloflow/analyzer/study_analysis.hpp"
 
 #include <fmt/format.h>
 

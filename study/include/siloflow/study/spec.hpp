@@ -1,7 +1,7 @@
 #pragma once
 // StudySpec: the validated description of a study (one sim per aperture radius
 // through one collector and one analyzer), apart from the supervisor that runs it
-// (cmd_study.cpp). Built from a shipped preset (studies/*.toml, embedded) or a
+// (supervisor.hpp). Built from a shipped preset (studies/*.toml, embedded) or a
 // TOML file, plus `--set key=value` overrides. A study file has:
 //   [study]    the keys below (`siloflow study --list-keys`)
 //   [sim...]   sim keys applied to every run, as nested tables ([sim.material] friction = 0.4)
@@ -15,7 +15,9 @@
 #include <string_view>
 #include <vector>
 
-namespace siloflow::app {
+#include "siloflow/common/key_table.hpp"
+
+namespace siloflow::study {
 
 struct StudySpec {
   std::string name = "study";            // run ids are NAME-R<R/d>
@@ -42,6 +44,7 @@ std::vector<StudyRun> study_runs(const StudySpec& s);
 // The shipped presets (studies/*.toml); the default is "quick-2d".
 std::vector<std::string> study_preset_names();
 std::string study_preset_text(std::string_view name);  // throws listing the known presets
+std::string study_preset_summary(std::string_view name);  // the first sentence of its leading comment
 
 // Applies a study TOML document; `origin` names it in errors.
 void apply_study_toml(StudySpec& s, std::string_view text, std::string_view origin);
@@ -58,7 +61,8 @@ std::string to_toml(const StudySpec& s);
 std::vector<std::string> changed_keys(const StudySpec& a, const StudySpec& b);
 
 // `--list-keys`
-void print_study_keys(const StudySpec& values);
+// The [study] key table (--list-keys).
+const std::vector<common::ConfigKey<StudySpec>>& study_keys();
 
 // The arguments of `siloflow sim` for one run (after the binary's name).
 struct SimLaunch {
@@ -73,4 +77,4 @@ std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, 
 // the settled state written to `state_file`.
 std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads);
 
-}  // namespace siloflow::app
+}  // namespace siloflow::study

@@ -1,4 +1,4 @@
-#include "monitor.hpp"
+#include "siloflow/study/monitor.hpp"
 
 #include <fmt/format.h>
 #include <httplib.h>
@@ -15,7 +15,7 @@
 
 #include "monitor_page.hpp"  // generated from monitor/page.html: kMonitorPage
 
-namespace siloflow::app {
+namespace siloflow::study {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -214,4 +214,4 @@ HttpMonitor::~HttpMonitor() {
   if (impl_->thread.joinable()) impl_->thread.join();
 }
 
-}  // namespace siloflow::app
+}  // namespace siloflow::study

@@ -16,7 +16,7 @@
 #include <optional>
 #include <string>
 
-namespace siloflow::app {
+namespace siloflow::study {
 
 // The parsed JSON file, or nullopt when it is missing or not (yet) valid JSON.
 std::optional<nlohmann::json> read_json_file(const std::filesystem::path& p);
@@ -67,4 +67,4 @@ class HttpMonitor {
 // The page served at /.
 const std::string& monitor_page();
 
-}  // namespace siloflow::app
+}  // namespace siloflow::study

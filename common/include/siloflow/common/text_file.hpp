@@ -5,7 +5,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace siloflow::app {
+namespace siloflow::common {
 
 inline std::string read_text_file(const std::string& path, const std::string& option = "--config") {
   std::ifstream in(path);
@@ -15,4 +15,4 @@ inline std::string read_text_file(const std::string& path, const std::string& op
   return ss.str();
 }
 
-}  // namespace siloflow::app
+}  // namespace siloflow::common

@@ -1,4 +1,4 @@
-#include "study_spec.hpp"
+#include "siloflow/study/spec.hpp"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -9,23 +9,22 @@
 #include <stdexcept>
 #include <toml++/toml.h>
 
-#include "analyze_config.hpp"
-#include "list_keys.hpp"
+#include "siloflow/study/analyze_config.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
 #include "siloflow/common/key_table.hpp"
 #include "siloflow/sim/spec.hpp"
 #include "siloflow_study_presets.hpp"  // generated from studies/*.toml: kPresets {name, text}
-#include "text_file.hpp"
+#include "siloflow/common/text_file.hpp"
 
-namespace siloflow::app {
+namespace siloflow::study {
 namespace {
 
 [[noreturn]] void fail(const std::string& m) { throw std::invalid_argument(m); }
 
 using common::config_key;
 using S = StudySpec;
-const std::vector<common::ConfigKey<S>>& study_keys() {
+const std::vector<common::ConfigKey<S>>& key_table() {
   static const std::vector<common::ConfigKey<S>> k{
       config_key<S>("study.name", "-", "run ids are NAME-R<R/d>", [](S& s) -> auto& { return s.name; }),
       config_key<S>("study.sim_preset", "-", "sim preset every run starts from (siloflow sim --list-presets)", [](S& s) -> auto& { return s.sim_preset; }),
@@ -97,7 +96,7 @@ void flatten(const toml::table& t, const std::string& prefix, std::vector<std::s
 
 sim::SimSpec sim_spec_of(const StudySpec& s, const StudyRun& run) {
   sim::SimSpec spec;
-  if (!s.sim_config.empty()) sim::apply_toml(spec, read_text_file(s.sim_config, "study.sim_config"), s.sim_config);
+  if (!s.sim_config.empty()) sim::apply_toml(spec, common::read_text_file(s.sim_config, "study.sim_config"), s.sim_config);
   else spec = sim::spec_from_preset(s.sim_preset);
   for (const auto& kv : s.sim_set) sim::apply_override(spec, kv);
   spec.geometry.aperture_radius_d = run.R_d;
@@ -119,6 +118,8 @@ std::vector<std::string> sim_command(const StudySpec& s, const std::vector<std::
 
 }  // namespace
 
+const std::vector<common::ConfigKey<StudySpec>>& study_keys() { return key_table(); }
+
 std::vector<StudyRun> study_runs(const StudySpec& s) {
   std::vector<StudyRun> runs;
   for (double r : s.radii_d) runs.push_back({r, fmt::format("{}-R{:g}", s.name, r)});
@@ -129,6 +130,21 @@ std::vector<std::string> study_preset_names() {
   std::vector<std::string> n;
   for (const auto& p : kPresets) n.emplace_back(p.name);
   return n;
+}
+
+std::string study_preset_summary(std::string_view name) {
+  // the preset's first comment sentence: "# NAME: what it is. ..."
+  const std::string t = study_preset_text(name);
+  std::string what;
+  for (std::size_t p = 0; p < t.size() && t.compare(p, 1, "#") == 0;) {
+    const auto e = t.find('\n', p);
+    what += (what.empty() ? "" : " ") + t.substr(p + 2, e - p - 2);
+    p = e == std::string::npos ? t.size() : e + 1;
+  }
+  what = what.substr(what.find(": ") == std::string::npos ? 0 : what.find(": ") + 2);
+  std::size_t end = what.find(". ");
+  while (end != std::string::npos && end > 0 && what[end - 1] == '.') end = what.find(". ", end + 1);
+  return what.substr(0, end == std::string::npos ? end : end + 1);
 }
 
 std::string study_preset_text(std::string_view name) {
@@ -232,7 +248,6 @@ std::vector<std::string> changed_keys(const StudySpec& a, const StudySpec& b) {
   return out;
 }
 
-void print_study_keys(const StudySpec& values) { print_keys(study_keys(), values); }
 
 std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l) {
   const sim::SimSpec spec = sim_spec_of(s, run);
@@ -255,4 +270,4 @@ std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& s
   return sim_command(s, kv);
 }
 
-}  // namespace siloflow::app
+}  // namespace siloflow::study

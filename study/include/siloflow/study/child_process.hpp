@@ -19,7 +19,7 @@
 #include <thread>
 #include <vector>
 
-namespace siloflow::app {
+namespace siloflow::study {
 
 class ChildProcess {
  public:
@@ -98,4 +98,4 @@ class ChildProcess {
   int status_ = -1;
 };
 
-}  // namespace siloflow::app
+}  // namespace siloflow::study

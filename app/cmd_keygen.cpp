@@ -1,0 +1,23 @@
+// `siloflow keygen`: a CURVE key pair for endpoints beyond this machine (docs/deploy.md).
+#include <spdlog/logger.h>
+
+#include "commands.hpp"
+#include "siloflow/proto/zmq_io.hpp"
+
+namespace siloflow::app {
+
+Command add_keygen(CLI::App& app) {
+  auto out = std::make_shared<std::string>("siloflow-curve");
+  app.add_option("--out", *out, "writes OUT.key (the pair; keep it secret) and OUT.pub (give it to clients)")
+      ->capture_default_str();
+  return [out](Env& env) {
+    const auto keys = proto::generate_curve_keys();
+    proto::write_curve_keys(*out, keys);
+    env.log.info("wrote {0}.key (secret, mode 0600) and {0}.pub; start `siloflow collect --curve-key {0}.key` and "
+                 "give clients --set stream.server_key={0}.pub",
+                 *out);
+    return 0;
+  };
+}
+
+}  // namespace siloflow::app
