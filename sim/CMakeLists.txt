@@ -11,6 +11,7 @@ add_custom_command(
 add_library(siloflow_sim
   src/particles.cpp
   src/damping.cpp
+  src/laws.cpp
   src/spec.cpp
   src/neighbor_list.cpp
   src/simulation.cpp

@@ -6,6 +6,7 @@
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+#include <variant>
 
 #include "siloflow/sim/contact/damping.hpp"
 #ifdef _OPENMP
@@ -15,10 +16,10 @@
 namespace siloflow::sim {
 namespace {
 
-contact::HertzMindlin make_law(const SimSpec& s, const contact::Material& other, double e, double mu) {
+contact::Law make_law(const SimSpec& s, const contact::Material& other, double e, double mu) {
   const auto pm = contact::mix(s.material.particle, other, e, mu);
   const double eta = contact::find_damping_model(s.material.damping).eta_from_restitution(e);
-  return contact::HertzMindlin{{pm.Y_eff, pm.G_eff, eta, eta, pm.friction}};
+  return contact::find_law_model(s.contact.law).make({pm, eta, eta});
 }
 
 int resolve_threads(int requested) {
@@ -32,10 +33,10 @@ int resolve_threads(int requested) {
 
 }  // namespace
 
-contact::HertzMindlin pair_law(const SimSpec& s) {
+contact::Law pair_law(const SimSpec& s) {
   return make_law(s, s.material.particle, s.material.restitution, s.material.friction);
 }
-contact::HertzMindlin wall_law(const SimSpec& s) {
+contact::Law wall_law(const SimSpec& s) {
   return make_law(s, s.material.wall, s.material.wall_restitution, s.material.wall_friction);
 }
 
@@ -93,8 +94,29 @@ void Simulation::compute_forces(bool zeroed) {
       p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
     }
   }
-  add_pair_forces(pair_law_, p_, list_, dt_, buffers_, threads_);
-  add_wall_forces(wall_law_, walls_, p_, wall_xi_, dt_, threads_);
+  // one dispatch per step: the loops are compiled for each law
+  std::visit(
+      [&](const auto& pair) {
+        const auto& wall = std::get<std::decay_t<decltype(pair)>>(wall_law_);
+        add_pair_forces(pair, p_, list_, dt_, buffers_, threads_);
+        add_wall_forces(wall, walls_, p_, wall_xi_, dt_, threads_);
+      },
+      pair_law_);
+}
+
+// h, g and q2 by value: locals the compiler keeps in registers (a member read after
+// each store to a double array would be read again: doubles may alias)
+inline void Simulation::half_kick(std::size_t i, double h, double g, bool q2) {
+  const double im = inv_mass_[i];
+  const double iI = inv_inertia_[i];
+  p_.vx[i] += h * p_.fx[i] * im;
+  p_.vz[i] += h * (p_.fz[i] * im - g);
+  p_.wy[i] += h * p_.ty[i] * iI;
+  if (!q2) {
+    p_.vy[i] += h * p_.fy[i] * im;
+    p_.wx[i] += h * p_.tx[i] * iI;
+    p_.wz[i] += h * p_.tz[i] * iI;
+  }
 }
 
 void Simulation::step() {
@@ -116,17 +138,8 @@ void Simulation::step() {
     double crossed_mass = 0.0;
 #pragma omp for schedule(static)
     for (std::size_t i = 0; i < n; ++i) {
-      const double im = inv_mass_[i];
-      const double iI = inv_inertia_[i];
-      p_.vx[i] += h * p_.fx[i] * im;
-      p_.vz[i] += h * (p_.fz[i] * im - g);
-      p_.wy[i] += h * p_.ty[i] * iI;
-      if (!q2) {
-        p_.vy[i] += h * p_.fy[i] * im;
-        p_.wx[i] += h * p_.tx[i] * iI;
-        p_.wz[i] += h * p_.tz[i] * iI;
-        p_.y[i] += dt * p_.vy[i];
-      }
+      half_kick(i, h, g, q2);
+      if (!q2) p_.y[i] += dt * p_.vy[i];
       // the old forces are spent: zero them for this step's accumulation
       p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
       p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
@@ -160,18 +173,7 @@ void Simulation::step() {
   compute_forces(/*zeroed=*/true);
 
 #pragma omp parallel for schedule(static) num_threads(threads_)
-  for (std::size_t i = 0; i < n; ++i) {
-    const double im = inv_mass_[i];
-    const double iI = inv_inertia_[i];
-    p_.vx[i] += h * p_.fx[i] * im;
-    p_.vz[i] += h * (p_.fz[i] * im - g);
-    p_.wy[i] += h * p_.ty[i] * iI;
-    if (!q2) {
-      p_.vy[i] += h * p_.fy[i] * im;
-      p_.wx[i] += h * p_.tx[i] * iI;
-      p_.wz[i] += h * p_.tz[i] * iI;
-    }
-  }
+  for (std::size_t i = 0; i < n; ++i) half_kick(i, h, g, q2);
 }
 
 double Simulation::top_of_packing() const {
@@ -313,10 +315,11 @@ double Simulation::elastic_energy() const {
       const std::uint32_t j = list_.partner(k);
       const double dist = norm(p_.position(i) - p_.position(j));
       const double delta = p_.radius[i] + p_.radius[j] - dist;
-      if (delta > 0.0) e += pair_law_.elastic_energy(delta, p_.radius[i] * p_.radius[j] / (p_.radius[i] + p_.radius[j]));
+      const double R_eff = p_.radius[i] * p_.radius[j] / (p_.radius[i] + p_.radius[j]);
+      if (delta > 0.0) e += std::visit([&](const auto& law) { return law.elastic_energy(delta, R_eff); }, pair_law_);
     }
     walls_.for_each_contact(p_.position(i), p_.radius[i], [&](int, double delta, const Vec3&) {
-      e += wall_law_.elastic_energy(delta, p_.radius[i]);
+      e += std::visit([&](const auto& law) { return law.elastic_energy(delta, p_.radius[i]); }, wall_law_);
     });
   }
   return e;

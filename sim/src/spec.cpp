@@ -10,6 +10,7 @@
 
 #include "siloflow/common/key_table.hpp"
 #include "siloflow/sim/contact/damping.hpp"
+#include "siloflow/sim/contact/laws.hpp"
 #include "siloflow_presets.hpp"  // generated: kPresets {name, text}
 
 namespace siloflow::sim {
@@ -68,6 +69,7 @@ const std::vector<SimKey>& key_rows() {
       key("material.restitution", "-", "particle-particle restitution e in (0, 1]", [](SimSpec& s) -> auto& { return s.material.restitution; }),
       key("material.friction", "-", "particle-particle Coulomb friction mu >= 0", [](SimSpec& s) -> auto& { return s.material.friction; }),
       key("material.damping", "-", "damping sub-model: restitution (measured e = configured e) or liggghts", [](SimSpec& s) -> auto& { return s.material.damping; }),
+      key("contact.law", "-", "contact law: hertz_mindlin (Hertz-Mindlin with tangential history and Coulomb friction)", [](SimSpec& s) -> auto& { return s.contact.law; }),
       key("wall.youngs_modulus", "Pa", "E of the walls (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall.youngs_modulus; }),
       key("wall.poisson", "-", "Poisson ratio of the walls (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall.poisson; }),
       key("wall.restitution", "-", "particle-wall restitution in (0, 1] (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_restitution; }),
@@ -176,6 +178,7 @@ void validate(const SimSpec& s) {
   need(s.material.friction >= 0.0, "material.friction", fmt(s.material.friction), "must be >= 0");
   need(s.material.wall_friction >= 0.0, "wall.friction", fmt(s.material.wall_friction), "must be >= 0");
   contact::find_damping_model(s.material.damping);
+  contact::find_law_model(s.contact.law);
   const auto& r = s.run;
   need(r.dt >= 0.0 && std::isfinite(r.dt), "run.dt", fmt(r.dt), "must be >= 0 (0 = derived)");
   need(r.gravity >= 0.0, "run.gravity", fmt(r.gravity), "must be >= 0");

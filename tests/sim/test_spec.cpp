@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <string>
 
+#include "siloflow/sim/contact/laws.hpp"
 #include "siloflow/sim/spec.hpp"
 
 using namespace siloflow::sim;
@@ -100,6 +101,18 @@ TEST(Spec, OverridesParseAsToml) {
   EXPECT_EQ(s.material.friction, 0.3);
 }
 
+// contact.law selects a row of the law table; an unknown name lists the known ones.
+TEST(Spec, ContactLawNamesARowOfTheLawTable) {
+  SimSpec s;
+  EXPECT_EQ(s.contact.law, "hertz_mindlin");
+  for (const auto& m : contact::law_models()) {
+    apply_override(s, "contact.law=" + std::string(m.name));
+    EXPECT_NO_THROW(validate(s)) << m.name;
+  }
+  apply_override(s, "contact.law=hooke");
+  EXPECT_EQ(error_of([&] { validate(s); }), "contact.law = \"hooke\": unknown law (known: hertz_mindlin)");
+}
+
 struct BadValue {
   const char* assignment;
   const char* key;
@@ -130,6 +143,7 @@ INSTANTIATE_TEST_SUITE_P(
                       BadValue{"material.friction=-0.1", "material.friction"},
                       BadValue{"material.shear_modulus=1e10", "material.shear_modulus"},
                       BadValue{"material.damping=\"viscous\"", "material.damping"},
+                      BadValue{"contact.law=\"hooke\"", "contact.law"},
                       BadValue{"particles.polydispersity=0.6", "particles.polydispersity"},
                       BadValue{"run.dt=-1e-7", "run.dt"},
                       BadValue{"run.skin_d=0", "run.skin_d"},

@@ -33,7 +33,7 @@
 #include <string>
 #include <vector>
 
-#include "siloflow/sim/contact/hertz_mindlin.hpp"
+#include "siloflow/sim/contact/laws.hpp"
 #include "siloflow/sim/forces.hpp"
 #include "siloflow/sim/neighbor_list.hpp"
 #include "siloflow/sim/particles.hpp"
@@ -101,6 +101,8 @@ class Simulation {
 
  private:
   void compute_forces(bool zeroed);  // zeroed: the force arrays already hold zeros
+  // v += h (F/m - g e_z), w += h T/I (h = dt/2): the kick of both halves of the step
+  void half_kick(std::size_t i, double h, double g, bool q2);
   void exit_and_reinsert();
   void refresh_inverses();
   double top_of_packing() const;  // highest grain in contact [m]
@@ -108,7 +110,7 @@ class Simulation {
   SimSpec spec_;
   Particles p_;
   Walls walls_;
-  contact::HertzMindlin pair_law_, wall_law_;
+  contact::Law pair_law_, wall_law_;  // the same law (contact.law), each with its pair's parameters
   NeighborList list_;
   ForceBuffers buffers_;
   std::vector<Vec3> wall_xi_;
@@ -131,8 +133,8 @@ class Simulation {
   std::vector<double> cross_mass_;
 };
 
-// Laws for the pair (grain-grain) and wall contacts of a spec.
-contact::HertzMindlin pair_law(const SimSpec& spec);
-contact::HertzMindlin wall_law(const SimSpec& spec);
+// The law (contact.law) for the pair (grain-grain) and wall contacts of a spec.
+contact::Law pair_law(const SimSpec& spec);
+contact::Law wall_law(const SimSpec& spec);
 
 }  // namespace siloflow::sim

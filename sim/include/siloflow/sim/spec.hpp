@@ -41,6 +41,10 @@ struct MaterialSpec {
   std::string damping = "restitution"; // damping sub-model (damping.hpp)
 };
 
+struct ContactSpec {
+  std::string law = "hertz_mindlin";   // contact law (contact/laws.hpp)
+};
+
 struct RunSpec {
   double dt = 0.0;                 // [s]; 0 = derived from the material (safe_time_step)
   double gravity = 9.81;           // g [m/s^2], along -z
@@ -87,6 +91,7 @@ struct SimSpec {
   GeometrySpec geometry;
   ParticleSpec particles;
   MaterialSpec material;
+  ContactSpec contact;
   RunSpec run;
   IoSpec io;
   StreamSpec stream;
