@@ -4,8 +4,8 @@
 
 #include "commands.hpp"
 #include "list_keys.hpp"
-#include "siloflow/study/analyze_config.hpp"
 #include "siloflow/common/text_file.hpp"
+#include "siloflow/study/analyze_config.hpp"
 
 namespace siloflow::app {
 namespace {
@@ -38,11 +38,14 @@ Command add_analyze(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--exit-when-idle", s.exit_when_idle, "exit after this many seconds without a field update (0: never)")
       ->capture_default_str();
-  app.add_option("--server-key", s.server_key, "the collector's CURVE public key (file or Z85), for a remote collector");
-  app.add_option("--client-key", s.client_key, "this analyzer's CURVE key pair file, for a collector with an allow-list");
+  app.add_option("--server-key", s.server_key,
+                 "the collector's CURVE public key (file or Z85), for a remote collector");
+  app.add_option("--client-key", s.client_key,
+                 "this analyzer's CURVE key pair file, for a collector with an allow-list");
   app.add_option("--config", o->config, "TOML file with [analyze] and [binning] keys");
   app.add_option("--set", o->sets, "override one key: --set analyze.v0_rel_err=0.01 (repeatable; --list-keys)");
-  app.add_flag("--list-keys", o->list_keys, "print every [analyze] and [binning] key with the value this command line runs and its meaning");
+  app.add_flag("--list-keys", o->list_keys,
+               "print every [analyze] and [binning] key with the value this command line runs and its meaning");
   app.footer(
       "Live (default): prints a table of every run (v_z(0,0), W, a_eff(0,0)/g with errors, convergence) and the\n"
       "study (g lambda, k2, collapse, flow-rate laws) as field updates arrive, and rewrites OUT/report.json.\n"
@@ -62,8 +65,8 @@ Command add_analyze(CLI::App& app) {
     validate(c);
     const auto study = o->from.empty()
                            ? analyzer::run_live(env.zmq, spec, env.log, env.stop)
-                           : analyzer::run_from_recordings(o->from, study::open_recordings(c.binning, env.log), spec, env.log,
-                                                           env.stop);
+                           : analyzer::run_from_recordings(o->from, study::open_recordings(c.binning, env.log), spec,
+                                                           env.log, env.stop);
     if (!o->from.empty()) std::fputs(analyzer::summary_table(study).c_str(), stdout);
     if (!spec.out.empty()) env.log.info("analyzer: report in {}/report.json", spec.out);
     return 0;

@@ -6,9 +6,9 @@
 
 #include "commands.hpp"
 #include "list_keys.hpp"
-#include "siloflow/common/text_file.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
+#include "siloflow/common/text_file.hpp"
 
 namespace siloflow::app {
 namespace {
@@ -20,7 +20,6 @@ struct CollectOptions {
   bool no_record = false;
   bool list_keys = false;
 };
-
 
 }  // namespace
 
@@ -42,9 +41,11 @@ Command add_collect(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--config", o->config, "TOML file with [collect] and [binning] keys");
   app.add_option("--set", o->sets, "override one key: --set binning.spacing_d=0.25 (repeatable; --list-keys)");
-  app.add_flag("--list-keys", o->list_keys, "print every [collect] and [binning] key with the value this command line runs and its meaning");
-  app.footer("Defaults listen on this machine only; binning follows the paper (windows d x d in 3D, d x 1.5 d in 2D,\n"
-             "centres 0.5 d apart). Ctrl-C flushes the recording and exits.\n");
+  app.add_flag("--list-keys", o->list_keys,
+               "print every [collect] and [binning] key with the value this command line runs and its meaning");
+  app.footer(
+      "Defaults listen on this machine only; binning follows the paper (windows d x d in 3D, d x 1.5 d in 2D,\n"
+      "centres 0.5 d apart). Ctrl-C flushes the recording and exits.\n");
   return [o](Env& env) {
     collector::CollectorSpec spec = o->spec;
     if (!o->config.empty()) collector::apply_toml(spec, common::read_text_file(o->config), o->config);
@@ -55,10 +56,11 @@ Command add_collect(CLI::App& app) {
     }
     if (o->no_record) spec.recording.clear();
     const auto st = collector::run_collector(env.zmq, spec, env.log, env.stop);
-    env.log.info("collector: {} messages, {} snapshots ({} grains binned), {} runs ({} ended), {} field updates, "
-                 "{} bad messages, {} out of order (sent again), {} missing",
-                 st.messages, st.snapshots, st.grains_binned, st.runs, st.runs_ended, st.field_updates,
-                 st.bad_messages, st.out_of_order, st.gaps);
+    env.log.info(
+        "collector: {} messages, {} snapshots ({} grains binned), {} runs ({} ended), {} field updates, "
+        "{} bad messages, {} out of order (sent again), {} missing",
+        st.messages, st.snapshots, st.grains_binned, st.runs, st.runs_ended, st.field_updates, st.bad_messages,
+        st.out_of_order, st.gaps);
     return 0;
   };
 }

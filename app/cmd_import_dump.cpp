@@ -30,7 +30,8 @@ Command add_import_dump(CLI::App& app) {
   app.add_option("--gravity", o->dump.gravity, "g [m/s^2]")->capture_default_str();
   app.add_option("--dt", o->dump.dt, "seconds per dump timestep (the code's time step); 0: timestep numbers are times")
       ->capture_default_str();
-  app.add_option("--center", o->center, "aperture centre x y z in the dump's coordinates [m]")->expected(3)
+  app.add_option("--center", o->center, "aperture centre x y z in the dump's coordinates [m]")
+      ->expected(3)
       ->capture_default_str();
   app.add_option("--open-step", o->dump.open_step, "timestep at which the aperture opened")->capture_default_str();
   app.add_option("--reinsert-jump", o->dump.reinsert_jump,
@@ -58,8 +59,10 @@ Command add_import_dump(CLI::App& app) {
     collector::DumpFrame a, b;
     if (!next(a)) throw std::runtime_error("no frame in " + o->files.front() + ": not a LAMMPS dump?");
     const bool has_b = next(b);
-    if (!has_b) throw std::runtime_error("one frame only: import-dump needs two or more (crossings are counted between frames)");
-    const double interval = has_b ? (o->dump.dt > 0 ? o->dump.dt : 1.0) * static_cast<double>(b.timestep - a.timestep) : 0;
+    if (!has_b)
+      throw std::runtime_error("one frame only: import-dump needs two or more (crossings are counted between frames)");
+    const double interval =
+        has_b ? (o->dump.dt > 0 ? o->dump.dt : 1.0) * static_cast<double>(b.timestep - a.timestep) : 0;
     proto::StreamSink sink(env.zmq, o->source.resolved(env.stop), env.log);
     const Pacer pace(o->source.rate);
     proto::RunStream rs(sink, o->run_id);
@@ -90,10 +93,10 @@ Command add_import_dump(CLI::App& app) {
     end.crossed_mass = conv.crossed_mass();
     rs.end(end);
     sink.flush();
-    env.log.info("import-dump: {} frames from {} files streamed as run {} (the first is the reference for the "
-                 "crossings){}",
-                 sent, o->files.size(), o->run_id,
-                 sink.active() ? "" : " (no collector took them)");
+    env.log.info(
+        "import-dump: {} frames from {} files streamed as run {} (the first is the reference for the "
+        "crossings){}",
+        sent, o->files.size(), o->run_id, sink.active() ? "" : " (no collector took them)");
     return sink.active() ? 0 : 1;
   };
 }

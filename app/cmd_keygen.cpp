@@ -13,9 +13,10 @@ Command add_keygen(CLI::App& app) {
   return [out](Env& env) {
     const auto keys = proto::generate_curve_keys();
     proto::write_curve_keys(*out, keys);
-    env.log.info("wrote {0}.key (secret, mode 0600) and {0}.pub; start `siloflow collect --curve-key {0}.key` and "
-                 "give clients --set stream.server_key={0}.pub",
-                 *out);
+    env.log.info(
+        "wrote {0}.key (secret, mode 0600) and {0}.pub; start `siloflow collect --curve-key {0}.key` and "
+        "give clients --set stream.server_key={0}.pub",
+        *out);
     return 0;
   };
 }

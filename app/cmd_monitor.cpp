@@ -25,12 +25,14 @@ Command add_monitor(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--http", o->http, "serve the page and the JSON at HOST:PORT (PORT 0: any free port; off: no server)")
       ->capture_default_str();
-  app.add_option("--every", o->every, "seconds between redraws of the terminal view")->capture_default_str()
+  app.add_option("--every", o->every, "seconds between redraws of the terminal view")
+      ->capture_default_str()
       ->check(CLI::PositiveNumber);
   app.add_flag("--no-terminal", o->no_terminal, "no terminal view (only the HTTP server)");
   app.add_flag("--once", o->once, "print the terminal view once and exit (no server)");
-  app.footer("Runs until Ctrl-C. The page at / refreshes its tables and plots every 2 s from /report.json,\n"
-             "/status.json and /fields.json; the analyzer's figures are at /plots/NAME.png once drawn.\n");
+  app.footer(
+      "Runs until Ctrl-C. The page at / refreshes its tables and plots every 2 s from /report.json,\n"
+      "/status.json and /fields.json; the analyzer's figures are at /plots/NAME.png once drawn.\n");
   return [o](Env& env) {
     if (!std::filesystem::is_directory(o->dir))
       throw std::invalid_argument(o->dir + ": no such directory (give a study's --out or an analysis's --out)");

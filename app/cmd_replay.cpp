@@ -22,8 +22,9 @@ Command add_replay(CLI::App& app) {
   app.add_option("file", o->file, "the recording (HDF5, written by siloflow collect)")->required();
   app.add_option("--run", o->runs, "replay only these runs (repeatable; default: every run)");
   add_source_options(app, o->source);
-  app.footer("The run ids, run parameters and snapshots are the recorded ones, so a collector fed by a replay\n"
-             "computes the same fields as the live one did.\n");
+  app.footer(
+      "The run ids, run parameters and snapshots are the recorded ones, so a collector fed by a replay\n"
+      "computes the same fields as the live one did.\n");
   return [o](Env& env) {
     collector::RecordingReader reader(o->file);
     std::vector<std::string> ids = o->runs.empty() ? reader.run_ids() : o->runs;

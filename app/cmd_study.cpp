@@ -23,9 +23,12 @@ struct Options {
 // when resuming, or the default preset; then the --set overrides.
 study::StudySpec resolve(const Options& o, const std::optional<study::StudySpec>& stored) {
   study::StudySpec s;
-  if (!o.config.empty()) apply_study_toml(s, common::read_text_file(o.config), o.config);
-  else if (o.preset_opt->count() == 0 && stored) s = *stored;
-  else apply_study_toml(s, study::study_preset_text(o.preset), "preset " + o.preset);
+  if (!o.config.empty())
+    apply_study_toml(s, common::read_text_file(o.config), o.config);
+  else if (o.preset_opt->count() == 0 && stored)
+    s = *stored;
+  else
+    apply_study_toml(s, study::study_preset_text(o.preset), "preset " + o.preset);
   for (const auto& a : o.sets) apply_study_override(s, a);
   return s;
 }
@@ -35,15 +38,17 @@ study::StudySpec resolve(const Options& o, const std::optional<study::StudySpec>
 Command add_study(CLI::App& app) {
   auto o = std::make_shared<Options>();
   o->preset_opt = app.add_option("--preset", o->preset, "shipped study (--list-presets)")->capture_default_str();
-  app.add_option("--config", o->config, "a study TOML file instead of a preset ([study], [sim...], [analyze], [binning])")
+  app.add_option("--config", o->config,
+                 "a study TOML file instead of a preset ([study], [sim...], [analyze], [binning])")
       ->excludes(o->preset_opt);
   app.add_option("--out", o->out, "directory for the recording, report.json, the plots, checkpoints and logs")
       ->capture_default_str();
   app.add_option("--set", o->sets, "override one [study] key: --set study.radii_d=[4,6,8] (repeatable)");
   app.add_option("--http", o->http, "serve the live page at HOST:PORT (PORT 0: any free port; off: none)")
       ->capture_default_str();
-  app.add_flag("--list-keys", o->list_keys,
-               "print every [study] key with the value this command line runs (bare: the quick-2d study) and its meaning");
+  app.add_flag(
+      "--list-keys", o->list_keys,
+      "print every [study] key with the value this command line runs (bare: the quick-2d study) and its meaning");
   app.add_flag("--list-presets", o->list_presets, "print the shipped studies");
   app.add_flag("--print-config", o->print_config, "print the resolved study as TOML and exit");
   app.footer(
@@ -51,7 +56,8 @@ Command add_study(CLI::App& app) {
       "have converged or after 1.5 s of discharge, as many at once as there are cores (about 5 min on 2 cores).\n"
       "Progress is redrawn in place on a terminal, and served as a page at --http. At the end it prints g lambda and\n"
       "k2 with their errors. Ctrl-C stops the sims (checkpointed), then the analyzer (which writes the report) and\n"
-      "the collector; the same command again resumes the study. Exit status: 0 done; 2 some runs failed (the report has\n"
+      "the collector; the same command again resumes the study. Exit status: 0 done; 2 some runs failed (the report "
+      "has\n"
       "their fields so far, not ended); 130 interrupted; 1 no report, every run failed, or a stage kept dying.\n");
   return [o](Env& env) {
     if (o->list_keys) {

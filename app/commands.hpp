@@ -5,8 +5,12 @@
 #include <atomic>
 #include <functional>
 
-namespace spdlog { class logger; }
-namespace zmq { class context_t; }
+namespace spdlog {
+class logger;
+}
+namespace zmq {
+class context_t;
+}
 
 namespace siloflow::app {
 

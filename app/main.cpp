@@ -24,7 +24,8 @@ extern "C" void on_signal(int sig) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"siloflow " SILOFLOW_VERSION ": DEM of granular flow through a silo aperture, streamed and analysed live"};
+  CLI::App app{"siloflow " SILOFLOW_VERSION
+               ": DEM of granular flow through a silo aperture, streamed and analysed live"};
   app.require_subcommand(1);
   app.set_version_flag("--version", SILOFLOW_VERSION);
   std::map<CLI::App*, siloflow::app::Command> commands;
@@ -36,10 +37,13 @@ int main(int argc, char** argv) {
       siloflow::app::add_sim);
   add("collect", "receive snapshots from sims: average the fields online, record HDF5, publish field updates",
       siloflow::app::add_collect);
-  add("study", "a whole study: collector, analyzer and one sim per aperture radius as processes; report and plots", siloflow::app::add_study);
-  add("analyze", "a_eff, lambda, k2, the collapse and the flow-rate laws, live or from a recording", siloflow::app::add_analyze);
+  add("study", "a whole study: collector, analyzer and one sim per aperture radius as processes; report and plots",
+      siloflow::app::add_study);
+  add("analyze", "a_eff, lambda, k2, the collapse and the flow-rate laws, live or from a recording",
+      siloflow::app::add_analyze);
   add("replay", "play a recording (HDF5) back into a collector", siloflow::app::add_replay);
-  add("import-dump", "stream LAMMPS/LIGGGHTS text dumps (dump custom) into a collector", siloflow::app::add_import_dump);
+  add("import-dump", "stream LAMMPS/LIGGGHTS text dumps (dump custom) into a collector",
+      siloflow::app::add_import_dump);
   add("bench", "time a steadily discharging silo; prints one JSON line", siloflow::app::add_bench);
   add("monitor", "live views of a study directory: a terminal view and an HTTP page with refreshing plots",
       siloflow::app::add_monitor);
@@ -47,9 +51,7 @@ int main(int argc, char** argv) {
 
   try {
     app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
+  } catch (const CLI::ParseError& e) { return app.exit(e); }
   auto log = spdlog::stderr_color_mt("siloflow");
   log->set_pattern("[%H:%M:%S] %^%l%$ %v");
   std::signal(SIGINT, on_signal);

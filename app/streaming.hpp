@@ -2,7 +2,6 @@
 // The options shared by the sources that are not the sim (replay, import-dump):
 // where to stream, how long to wait for the collector, and how fast to send.
 #include <CLI/CLI.hpp>
-
 #include <atomic>
 #include <chrono>
 #include <thread>
@@ -31,8 +30,10 @@ inline void add_source_options(CLI::App& app, SourceOptions& s) {
   app.add_option("--rate", s.rate, "snapshots per second (0: as fast as the collector takes them)")
       ->capture_default_str();
   app.add_option("--to", o.endpoint, "the collector's ingest endpoint")->capture_default_str();
-  app.add_option("--server-key", s.server_key, "the collector's CURVE public key (file or Z85), for a remote collector");
-  app.add_option("--client-key", o.client_key_file, "this client's CURVE key pair file, for a collector with an allow-list");
+  app.add_option("--server-key", s.server_key,
+                 "the collector's CURVE public key (file or Z85), for a remote collector");
+  app.add_option("--client-key", o.client_key_file,
+                 "this client's CURVE key pair file, for a collector with an allow-list");
   app.add_option("--window", o.window, "unacknowledged snapshots in flight")->capture_default_str();
   app.add_option("--connect-timeout", o.connect_timeout, "seconds to wait for the collector to answer")
       ->capture_default_str();

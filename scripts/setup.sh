@@ -2,7 +2,8 @@
 # Installs siloflow's dependencies from Debian's packages (only what is missing,
 # quietly) and builds the project into build/ (Release). Idempotent.
 # --tests also installs what only the tests use: Chromium (the monitor page is
-# tested in a real headless browser) and systemd-analyze (the deploy unit files).
+# tested in a real headless browser), systemd-analyze (the deploy unit files) and
+# clang-format (the sources are checked against .clang-format).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 with_tests=0
@@ -19,7 +20,7 @@ packages=(cmake g++ make pkg-config
           libgtest-dev libgmock-dev
           libcpp-httplib-dev
           python3-numpy python3-h5py python3-matplotlib)
-((with_tests)) && packages+=(chromium fonts-liberation systemd)
+((with_tests)) && packages+=(chromium fonts-liberation systemd clang-format)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -39,3 +39,6 @@ endif()
 # Slurm scripts run here on loopback) and the monitor page in headless Chromium.
 include(${CMAKE_CURRENT_SOURCE_DIR}/deploy/deploy_tests.cmake OPTIONAL)
 include(${CMAKE_CURRENT_SOURCE_DIR}/web/web_tests.cmake OPTIONAL)
+# The C++ sources follow .clang-format (skipped where clang-format is missing).
+add_test(NAME Format.SourcesFollowClangFormat COMMAND ${PROJECT_SOURCE_DIR}/scripts/check_format.sh)
+set_tests_properties(Format.SourcesFollowClangFormat PROPERTIES LABELS unit SKIP_RETURN_CODE 77)

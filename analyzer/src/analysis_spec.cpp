@@ -15,7 +15,8 @@ void require(bool ok, const char* key, double v, const char* what) {
 }  // namespace
 
 void validate(const AnalysisSpec& s) {
-  require(s.derivative_window > 0 && s.derivative_window <= 10, "derivative_window", s.derivative_window, "in (0, 10] (window length / R)");
+  require(s.derivative_window > 0 && s.derivative_window <= 10, "derivative_window", s.derivative_window,
+          "in (0, 10] (window length / R)");
   require(s.derivative_degree >= 1 && s.derivative_degree <= 3, "derivative_degree", s.derivative_degree, "1, 2 or 3");
   require(s.aeff_r_max > 0, "aeff_r_max", s.aeff_r_max, "> 0 (/ R)");
   require(s.nu_x_max > 0 && s.nu_x_max < 1, "nu_x_max", s.nu_x_max, "in (0, 1) (r / R_r)");

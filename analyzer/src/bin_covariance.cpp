@@ -42,8 +42,8 @@ BinCovariance::BinCovariance(const proto::Fields& f, int b00)
       var[b] = sa / m / f.count[b];
     }
   for (std::size_t b = 0; b < n; ++b) sn_[b] = std::sqrt(var[b]);
-  const bool have = b00 >= 0 && f.vz_cov00.size() == n && std::isfinite(f.vz_mean[b00]) && f.vz_mean[b00] != 0 &&
-                    var[b00] > 0;
+  const bool have =
+      b00 >= 0 && f.vz_cov00.size() == n && std::isfinite(f.vz_mean[b00]) && f.vz_mean[b00] != 0 && var[b00] > 0;
   if (!have) return;
   const double v0 = f.vz_mean[b00];
   double num = 0, den = 0;

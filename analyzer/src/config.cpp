@@ -6,6 +6,8 @@ using common::config_key;
 using S = AnalyzerSpec;
 
 const std::vector<AnalyzerKey>& analyzer_keys() {
+  // one key per line: a table
+  // clang-format off
   static const std::vector<AnalyzerKey> k = [] {
     std::vector<AnalyzerKey> v{
         config_key<S>("analyze.fields", "-", "the collector's field publisher", [](S& s) -> auto& { return s.fields; }),
@@ -41,6 +43,7 @@ const std::vector<AnalyzerKey>& analyzer_keys() {
     };
     return v;
   }();
+  // clang-format on
   return k;
 }
 

@@ -4,7 +4,8 @@
 
 namespace siloflow::analyzer {
 
-std::optional<LinearFit> weighted_fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y, const Eigen::MatrixXd& Sigma) {
+std::optional<LinearFit> weighted_fit(const Eigen::MatrixXd& X, const Eigen::VectorXd& y,
+                                      const Eigen::MatrixXd& Sigma) {
   const auto n = X.rows(), p = X.cols();
   if (n < p || p == 0 || y.size() != n || Sigma.rows() != n || Sigma.cols() != n) return std::nullopt;
   Eigen::VectorXd w(n);
@@ -26,8 +27,8 @@ std::optional<LinearFit> weighted_fit(const Eigen::MatrixXd& X, const Eigen::Vec
   return f;
 }
 
-std::optional<LinearFit> polynomial_fit(const Eigen::VectorXd& t, const Eigen::VectorXd& y, const Eigen::MatrixXd& Sigma,
-                                        int degree, bool constant) {
+std::optional<LinearFit> polynomial_fit(const Eigen::VectorXd& t, const Eigen::VectorXd& y,
+                                        const Eigen::MatrixXd& Sigma, int degree, bool constant) {
   const int p = constant ? degree + 1 : degree;
   if (p <= 0) return std::nullopt;
   Eigen::MatrixXd X(t.size(), p);
@@ -36,11 +37,13 @@ std::optional<LinearFit> polynomial_fit(const Eigen::VectorXd& t, const Eigen::V
   return weighted_fit(X, y, Sigma);
 }
 
-std::optional<LineFit> fit_line(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& sigma) {
+std::optional<LineFit> fit_line(const std::vector<double>& x, const std::vector<double>& y,
+                                const std::vector<double>& sigma) {
   if (x.size() != y.size() || x.size() != sigma.size() || x.size() < 2) return std::nullopt;
   double S = 0, Sx = 0, Sxx = 0, Sy = 0, Sxy = 0;
   for (std::size_t i = 0; i < x.size(); ++i) {
-    if (!(sigma[i] > 0) || !std::isfinite(sigma[i]) || !std::isfinite(x[i]) || !std::isfinite(y[i])) return std::nullopt;
+    if (!(sigma[i] > 0) || !std::isfinite(sigma[i]) || !std::isfinite(x[i]) || !std::isfinite(y[i]))
+      return std::nullopt;
     const double w = 1.0 / (sigma[i] * sigma[i]);
     S += w;
     Sx += w * x[i];

@@ -2,14 +2,14 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
-#include <algorithm>
-#include <cstring>
 #include <stdexcept>
 
 #include "siloflow/common/atomic_file.hpp"
@@ -43,7 +43,6 @@ std::string now_utc() {
   std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
   return buf;
 }
-
 
 }  // namespace
 
@@ -104,7 +103,8 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
     j["collapse_k2_scan"] = nullptr;
   } else {
     json k = json::array(), q = json::array();
-    for (std::size_t i = 0; i < s.scan_k2.size(); ++i) k.push_back(num6(s.scan_k2[i])), q.push_back(num6(s.scan_chi2_per_dof[i]));
+    for (std::size_t i = 0; i < s.scan_k2.size(); ++i)
+      k.push_back(num6(s.scan_k2[i])), q.push_back(num6(s.scan_chi2_per_dof[i]));
     j["collapse_k2_scan"] = {{"k2", k}, {"chi2_per_dof", q}};
   }
   put(j, notes, "slope_f_z00", s.slope_f_z00);
@@ -119,12 +119,19 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
   j["converged"] = s.converged;
   j["convergence"] = s.converged ? "converged" : s.convergence;
   j["notes"] = unique(notes);
-  j["settings"] = {{"derivative_window", spec.derivative_window},   {"derivative_degree", spec.derivative_degree},
-                   {"nu_x_max", spec.nu_x_max},                     {"collapse_r_max", spec.collapse_r_max},
-                   {"collapse_z_max", spec.collapse_z_max},         {"collapse_degree_r", spec.collapse_degree_r},
-                   {"collapse_degree_z", spec.collapse_degree_z},   {"k2_scan", {spec.k2_scan_min, spec.k2_scan_max, spec.k2_scan_step}},
-                   {"v0_rel_err", spec.v0_rel_err},                 {"W_rel_err", spec.W_rel_err},
-                   {"min_batches", spec.min_batches},               {"min_snapshots", spec.min_snapshots},               {"g_lambda_rel_err", spec.g_lambda_rel_err},
+  j["settings"] = {{"derivative_window", spec.derivative_window},
+                   {"derivative_degree", spec.derivative_degree},
+                   {"nu_x_max", spec.nu_x_max},
+                   {"collapse_r_max", spec.collapse_r_max},
+                   {"collapse_z_max", spec.collapse_z_max},
+                   {"collapse_degree_r", spec.collapse_degree_r},
+                   {"collapse_degree_z", spec.collapse_degree_z},
+                   {"k2_scan", {spec.k2_scan_min, spec.k2_scan_max, spec.k2_scan_step}},
+                   {"v0_rel_err", spec.v0_rel_err},
+                   {"W_rel_err", spec.W_rel_err},
+                   {"min_batches", spec.min_batches},
+                   {"min_snapshots", spec.min_snapshots},
+                   {"g_lambda_rel_err", spec.g_lambda_rel_err},
                    {"k2_abs_err", spec.k2_abs_err}};
   return j;
 }

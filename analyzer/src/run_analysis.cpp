@@ -41,8 +41,7 @@ std::optional<LocalFit> column_fit(const RunAnalysis& a, int ir, double z0, doub
   for (int i = 0; i < n; ++i) {
     t(i) = f.z[bins[i] / nr] - z0;
     y(i) = f.vz_mean[bins[i]];
-    for (int j = 0; j <= i; ++j)
-      S(i, j) = S(j, i) = a.error_model.bin_cov(bins[i], bins[j]);
+    for (int j = 0; j <= i; ++j) S(i, j) = S(j, i) = a.error_model.bin_cov(bins[i], bins[j]);
   }
   const auto fit = polynomial_fit(t, y, S, degree);
   if (!fit) return std::nullopt;
@@ -123,10 +122,10 @@ RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
   }
   a.flowing = a.v0.ok() && a.v0.has_err() && a.v0.value < -3.0 * a.v0.err;
   if (!a.flowing) {
-    const std::string why = !a.v0.ok() || !a.v0.has_err()
-                                ? "v_z(0,0) is not known with an error yet"
-                                : fmt::format("v_z(0,0) = {:.3g} +- {:.2g} m/s is not clearly below zero: no flow", a.v0.value,
-                                              a.v0.err);
+    const std::string why =
+        !a.v0.ok() || !a.v0.has_err()
+            ? "v_z(0,0) is not known with an error yet"
+            : fmt::format("v_z(0,0) = {:.3g} +- {:.2g} m/s is not clearly below zero: no flow", a.v0.value, a.v0.err);
     a.notes.push_back(why + "; the scaled field, a_eff, nu and the flow-rate integral are not estimated");
     a.convergence = why;
     a.a_eff00_over_g = a.dvdz00 = a.nu = Estimate::none(why);
@@ -149,8 +148,8 @@ RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
       if (!lf) continue;
       const int b = k * nr + ir;
       a.a_eff[b] = lf->c0 * lf->c1;
-      a.a_eff_err[b] = std::sqrt(std::max(
-          0.0, lf->c1 * lf->c1 * lf->v00 + lf->c0 * lf->c0 * lf->v11 + 2 * lf->c0 * lf->c1 * lf->v01));
+      a.a_eff_err[b] = std::sqrt(
+          std::max(0.0, lf->c1 * lf->c1 * lf->v00 + lf->c0 * lf->c0 * lf->v11 + 2 * lf->c0 * lf->c1 * lf->v01));
       if (ir == 0 && k == a.k0) {
         a.dvdz00 = Estimate::of(lf->c1, std::sqrt(lf->v11));
         a.a_eff00_over_g = Estimate::of(a.a_eff[b] / a.g, a.a_eff_err[b] / a.g);
@@ -168,8 +167,8 @@ RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
   const int stride = static_cast<int>(std::lround(2 * hr / dr));
   const double m = grain_mass(a.rho, a.d);
   if (F.kernel != "box" || stride < 1 || std::fabs(stride * dr - 2 * hr) > 1e-6 * a.d) {
-    a.W_profile = a.W_flux =
-        Estimate::none("the r windows do not tile the aperture (box windows whose width is a multiple of the spacing needed)");
+    a.W_profile = a.W_flux = Estimate::none(
+        "the r windows do not tile the aperture (box windows whose width is a multiple of the spacing needed)");
   } else {
     double W1 = 0, v1 = 0, W2 = 0, v2 = 0;
     LinearForm vform;  // the v_z part, through the error model (the common mode adds coherently)
@@ -226,10 +225,12 @@ RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
   // convergence of this run
   std::vector<std::string> short_of;
   if (!(a.v0.rel_err() < spec.v0_rel_err))
-    short_of.push_back(fmt::format("err v_z(0,0) {:.2g}% (want < {:.2g}%)", 100 * a.v0.rel_err(), 100 * spec.v0_rel_err));
+    short_of.push_back(
+        fmt::format("err v_z(0,0) {:.2g}% (want < {:.2g}%)", 100 * a.v0.rel_err(), 100 * spec.v0_rel_err));
   if (!(a.W.rel_err() < spec.W_rel_err))
-    short_of.push_back(a.W.has_err() ? fmt::format("err W {:.2g}% (want < {:.2g}%)", 100 * a.W.rel_err(), 100 * spec.W_rel_err)
-                                     : std::string("no error of W yet"));
+    short_of.push_back(a.W.has_err()
+                           ? fmt::format("err W {:.2g}% (want < {:.2g}%)", 100 * a.W.rel_err(), 100 * spec.W_rel_err)
+                           : std::string("no error of W yet"));
   if (a.snapshots_used < spec.min_snapshots)
     short_of.push_back(fmt::format("{} snapshots averaged (want >= {})", a.snapshots_used, spec.min_snapshots));
   if (a.batches < spec.min_batches)

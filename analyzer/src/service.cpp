@@ -34,9 +34,7 @@ void write_outputs(const StudyAnalysis& s, const AnalyzerSpec& spec, const std::
   if (spec.out.empty()) return;
   try {
     write_report(spec.out, s, spec.analysis, {source, spec.code_version});
-  } catch (const std::exception& e) {
-    log.error("analyzer: {}", e.what());
-  }
+  } catch (const std::exception& e) { log.error("analyzer: {}", e.what()); }
 }
 
 }  // namespace
@@ -52,18 +50,20 @@ void validate(const AnalyzerSpec& s) {
 }
 
 std::string summary_table(const StudyAnalysis& s) {
-  std::string t = fmt::format("{:<24} {:>6} {:>13}  {:<22} {:<22} {:<16} {}\n", "run", "R/d", "snapshots", "v_z(0,0) [m/s]",
-                              "W [kg/s]", "a_eff(0,0)/g", "converged");
+  std::string t = fmt::format("{:<24} {:>6} {:>13}  {:<22} {:<22} {:<16} {}\n", "run", "R/d", "snapshots",
+                              "v_z(0,0) [m/s]", "W [kg/s]", "a_eff(0,0)/g", "converged");
   for (const auto& r : s.runs)
     t += fmt::format("{:<24} {:>6.1f} {:>13}  {:<22} {:<22} {:<16} {}\n", r.run_id.substr(0, 24), r.R / r.d,
                      fmt::format("{} ({})", r.snapshots, r.snapshots_used), pm(r.v0), pm(r.W, "{:.4e}"),
-                     pm(r.a_eff00_over_g, "{:.3f}"), r.converged ? "yes" : (r.ended ? "ended: " : "no: ") + r.convergence);
-  t += fmt::format("study: g lambda = {} m/s^2, k2 = {}, fit chi2/dof {}; collapse chi2/dof {} (its k2 = {}); lambda {} "
-                   "(slope) vs {} (fit)\n",
-                   pm(s.g_lambda, "{:.4g}"), pm(s.k2, "{:.3f}"),
-                   s.fit_dof > 0 ? fmt::format("{:.2f}", s.fit_chi2 / s.fit_dof) : "n/a",
-                   s.collapse_chi2_per_dof.ok() ? fmt::format("{:.3f}", s.collapse_chi2_per_dof.value) : "n/a",
-                   pm(s.collapse_k2, "{:.3f}"), pm(s.lambda_from_slope, "{:.3f}"), pm(s.lambda, "{:.3f}"));
+                     pm(r.a_eff00_over_g, "{:.3f}"),
+                     r.converged ? "yes" : (r.ended ? "ended: " : "no: ") + r.convergence);
+  t += fmt::format(
+      "study: g lambda = {} m/s^2, k2 = {}, fit chi2/dof {}; collapse chi2/dof {} (its k2 = {}); lambda {} "
+      "(slope) vs {} (fit)\n",
+      pm(s.g_lambda, "{:.4g}"), pm(s.k2, "{:.3f}"),
+      s.fit_dof > 0 ? fmt::format("{:.2f}", s.fit_chi2 / s.fit_dof) : "n/a",
+      s.collapse_chi2_per_dof.ok() ? fmt::format("{:.3f}", s.collapse_chi2_per_dof.value) : "n/a",
+      pm(s.collapse_k2, "{:.3f}"), pm(s.lambda_from_slope, "{:.3f}"), pm(s.lambda, "{:.3f}"));
   t += fmt::format("       Beverloo C = {}, k = {}; C1 = {}; nu = {}; {}\n", pm(s.beverloo_C, "{:.4g}"),
                    pm(s.beverloo_k, "{:.3f}"), pm(s.C1, "{:.4g}"), pm(s.nu, "{:.3f}"),
                    s.converged ? "converged" : "not converged: " + s.convergence);
@@ -106,8 +106,10 @@ bool make_plots(const std::string& dir, const AnalyzerSpec& spec, spdlog::logger
   while (std::fgets(line, sizeof line, p)) {
     last = line;
     if (!last.empty() && last.back() == '\n') last.pop_back();
-    if (last.rfind("wrote ", 0) == 0) ++files;
-    else log.debug("plots: {}", last);
+    if (last.rfind("wrote ", 0) == 0)
+      ++files;
+    else
+      log.debug("plots: {}", last);
   }
   const int st = ::pclose(p);
   if (st != 0) {
@@ -166,7 +168,8 @@ StudyAnalysis run_from_recordings(const std::vector<std::string>& paths, const O
   return s;
 }
 
-StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::logger& log, const std::atomic<bool>& stop) {
+StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::logger& log,
+                       const std::atomic<bool>& stop) {
   validate(spec);
   const std::string server = proto::resolve_public_key(spec.server_key);
   std::optional<proto::CurveKeys> client;
@@ -240,7 +243,8 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
     if (spec.stop_converged)
       for (auto& [id, e] : runs)
         if (e.a && e.a->converged && !e.u.run_ended && !e.stop_sent) {
-          proto::send(req, proto::body_message(proto::Kind::control, id, R"({"command": "stop", "reason": "converged"})"),
+          proto::send(req,
+                      proto::body_message(proto::Kind::control, id, R"({"command": "stop", "reason": "converged"})"),
                       true);
           e.stop_sent = true;
           log.info("analyzer: run {} has converged; told its sim to stop", id);
@@ -264,9 +268,10 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
       break;
     }
     if (!heard && since(started) > 30) {
-      log.warn("analyzer: no answer from a collector at {} in 30 s: is it running there? (a collector that binds "
-               "with CURVE keys needs --server-key, on this machine too); still trying",
-               spec.requests);
+      log.warn(
+          "analyzer: no answer from a collector at {} in 30 s: is it running there? (a collector that binds "
+          "with CURVE keys needs --server-key, on this machine too); still trying",
+          spec.requests);
       heard = true;  // said once
     }
     // a collector that started later, or restarted: ask again while nothing comes

@@ -136,10 +136,11 @@ void collapse_at_k2(StudyAnalysis& s, const Collapse& col, const AnalysisSpec& s
   if (s.k2.ok()) {
     const auto q = evaluate(col, s.k2.value).q;
     s.collapse_dof = q.dof;
-    s.collapse_chi2_per_dof = q.dof > 0 ? Estimate{q.per_dof(), kNaN, {}}
-                                        : Estimate::none(fmt::format(
-                                              "too few bins with data for the master curve ({} for {} parameters)",
-                                              col.points, (spec.collapse_degree_r + 1) * (spec.collapse_degree_z + 1) - 1));
+    s.collapse_chi2_per_dof =
+        q.dof > 0
+            ? Estimate{q.per_dof(), kNaN, {}}
+            : Estimate::none(fmt::format("too few bins with data for the master curve ({} for {} parameters)",
+                                         col.points, (spec.collapse_degree_r + 1) * (spec.collapse_degree_z + 1) - 1));
   } else {
     s.collapse_chi2_per_dof = Estimate::none("k2 is not known: " + s.k2.note);
   }
@@ -162,8 +163,8 @@ void scan_collapse_k2(StudyAnalysis& s, const Collapse& col, const AnalysisSpec&
   } else {
     const auto i0 = static_cast<std::size_t>(std::min_element(chi2.begin(), chi2.end()) - chi2.begin());
     if (i0 == 0 || i0 + 1 == chi2.size()) {
-      s.collapse_k2 = Estimate::none(fmt::format("the collapse is best at the edge of the scanned range k2 = {:.3g} .. {:.3g}",
-                                                 col.k2_lo, col.k2_hi));
+      s.collapse_k2 = Estimate::none(fmt::format(
+          "the collapse is best at the edge of the scanned range k2 = {:.3g} .. {:.3g}", col.k2_lo, col.k2_hi));
     } else {
       // parabola through the three points around the minimum
       const double h = s.scan_k2[i0 + 1] - s.scan_k2[i0];
@@ -213,8 +214,8 @@ void fit_v0_line(StudyAnalysis& s, const std::vector<const RunAnalysis*>& used) 
     const double a = line->slope, b = line->intercept;
     const double ja = -b / (a * a * s.d), jb = 1 / (a * s.d);
     s.g_lambda = Estimate::of(a, std::sqrt(line->var_slope));
-    s.k2 = Estimate::of(b / (a * s.d), std::sqrt(ja * ja * line->var_slope + jb * jb * line->var_intercept +
-                                                 2 * ja * jb * line->cov));
+    s.k2 = Estimate::of(b / (a * s.d),
+                        std::sqrt(ja * ja * line->var_slope + jb * jb * line->var_intercept + 2 * ja * jb * line->cov));
     s.cov_g_lambda_k2 = ja * line->var_slope + jb * line->cov;
     s.lambda = Estimate::of(a / s.g, s.g_lambda.err / s.g);
     s.fit_chi2 = line->chi2;
@@ -260,9 +261,9 @@ void fit_slope_lambda(StudyAnalysis& s, const std::vector<const RunAnalysis*>& u
   const double k2 = s.k2.ok() ? s.k2.value : 0.0;
   const auto fit = slope_at(k2);
   if (!fit || !(fit->beta(0) < 0)) {
-    s.slope_f_z00 = s.lambda_from_slope = s.boundary_condition_pull =
-        Estimate::none(fit ? "the collapsed f(0, z/R_z) does not fall with height at the aperture"
-                           : fmt::format("fewer than three points with data at 0 < z/R_z <= {}", spec.derivative_window));
+    s.slope_f_z00 = s.lambda_from_slope = s.boundary_condition_pull = Estimate::none(
+        fit ? "the collapsed f(0, z/R_z) does not fall with height at the aperture"
+            : fmt::format("fewer than three points with data at 0 < z/R_z <= {}", spec.derivative_window));
   } else {
     const double sl = fit->beta(0);
     double var = fit->cov(0, 0);
@@ -297,8 +298,8 @@ void fit_flow_laws(StudyAnalysis& s, const std::vector<const RunAnalysis*>& used
     if (r->W.ok() && r->W.has_err() && r->W.value > 0 && r->W.err > 0) wr.push_back(r), ++wradii[r->R];
   const double D = s.dim, scale = s.flow_rho * std::sqrt(s.g);
   if (wradii.size() < 2) {
-    s.beverloo_C = s.beverloo_k = Estimate::none(
-        fmt::format("{} radius with a measured flow rate: the Beverloo fit needs two", wradii.size()));
+    s.beverloo_C = s.beverloo_k =
+        Estimate::none(fmt::format("{} radius with a measured flow rate: the Beverloo fit needs two", wradii.size()));
   } else {
     const double e = 1 / (D - 0.5);
     std::vector<double> x, y, sg;
@@ -315,8 +316,8 @@ void fit_flow_laws(StudyAnalysis& s, const std::vector<const RunAnalysis*>& used
       const double dCa = (D - 0.5) * std::pow(a, D - 1.5) / scale;
       const double dka = b / (a * a * s.d), dkb = -1 / (a * s.d);
       s.beverloo_C = Estimate::of(std::pow(a, D - 0.5) / scale, std::fabs(dCa) * std::sqrt(l->var_slope));
-      s.beverloo_k = Estimate::of(-b / (a * s.d), std::sqrt(dka * dka * l->var_slope + dkb * dkb * l->var_intercept +
-                                                            2 * dka * dkb * l->cov));
+      s.beverloo_k = Estimate::of(
+          -b / (a * s.d), std::sqrt(dka * dka * l->var_slope + dkb * dkb * l->var_intercept + 2 * dka * dkb * l->cov));
       s.beverloo_chi2 = l->chi2;
       s.beverloo_dof = l->dof;
     }
@@ -369,8 +370,8 @@ void mean_nu(StudyAnalysis& s, const std::vector<const RunAnalysis*>& used) {
 void judge_convergence(StudyAnalysis& s, const AnalysisSpec& spec) {
   std::vector<std::string> short_of;
   if (!(s.g_lambda.rel_err() < spec.g_lambda_rel_err))
-    short_of.push_back(s.g_lambda.ok() ? fmt::format("err g lambda {:.2g}% (want < {:.2g}%)", 100 * s.g_lambda.rel_err(),
-                                                     100 * spec.g_lambda_rel_err)
+    short_of.push_back(s.g_lambda.ok() ? fmt::format("err g lambda {:.2g}% (want < {:.2g}%)",
+                                                     100 * s.g_lambda.rel_err(), 100 * spec.g_lambda_rel_err)
                                        : "g lambda not estimated yet");
   if (!(s.k2.err < spec.k2_abs_err))
     short_of.push_back(s.k2.ok() ? fmt::format("err k2 {:.2g} (want < {:.2g})", s.k2.err, spec.k2_abs_err)
@@ -406,8 +407,8 @@ StudyAnalysis analyze_study(std::vector<RunAnalysis> runs, const AnalysisSpec& s
   s.flow_rho = s.dim == 3 ? s.rho : s.rho * 2.0 / 3.0 * s.d;
   for (auto& r : s.runs)
     if (r.dim != s.dim || std::fabs(r.d - s.d) > 1e-9 * s.d) {
-      r.notes.push_back(fmt::format("left out of the study: dim {} d {} m differ from the first run's ({}, {} m)", r.dim, r.d,
-                                    s.dim, s.d));
+      r.notes.push_back(fmt::format("left out of the study: dim {} d {} m differ from the first run's ({}, {} m)",
+                                    r.dim, r.d, s.dim, s.d));
       s.notes.push_back("run " + r.run_id + " left out: another dimension or grain size");
     }
   const auto used = flowing(s.runs, s.dim, s.d);

@@ -104,7 +104,7 @@ struct RunAccumulator::Impl {
   BinAxis ax_r, ax_z;
   int nr = 0, nz = 0;
   std::size_t nbins = 0;
-  std::vector<double> inv_vol;  // per r index: 1 / (box volume or V_eff)
+  std::vector<double> inv_vol;         // per r index: 1 / (box volume or V_eff)
   double mass_coef = 0, vol_coef = 0;  // m = mass_coef r^3; vol = vol_coef r^3 (3D) or r^2 (2D)
   double r03 = 0, r0p = 0;             // (d/2)^3; (d/2)^3 (3D) or (d/2)^2 (2D)
 
@@ -114,17 +114,17 @@ struct RunAccumulator::Impl {
   std::vector<Sums2> cells2;       // cells, snapshots without radii (half the memory traffic)
   std::vector<Sums> cells4, bsum;  // cells4: snapshots with radii (allocated at the first)
   std::vector<std::uint64_t> cell_bits, bin_bits;
-  std::size_t cell_words = 0, bin_words = 0;  // words per row
+  std::size_t cell_words = 0, bin_words = 0;            // words per row
   std::vector<int> rw_begin, rw_end, zw_begin, zw_end;  // covered cell -> windows [begin, end) holding it
   std::vector<SmoothSums> ssum;
   std::vector<double> dr2_scratch, er_scratch;  // smooth kernels: per-grain r factors
 
   // running state: batch sums (batch_means.hpp), the open batch included
-  BatchMeans vzb;   // v_z: series b, one value per used snapshot with data in bin b
-  BatchMeans sumb;  // dense: [0, N) sum w, [N, 2N) flux sum, [2N, 3N) packing sum (see pack_live)
+  BatchMeans vzb;                   // v_z: series b, one value per used snapshot with data in bin b
+  BatchMeans sumb;                  // dense: [0, N) sum w, [N, 2N) flux sum, [2N, 3N) packing sum (see pack_live)
   bool pack_live = false;           // packing sums kept (from the first snapshot with radii on)
   std::vector<std::int64_t> count;  // smooth kernels: grain visits (box: the w sums)
-  BatchMeans rate;  // series 0: mass rate, 1: grain rate
+  BatchMeans rate;                  // series 0: mass rate, 1: grain rate
   TransientDetector detector;
 
   std::int64_t total = 0, used = 0, gaps = 0, crossed = 0, outside = 0, stale = 0;
@@ -137,14 +137,10 @@ struct RunAccumulator::Impl {
   Impl(const BinningSpec& sp, const proto::RunInfo& ri);
   void check_arrays(const proto::SnapshotArrays& a) const;
   void use(const proto::SnapshotHeader& h, const proto::SnapshotArrays& a, bool gap_before);
-  template <int Dim, bool Radius>
-  void bin_box(const proto::SnapshotArrays& a);
-  template <bool Radius>
-  void box_to_batch();
-  template <int Dim, bool Radius>
-  void bin_smooth(const proto::SnapshotArrays& a);
-  template <bool Radius>
-  void smooth_to_batch();
+  template <int Dim, bool Radius> void bin_box(const proto::SnapshotArrays& a);
+  template <bool Radius> void box_to_batch();
+  template <int Dim, bool Radius> void bin_smooth(const proto::SnapshotArrays& a);
+  template <bool Radius> void smooth_to_batch();
 };
 
 RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
@@ -166,8 +162,8 @@ RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
 
   const double r_max = spec.r_max_d > 0 ? spec.r_max_d * d : run.silo_radius;
   if (!(r_max >= 0) || !std::isfinite(r_max) || (spec.r_max_d == 0 && !(run.silo_radius > 0)))
-    bad_grid("collect.r_max_d = 0 takes the silo radius, but run " + run.run_id + " gives silo_radius = " +
-             std::to_string(run.silo_radius) + ": set collect.r_max_d");
+    bad_grid("collect.r_max_d = 0 takes the silo radius, but run " + run.run_id +
+             " gives silo_radius = " + std::to_string(run.silo_radius) + ": set collect.r_max_d");
   const double z_min = spec.z_min_d * d;
   const double z_max = spec.z_max_d != 0 ? spec.z_max_d * d : std::max(4 * run.aperture_radius, 10 * d);
   nr = count_centres(0.0, r_max, s);
@@ -227,10 +223,11 @@ RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
   r0p = dim == 3 ? r03 : rad * rad;
 
   // batches at least min_batch_time long (in snapshots of this run's interval; unknown interval: 1)
-  const std::int64_t first = spec.min_batch_time > 0 && run.snapshot_interval > 0
-                                 ? std::max<std::int64_t>(1, static_cast<std::int64_t>(std::ceil(
-                                                                 spec.min_batch_time / run.snapshot_interval - 1e-9)))
-                                 : 1;
+  const std::int64_t first =
+      spec.min_batch_time > 0 && run.snapshot_interval > 0
+          ? std::max<std::int64_t>(
+                1, static_cast<std::int64_t>(std::ceil(spec.min_batch_time / run.snapshot_interval - 1e-9)))
+          : 1;
   vzb = BatchMeans(nbins, spec.batches, false, first);
   sumb = BatchMeans(3 * nbins, spec.batches, true, first);
   rate = BatchMeans(2, spec.batches, false, first);
@@ -251,8 +248,7 @@ void RunAccumulator::Impl::check_arrays(const proto::SnapshotArrays& a) const {
   if (!a.radius.empty()) need(a.radius.size(), "radius");
 }
 
-template <int Dim, bool Radius>
-void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
+template <int Dim, bool Radius> void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
   const std::size_t n = a.z.size();
   const double* X = a.x.data();
   const double* Y = a.y.data();
@@ -335,8 +331,7 @@ void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
 }
 
 // Touched bins (index order) -> the open batch's sums; the bins' scratch is zeroed.
-template <bool Radius>
-void RunAccumulator::Impl::box_to_batch() {
+template <bool Radius> void RunAccumulator::Impl::box_to_batch() {
   double* VS = vzb.open_sums();
   std::int32_t* VN = vzb.open_counts();
   double* SW = sumb.open_sums();
@@ -366,8 +361,7 @@ void RunAccumulator::Impl::box_to_batch() {
   }
 }
 
-template <int Dim, bool Radius>
-void RunAccumulator::Impl::bin_smooth(const proto::SnapshotArrays& a) {
+template <int Dim, bool Radius> void RunAccumulator::Impl::bin_smooth(const proto::SnapshotArrays& a) {
   const std::size_t n = a.z.size();
   const double S = sk.support, S2 = S * S;
   const std::vector<double>& rc = ax_r.centres();
@@ -436,8 +430,7 @@ void RunAccumulator::Impl::bin_smooth(const proto::SnapshotArrays& a) {
 }
 
 // Smooth kernels: every bin's sums -> the open batch's sums (O(bins)).
-template <bool Radius>
-void RunAccumulator::Impl::smooth_to_batch() {
+template <bool Radius> void RunAccumulator::Impl::smooth_to_batch() {
   double* VS = vzb.open_sums();
   std::int32_t* VN = vzb.open_counts();
   double* SW = sumb.open_sums();

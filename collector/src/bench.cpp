@@ -101,7 +101,8 @@ CollectorBenchResult run_collector_bench(const CollectorBenchSpec& b) {
   r.bin_default_grains_per_second = grains / seconds(t0);
 
   // record
-  const std::string path = (std::filesystem::path(b.dir) / ("siloflow-bench-" + std::to_string(::getpid()) + ".h5")).string();
+  const std::string path =
+      (std::filesystem::path(b.dir) / ("siloflow-bench-" + std::to_string(::getpid()) + ".h5")).string();
   {
     RecordingOptions ro;
     ro.compression = b.compression;

@@ -25,11 +25,13 @@ void validate(const BinningSpec& s) {
   if (!(s.kernel_width_d > 0 && s.kernel_width_d <= 20)) bad("kernel_width_d", s.kernel_width_d, "must be in (0, 20]");
   if (s.batches < 2 || s.batches > 1024) bad("batches", s.batches, "must be in [2, 1024]");
   if (!std::isfinite(s.transient_time)) bad("transient_time", s.transient_time, "must be finite (< 0 = automatic)");
-  if (!(s.min_batch_time >= 0 && s.min_batch_time < 1e6)) bad("min_batch_time", s.min_batch_time, "must be >= 0 (0 = one snapshot)");
+  if (!(s.min_batch_time >= 0 && s.min_batch_time < 1e6))
+    bad("min_batch_time", s.min_batch_time, "must be >= 0 (0 = one snapshot)");
   if (!(s.end_time >= 0 && std::isfinite(s.end_time))) bad("end_time", s.end_time, "must be >= 0 (0 = no end)");
   if (s.end_time > 0 && s.transient_time >= 0 && s.end_time <= s.transient_time)
     bad("end_time", s.end_time, "must be above binning.transient_time (or 0 = no end)");
-  if (s.transient_window < 2 || s.transient_window > 10000) bad("transient_window", s.transient_window, "must be in [2, 10000]");
+  if (s.transient_window < 2 || s.transient_window > 10000)
+    bad("transient_window", s.transient_window, "must be in [2, 10000]");
   if (s.field_every < 1) bad("field_every", s.field_every, "must be >= 1");
 }
 

@@ -12,8 +12,8 @@
 #include <zmq.hpp>
 
 #include "siloflow/collector/accumulator.hpp"
-#include "siloflow/proto/field_update.hpp"
 #include "siloflow/collector/recording.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 
@@ -27,22 +27,25 @@ struct RunState {
   RunState(proto::RunInfo i, const BinningSpec& b) : info(std::move(i)), acc(b, info) {}
   proto::RunInfo info;
   RunAccumulator acc;
-  std::uint64_t last_seq = 0;   // last recorded sequence number
-  bool started = false;         // run_start recorded (seq 0)
-  bool end_is_last = false;     // the last recorded message is the run_end (superseded if the run goes on)
+  std::uint64_t last_seq = 0;  // last recorded sequence number
+  bool started = false;        // run_start recorded (seq 0)
+  bool end_is_last = false;    // the last recorded message is the run_end (superseded if the run goes on)
   bool ended = false;
   std::int64_t since_update = 0;
   std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls)
   std::string end_reason;
-  bool resend = false;  // a message arrived out of order in this batch
-  std::uint64_t asked_for = 0;  // the message that made us ask for a resend
+  bool resend = false;                          // a message arrived out of order in this batch
+  std::uint64_t asked_for = 0;                  // the message that made us ask for a resend
   Clock::time_point last_heard = Clock::now();  // last message (heartbeats included) from its sim
 };
 
 class Service {
  public:
   Service(zmq::context_t& ctx, const CollectorSpec& spec, spdlog::logger& log)
-      : spec_(spec), log_(log), ingest_(ctx, zmq::socket_type::router), pub_(ctx, zmq::socket_type::pub),
+      : spec_(spec),
+        log_(log),
+        ingest_(ctx, zmq::socket_type::router),
+        pub_(ctx, zmq::socket_type::pub),
         req_(ctx, zmq::socket_type::router) {
     std::optional<proto::CurveKeys> keys;
     if (!spec.curve_key.empty()) {
@@ -127,8 +130,8 @@ class Service {
           r.end_is_last = true;
           note = r.ended ? " (ended)" : " (interrupted: waiting for its sim to continue it)";
         }
-        log_.info("collector: resumed run {} from {}: {} snapshots, last sequence number {}{}", id, path,
-                  rec.snapshots, r.last_seq, note);
+        log_.info("collector: resumed run {} from {}: {} snapshots, last sequence number {}{}", id, path, rec.snapshots,
+                  r.last_seq, note);
         stats_.runs++;
         runs_.emplace(id, std::move(r));
       }
@@ -247,9 +250,10 @@ class Service {
           }
           const std::uint64_t missing = m.seq - r.last_seq - 1;
           stats_.gaps += static_cast<std::int64_t>(missing);
-          log_.warn("collector: run {}: sequence numbers {} to {} are not in this recording and the sim no longer "
-                    "has them (a new collector or recording, or a sim restarted from a checkpoint)",
-                    m.run_id, r.last_seq + 1, m.seq - 1);
+          log_.warn(
+              "collector: run {}: sequence numbers {} to {} are not in this recording and the sim no longer "
+              "has them (a new collector or recording, or a sim restarted from a checkpoint)",
+              m.run_id, r.last_seq + 1, m.seq - 1);
         }
         if (m.kind == proto::Kind::snapshot) {
           const proto::SnapshotRef s = proto::view_snapshot(m);  // throws for inconsistent arrays: nothing recorded

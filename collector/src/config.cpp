@@ -5,6 +5,8 @@ namespace siloflow::collector {
 const std::vector<BinningKey>& binning_keys() {
   using common::config_key;
   using S = BinningSpec;
+  // one key per line: a table
+  // clang-format off
   static const std::vector<BinningKey> k{
       config_key<S>("binning.spacing_d", "d", "distance between bin centres in r and z", [](S& s) -> auto& { return s.spacing_d; }),
       config_key<S>("binning.r_window_d", "d", "full width of a bin in r (paper: 1)", [](S& s) -> auto& { return s.r_window_d; }),
@@ -21,10 +23,13 @@ const std::vector<BinningKey>& binning_keys() {
       config_key<S>("binning.transient_window", "-", "snapshots per window of the automatic transient detection", [](S& s) -> auto& { return s.transient_window; }),
       config_key<S>("binning.field_every", "-", "publish and record a run's fields every this many of its snapshots", [](S& s) -> auto& { return s.field_every; }),
   };
+  // clang-format on
   return k;
 }
 
 const std::vector<CollectorKey>& collector_keys() {
+  // one key per line: a table
+  // clang-format off
   static const std::vector<CollectorKey> k = [] {
     std::vector<CollectorKey> v{
         common::config_key<CollectorSpec>("collect.listen", "-", "ingest endpoint the sims connect to (lossless, acknowledged)", [](CollectorSpec& s) -> auto& { return s.listen; }),
@@ -42,6 +47,7 @@ const std::vector<CollectorKey>& collector_keys() {
     for (auto& b : common::lift_keys(binning_keys(), &CollectorSpec::binning)) v.push_back(std::move(b));
     return v;
   }();
+  // clang-format on
   return k;
 }
 

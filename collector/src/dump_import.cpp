@@ -54,7 +54,8 @@ bool DumpReader::next(DumpFrame& f) {
     if (!line(l)) return false;
   } while (words(l).empty());
   auto expect_item = [&](std::string_view item) {
-    if (l.rfind("ITEM: " + std::string(item), 0) != 0) fail("expected 'ITEM: " + std::string(item) + "', found '" + l + "'");
+    if (l.rfind("ITEM: " + std::string(item), 0) != 0)
+      fail("expected 'ITEM: " + std::string(item) + "', found '" + l + "'");
   };
   auto need_line = [&](const char* what) {
     if (!line(l)) fail(std::string("the file ends inside a frame (expected ") + what + ")");
@@ -84,20 +85,30 @@ bool DumpReader::next(DumpFrame& f) {
   for (std::size_t k = 2; k < cols.size(); ++k) {
     const int c = static_cast<int>(k) - 2;
     const auto n_ = cols[k];
-    if (n_ == "id") c_id = c;
-    else if (n_ == "x") c_x = c;
-    else if (n_ == "y") c_y = c;
-    else if (n_ == "z") c_z = c;
-    else if (n_ == "vx") c_vx = c;
-    else if (n_ == "vy") c_vy = c;
-    else if (n_ == "vz") c_vz = c;
-    else if (n_ == "radius") c_r = c;
-    else if (n_ == "diameter") c_d = c;
+    if (n_ == "id")
+      c_id = c;
+    else if (n_ == "x")
+      c_x = c;
+    else if (n_ == "y")
+      c_y = c;
+    else if (n_ == "z")
+      c_z = c;
+    else if (n_ == "vx")
+      c_vx = c;
+    else if (n_ == "vy")
+      c_vy = c;
+    else if (n_ == "vz")
+      c_vz = c;
+    else if (n_ == "radius")
+      c_r = c;
+    else if (n_ == "diameter")
+      c_d = c;
     else if (n_ == "xs" || n_ == "xu" || n_ == "xsu")
       fail("column " + std::string(n_) + ": only unscaled, wrapped coordinates x y z are read (dump custom ... x y z)");
   }
   std::string missing;
-  for (auto [name, c] : {std::pair{"id", c_id}, {"x", c_x}, {"y", c_y}, {"z", c_z}, {"vx", c_vx}, {"vy", c_vy}, {"vz", c_vz}})
+  for (auto [name, c] :
+       {std::pair{"id", c_id}, {"x", c_x}, {"y", c_y}, {"z", c_z}, {"vx", c_vx}, {"vy", c_vy}, {"vz", c_vz}})
     if (c < 0) missing += (missing.empty() ? "" : " ") + std::string(name);
   if (!missing.empty()) fail("ITEM: ATOMS lacks the columns " + missing + " (needed: id x y z vx vy vz)");
   const std::size_t ncols = cols.size() - 2;
@@ -119,7 +130,8 @@ bool DumpReader::next(DumpFrame& f) {
     num(c_vx, f.vx[i], "vx");
     num(c_vy, f.vy[i], "vy");
     num(c_vz, f.vz[i], "vz");
-    if (c_r >= 0) num(c_r, f.radius[i], "radius");
+    if (c_r >= 0)
+      num(c_r, f.radius[i], "radius");
     else if (c_d >= 0) {
       num(c_d, f.radius[i], "diameter");
       f.radius[i] *= 0.5;
@@ -184,8 +196,10 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
       const double m = mass_of(k);
       const bool jumped = z1 - z0 > o_.reinsert_jump;
       int c = 0;
-      if (z0 >= 0 && (z1 < 0 || jumped)) c = 1;
-      else if (z0 < 0 && z1 >= 0 && !jumped) c = -1;
+      if (z0 >= 0 && (z1 < 0 || jumped))
+        c = 1;
+      else if (z0 < 0 && z1 >= 0 && !jumped)
+        c = -1;
       crossed += c;
       crossed_mass += c * m;
     }

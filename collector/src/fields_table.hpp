@@ -32,6 +32,8 @@ struct IntBins {
   const char* name;
   std::vector<std::int64_t> proto::Fields::*member;
 };
+// one field per line: a table
+// clang-format off
 constexpr RealField kRealFields[] = {
     {"r_half", &proto::Fields::r_half, "m"},
     {"z_half", &proto::Fields::z_half, "m"},
@@ -62,5 +64,6 @@ constexpr RealBins kRealBins[] = {
     {"flux_sem", &proto::Fields::flux_sem, "kg/m^2/s (3D) or kg/m/s (2D)"},
 };
 constexpr IntBins kIntBins[] = {{"count", &proto::Fields::count}, {"snapshots_with_data", &proto::Fields::snapshots_with_data}};
+// clang-format on
 
 }  // namespace siloflow::collector::fields_table

@@ -9,7 +9,8 @@
 namespace siloflow::collector {
 
 BinAxis::BinAxis(double origin, double spacing, int n, double half) : spacing_(spacing), half_(half) {
-  if (n < 1 || !(spacing > 0) || !(half > 0)) throw std::invalid_argument("BinAxis: need n >= 1, spacing > 0, half > 0");
+  if (n < 1 || !(spacing > 0) || !(half > 0))
+    throw std::invalid_argument("BinAxis: need n >= 1, spacing > 0, half > 0");
   centres_.resize(n);
   for (int i = 0; i < n; ++i) centres_[i] = origin + i * spacing;
 
@@ -27,9 +28,7 @@ BinAxis::BinAxis(double origin, double spacing, int n, double half) : spacing_(s
   edges_.push_back(std::numeric_limits<double>::infinity());
 
   // Windows in terms of elementary cells; cell j = [e_j, e_{j+1}).
-  auto pos = [&](double v) {
-    return static_cast<int>(std::lower_bound(e.begin(), e.end(), v) - e.begin());
-  };
+  auto pos = [&](double v) { return static_cast<int>(std::lower_bound(e.begin(), e.end(), v) - e.begin()); };
   std::vector<int> covered(m, 0);
   std::vector<int> jb(n), je(n);
   for (int i = 0; i < n; ++i) {

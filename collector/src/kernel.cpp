@@ -48,8 +48,7 @@ double angular(double rho, double rc, int dim) {
   return dim == 3 ? 2 * pi * (2 * t0 * rc + 2 * rho * std::sin(t0)) : 4 * t0;
 }
 
-template <class F>
-double simpson(F f, double a, double b, int n) {
+template <class F> double simpson(F f, double a, double b, int n) {
   if (!(b > a)) return 0.0;
   if (n % 2) ++n;
   const double h = (b - a) / n;

@@ -62,9 +62,9 @@
 #include <utility>
 
 #include "fields_table.hpp"
+#include "siloflow/collector/recording.hpp"
 #include "siloflow/common/atomic_file.hpp"
 #include "siloflow/common/hdf5.hpp"
-#include "siloflow/collector/recording.hpp"
 
 namespace siloflow::collector {
 namespace {
@@ -101,8 +101,7 @@ std::vector<char> padded(const std::string& text, std::size_t size) {
   return buf;
 }
 
-template <class T>
-void write_attribute(hid_t loc, const char* name, T value) {
+template <class T> void write_attribute(hid_t loc, const char* name, T value) {
   const std::string what = attribute_what(loc, name);
   const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what);
   const Hid attr = own(H5Acreate2(loc, name, H5Type<T>::file(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
@@ -141,7 +140,8 @@ Hid create_fixed(hid_t file, const std::vector<hsize_t>& dims, hid_t file_type, 
                                  : own(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose,
                                        "cannot make the dataspace of " + what);
   const Hid dcpl = fixed_dcpl();
-  Hid set = own(H5Dcreate_anon(file, file_type, space.get(), dcpl.get(), H5P_DEFAULT), H5Dclose, "cannot create " + what);
+  Hid set =
+      own(H5Dcreate_anon(file, file_type, space.get(), dcpl.get(), H5P_DEFAULT), H5Dclose, "cannot create " + what);
   hsize_t n = 1;
   for (const hsize_t d : dims) n *= d;
   if (n > 0) check(H5Dwrite(set.get(), memory_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "cannot write " + what);
@@ -236,9 +236,12 @@ std::string escape(const std::string& run_id) {
   if (run_id == ".") return "%2E";
   std::string s;
   for (const char c : run_id) {
-    if (c == '%') s += "%25";
-    else if (c == '/') s += "%2F";
-    else s += c;
+    if (c == '%')
+      s += "%25";
+    else if (c == '/')
+      s += "%2F";
+    else
+      s += c;
   }
   return s;
 }
@@ -317,8 +320,7 @@ FieldsLayout layout_of(const proto::Fields& f) {
 }
 
 bool fits(const FieldsLayout& stored, const FieldsLayout& l) {
-  return stored.nr == l.nr && stored.nz == l.nz && stored.present == l.present &&
-         l.kernel_bytes <= stored.kernel_bytes;
+  return stored.nr == l.nr && stored.nz == l.nz && stored.present == l.present && l.kernel_bytes <= stored.kernel_bytes;
 }
 
 // ---------------------------------------------------------------------------
@@ -373,7 +375,8 @@ struct RunState {
 
 bool same_silo(const proto::RunInfo& a, const proto::RunInfo& b, std::string& differs) {
   const auto cmp = [&](const char* name, double x, double y) {
-    if (x != y && differs.empty()) differs = std::string(name) + " " + std::to_string(y) + " recorded, " + std::to_string(x) + " now";
+    if (x != y && differs.empty())
+      differs = std::string(name) + " " + std::to_string(y) + " recorded, " + std::to_string(x) + " now";
   };
   cmp("dim", a.dim, b.dim);
   cmp("d", a.d, b.d);
@@ -589,7 +592,8 @@ struct Recorder::Impl {
   }
 
   // Appends n elements at `first` (the dataset grows to first + n).
-  static void append(hid_t set, hsize_t first, hsize_t n, hid_t memory_type, const void* data, const std::string& what) {
+  static void append(hid_t set, hsize_t first, hsize_t n, hid_t memory_type, const void* data,
+                     const std::string& what) {
     const hsize_t size = first + n;
     check(H5Dset_extent(set, &size), "cannot extend dataset " + what);
     if (n == 0) return;
@@ -607,8 +611,7 @@ struct Recorder::Impl {
     if (opt.sync && ::fsync(fd) != 0) throw Hdf5Error("cannot fsync", Cause{errno, std::strerror(errno)});
   }
 
-  template <class T>
-  void store_column(RunState& r, Column c, T Row::*member) {
+  template <class T> void store_column(RunState& r, Column c, T Row::*member) {
     std::vector<T> v;
     v.reserve(r.pending.size());
     for (const Row& row : r.pending) v.push_back(row.*member);
@@ -653,7 +656,8 @@ struct Recorder::Impl {
     // The file must really close: another handle of it in this process (a
     // RecordingReader) would keep it open, still in SWMR-write mode.
     if (H5Fget_obj_count(file.get(), H5F_OBJ_FILE) > 1)
-      throw Busy(prefix() + "cannot create objects while the file is also open elsewhere in this process "
+      throw Busy(prefix() +
+                 "cannot create objects while the file is also open elsewhere in this process "
                  "(close its RecordingReader first)");
     commit_pending();
     close_handles();
@@ -683,10 +687,12 @@ struct Recorder::Impl {
     const bool existed = ::stat(path.c_str(), &st) == 0;
     fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
     if (fd < 0)
-      throw std::runtime_error(std::string(existed ? "cannot open the file for writing (" : "cannot create the file (") +
-                               std::strerror(errno) + ")");
+      throw std::runtime_error(
+          std::string(existed ? "cannot open the file for writing (" : "cannot create the file (") +
+          std::strerror(errno) + ")");
     lock();
-    if (::fstat(fd, &st) != 0) throw std::runtime_error(std::string("cannot stat the file (") + std::strerror(errno) + ")");
+    if (::fstat(fd, &st) != 0)
+      throw std::runtime_error(std::string("cannot stat the file (") + std::strerror(errno) + ")");
     if (st.st_size == 0)
       create();
     else
@@ -697,21 +703,25 @@ struct Recorder::Impl {
   // file at `path`, so a kill while creating leaves no half-made recording.
   void create() {
     try {
-      common::replace_atomically(path, [&](const std::string& tmp) {
-        const Hid fapl = writer_fapl(false);
-        const Hid fcpl = paged_fcpl();
-        Hid f = own(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose, "cannot create the file");
-        write_attribute<std::int64_t>(f.get(), "siloflow_recording_version", kRecordingVersion);
-        write_text_attribute(f.get(), "description",
-                             "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
-        {
-          // room for 80 runs: a header of about 3.9 kB, within a 4 kB page (128: 6 kB, two pages)
-          const Hid gcpl = group_cpl(128, true, 80);
-          const Hid runs_group =
-              own(H5Gcreate2(f.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create /runs");
-        }
-        check(f.close(), "cannot create the file");
-      }, ".creating");
+      common::replace_atomically(
+          path,
+          [&](const std::string& tmp) {
+            const Hid fapl = writer_fapl(false);
+            const Hid fcpl = paged_fcpl();
+            Hid f =
+                own(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose, "cannot create the file");
+            write_attribute<std::int64_t>(f.get(), "siloflow_recording_version", kRecordingVersion);
+            write_text_attribute(f.get(), "description",
+                                 "siloflow collector recording; layout in docs/hdf5-layout.md; open with swmr=True");
+            {
+              // room for 80 runs: a header of about 3.9 kB, within a 4 kB page (128: 6 kB, two pages)
+              const Hid gcpl = group_cpl(128, true, 80);
+              const Hid runs_group = own(H5Gcreate2(f.get(), "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose,
+                                         "cannot create /runs");
+            }
+            check(f.close(), "cannot create the file");
+          },
+          ".creating");
     } catch (const std::system_error& e) {  // the flush or the rename
       throw Hdf5Error("cannot create the file", Cause{e.code().value(), std::strerror(e.code().value())});
     }
@@ -731,9 +741,7 @@ struct Recorder::Impl {
     try {
       const RecordingReader reader(path);
       recorded = reader.runs();
-    } catch (const std::runtime_error& e) {
-      throw Named(e.what());
-    }
+    } catch (const std::runtime_error& e) { throw Named(e.what()); }
     // A killed writer may leave the file shorter than its end of allocation,
     // which a (non-SWMR) open for writing refuses: extend it with zeros.
     if (const haddr_t eoa = stored_eoa(path); eoa != HADDR_UNDEF && eoa > size)
@@ -785,7 +793,8 @@ struct Recorder::Impl {
 
   void build_run(hid_t f, const RunState& r, const std::string& json) {
     const Hid gcpl = group_cpl(32, false);
-    const Hid g = own(H5Gcreate_anon(f, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create the group of run " + r.run_id);
+    const Hid g =
+        own(H5Gcreate_anon(f, gcpl.get(), H5P_DEFAULT), H5Gclose, "cannot create the group of run " + r.run_id);
     const proto::RunInfo& i = r.info;
     write_text_attribute(g.get(), "run_id", r.run_id);
     write_text_attribute(g.get(), "source", i.source);
@@ -830,8 +839,7 @@ struct Recorder::Impl {
       for (const auto& c : kColumnSpecs) {
         const bool is_seq = std::string_view(c.name) == "seq";
         Hid set = create_extendible(f, c.file_type(), 0, opt.snapshot_chunk, false, nullptr,
-                                    is_seq ? &kUncommittedSeq : nullptr,
-                                    "dataset " + r.link + "/" + c.name);
+                                    is_seq ? &kUncommittedSeq : nullptr, "dataset " + r.link + "/" + c.name);
         describe(set.get(), c.units, c.description);
         made.emplace_back(c.name, std::move(set));
       }
@@ -976,9 +984,7 @@ struct Recorder::Impl {
     proto::SnapshotLayout layout;
     try {
       layout = proto::snapshot_layout(m);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(where + ": " + e.what());
-    }
+    } catch (const std::invalid_argument& e) { throw std::invalid_argument(where + ": " + e.what()); }
     const proto::SnapshotHeader& h = layout.header;
     const std::uint64_t n = h.count;
     std::array<const proto::ArrayView*, kGrains> arrays{layout.id};
@@ -1001,9 +1007,7 @@ struct Recorder::Impl {
       if (r->has_radius)  // NaN rows for a snapshot sent without radii
         append_rows(r->radius, radius ? radius->data : nullptr, radius ? radius->dtype : proto::DType::f64, n,
                     r->link + "/radius");
-    } catch (const std::invalid_argument&) {
-      throw;
-    } catch (const std::exception& e) {
+    } catch (const std::invalid_argument&) { throw; } catch (const std::exception& e) {
       fail("write failed", e, "at snapshot seq " + std::to_string(m.seq) + " of run " + m.run_id);
     }
     r->pending.push_back({m.seq, h.step, h.time, h.discharge_time, n, h.crossed, h.crossed_mass, r->rows});
@@ -1014,7 +1018,8 @@ struct Recorder::Impl {
 
   void on_run_end(const proto::MessageView& m) {
     RunState* r = find(m.run_id);
-    if (!r) throw std::invalid_argument(prefix() + "run_end of run " + m.run_id + ": no run_start recorded for this run");
+    if (!r)
+      throw std::invalid_argument(prefix() + "run_end of run " + m.run_id + ": no run_start recorded for this run");
     proto::RunEnd e;
     try {
       e = proto::parse_run_end(m.body);
@@ -1023,9 +1028,7 @@ struct Recorder::Impl {
     }
     try {
       restructure([&](hid_t f) { build_run_end(f, *r, m, e); });
-    } catch (const std::exception& x) {
-      fail("write failed", x, "recording the run_end of run " + m.run_id);
-    }
+    } catch (const std::exception& x) { fail("write failed", x, "recording the run_end of run " + m.run_id); }
     r->ended = true;
     r->last_seq = std::max(r->last_seq, m.seq);
   }
@@ -1053,9 +1056,7 @@ struct Recorder::Impl {
         r->fields_layout = l;
         r->has_fields = true;
       }
-    } catch (const std::exception& e) {
-      fail("write failed", e, "recording the fields of run " + v.run_id);
-    }
+    } catch (const std::exception& e) { fail("write failed", e, "recording the fields of run " + v.run_id); }
   }
 
   // --- closing -----------------------------------------------------------------

@@ -22,8 +22,8 @@
 #include <utility>
 
 #include "fields_table.hpp"
-#include "siloflow/common/hdf5.hpp"
 #include "siloflow/collector/recording.hpp"
+#include "siloflow/common/hdf5.hpp"
 
 namespace siloflow::collector {
 namespace {
@@ -64,8 +64,7 @@ std::vector<hsize_t> dims_of(hid_t set, const std::string& what) {
 
 // Elements [first, first + n) of a 1-D dataset (all of it without `n`), as T.
 template <class T>
-std::vector<T> read_1d(hid_t loc, const std::string& name, hsize_t first = 0,
-                       std::optional<hsize_t> n = std::nullopt) {
+std::vector<T> read_1d(hid_t loc, const std::string& name, hsize_t first = 0, std::optional<hsize_t> n = std::nullopt) {
   const std::string what = "dataset " + path_of(loc, name);
   const Hid set = open_dataset(loc, name);
   const auto dims = dims_of(set.get(), what);
@@ -94,8 +93,7 @@ hsize_t length_of(hid_t loc, const std::string& name) {
 }
 
 // A whole dataset of any rank, with its shape.
-template <class T>
-std::vector<T> read_all(hid_t loc, const std::string& name, std::vector<hsize_t>& dims) {
+template <class T> std::vector<T> read_all(hid_t loc, const std::string& name, std::vector<hsize_t>& dims) {
   const std::string what = "dataset " + path_of(loc, name);
   const Hid set = open_dataset(loc, name);
   dims = dims_of(set.get(), what);
@@ -107,16 +105,14 @@ std::vector<T> read_all(hid_t loc, const std::string& name, std::vector<hsize_t>
   return v;
 }
 
-template <class T>
-T read_scalar(hid_t loc, const std::string& name) {
+template <class T> T read_scalar(hid_t loc, const std::string& name) {
   std::vector<hsize_t> dims;
   const std::vector<T> v = read_all<T>(loc, name, dims);
   if (v.size() != 1) throw std::runtime_error("dataset " + path_of(loc, name) + " is not a single value");
   return v[0];
 }
 
-template <class T>
-std::optional<T> read_attribute(hid_t loc, const char* name) {
+template <class T> std::optional<T> read_attribute(hid_t loc, const char* name) {
   if (H5Aexists(loc, name) <= 0) return std::nullopt;
   const std::string what = attribute_what(loc, name);
   const Hid attr = own(H5Aopen(loc, name, H5P_DEFAULT), H5Aclose, "cannot open " + what);
@@ -171,9 +167,12 @@ std::string unescape(std::string_view link) {
   for (std::size_t i = 0; i < link.size(); ++i) {
     if (link[i] == '%' && i + 2 < link.size()) {
       const std::string_view hex = link.substr(i + 1, 2);
-      if (hex == "25") s += '%';
-      else if (hex == "2F") s += '/';
-      else if (hex == "2E") s += '.';
+      if (hex == "25")
+        s += '%';
+      else if (hex == "2F")
+        s += '/';
+      else if (hex == "2E")
+        s += '.';
       else {
         s += link[i];
         continue;
@@ -207,8 +206,7 @@ std::vector<std::string> links_of(hid_t group) {
 // Fields: every member with its dataset (fields_table.hpp, shared with the recorder).
 using namespace fields_table;
 
-template <class T>
-std::vector<T> read_bins(hid_t g, const char* name, std::size_t nz, std::size_t nr) {
+template <class T> std::vector<T> read_bins(hid_t g, const char* name, std::size_t nz, std::size_t nr) {
   if (!has_link(g, name)) return {};
   std::vector<hsize_t> dims;
   std::vector<T> v = read_all<T>(g, name, dims);
@@ -229,7 +227,8 @@ proto::Fields read_fields(hid_t run_group, const std::string& run_id) {
   for (const auto& [name, member, units] : kRealFields) f.*member = read_scalar<double>(g.get(), name);
   for (const auto& [name, member, units] : kIntFields) f.*member = read_scalar<std::int64_t>(g.get(), name);
   for (const auto& [name, member] : kFlagFields) f.*member = read_scalar<std::uint8_t>(g.get(), name) != 0;
-  for (const auto& [name, member, units] : kRealBins) f.*member = read_bins<double>(g.get(), name, f.z.size(), f.r.size());
+  for (const auto& [name, member, units] : kRealBins)
+    f.*member = read_bins<double>(g.get(), name, f.z.size(), f.r.size());
   for (const auto& [name, member] : kIntBins)
     f.*member = read_bins<std::int64_t>(g.get(), name, f.z.size(), f.r.size());
   return f;
@@ -317,15 +316,12 @@ Hid reader_fapl(bool ignore_status_flags) {
   return fapl;
 }
 
-template <class Body>
-decltype(auto) naming(const std::string& path, Body&& body) {
+template <class Body> decltype(auto) naming(const std::string& path, Body&& body) {
   try {
     return body();
   } catch (const std::out_of_range& e) {
     throw std::out_of_range("recording " + path + ": " + e.what());
-  } catch (const std::runtime_error& e) {
-    throw std::runtime_error("recording " + path + ": " + e.what());
-  }
+  } catch (const std::runtime_error& e) { throw std::runtime_error("recording " + path + ": " + e.what()); }
 }
 
 }  // namespace

@@ -11,7 +11,9 @@ namespace {
 
 static_assert(std::endian::native == std::endian::little, "the wire format is little-endian; so is this code");
 
-template <class T> void put(std::vector<std::byte>& out, std::size_t at, T v) { std::memcpy(out.data() + at, &v, sizeof v); }
+template <class T> void put(std::vector<std::byte>& out, std::size_t at, T v) {
+  std::memcpy(out.data() + at, &v, sizeof v);
+}
 template <class T> T get(const std::byte* p) {
   T v;
   std::memcpy(&v, p, sizeof v);
@@ -19,8 +21,8 @@ template <class T> T get(const std::byte* p) {
 }
 
 // prefix offsets
-constexpr std::size_t kOffMagic = 0, kOffVersion = 4, kOffKind = 6, kOffSeq = 8, kOffChecksum = 16,
-                      kOffHeaderLen = 24, kOffRunIdLen = 28, kOffNArrays = 30, kOffBodyLen = 32;
+constexpr std::size_t kOffMagic = 0, kOffVersion = 4, kOffKind = 6, kOffSeq = 8, kOffChecksum = 16, kOffHeaderLen = 24,
+                      kOffRunIdLen = 28, kOffNArrays = 30, kOffBodyLen = 32;
 
 std::uint64_t checksum(std::span<const std::byte> header, std::span<const Frame> arrays) {
   XXH3_state_t* st = XXH3_createState();
@@ -62,8 +64,12 @@ bool known_kind(std::uint16_t k) { return kind_name(static_cast<Kind>(k)) != "un
 
 std::size_t dtype_size(DType t) {
   switch (t) {
-    case DType::f32: case DType::i32: case DType::u32: return 4;
-    case DType::f64: case DType::i64: case DType::u64: return 8;
+    case DType::f32:
+    case DType::i32:
+    case DType::u32: return 4;
+    case DType::f64:
+    case DType::i64:
+    case DType::u64: return 8;
     case DType::u8: return 1;
   }
   return 0;
@@ -157,8 +163,8 @@ Decoded decode(std::span<const Frame> frames) {
   if (body_len > kMaxBodyBytes) return fail("body length " + std::to_string(body_len) + " over 16 MiB");
   const std::size_t expect = kPrefixBytes + run_id_len + std::size_t{body_len} + kDescriptorBytes * n_arrays;
   if (expect != h.size())
-    return fail("header frame is " + std::to_string(h.size()) + " bytes; run id, body and " +
-                std::to_string(n_arrays) + " descriptors need " + std::to_string(expect));
+    return fail("header frame is " + std::to_string(h.size()) + " bytes; run id, body and " + std::to_string(n_arrays) +
+                " descriptors need " + std::to_string(expect));
   if (frames.size() != 1u + n_arrays)
     return fail("message has " + std::to_string(frames.size()) + " frames, its header says 1 + " +
                 std::to_string(n_arrays));
@@ -185,8 +191,8 @@ Decoded decode(std::span<const Frame> frames) {
     const Frame f = frames[1 + i];
     if (a.count > f.size() || a.count * a.width * es != f.size())
       return fail("frame " + std::to_string(1 + i) + " (" + a.name + "): " + std::to_string(f.size()) +
-                  " bytes, its descriptor says " + std::to_string(a.count) + " x " + std::to_string(a.width) +
-                  " " + std::string(dtype_name(a.dtype)));
+                  " bytes, its descriptor says " + std::to_string(a.count) + " x " + std::to_string(a.width) + " " +
+                  std::string(dtype_name(a.dtype)));
     a.data = f.data();
     m.arrays.push_back(std::move(a));
   }

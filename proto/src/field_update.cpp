@@ -1,10 +1,9 @@
 #include "siloflow/proto/field_update.hpp"
 
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 
 namespace siloflow::proto {
@@ -19,8 +18,7 @@ double num_of(const json& j, const char* k) {
   return it->get<double>();
 }
 
-template <class T>
-std::vector<T> array_of(const MessageView& m, const char* name, std::size_t n) {
+template <class T> std::vector<T> array_of(const MessageView& m, const char* name, std::size_t n) {
   const ArrayView* a = m.array(name);
   if (!a) throw std::invalid_argument(std::string("field_update: array ") + name + " missing");
   if (a->dtype != dtype_of<T>() || a->width != 1 || a->count != n)
@@ -110,9 +108,7 @@ FieldUpdate parse_field_update(const MessageView& m) {
     f.batches = j.at("batches").get<std::int64_t>();
     f.last_seq = j.at("last_seq").get<std::int64_t>();
     f.gaps = j.at("gaps").get<std::int64_t>();
-  } catch (const json::exception& e) {
-    throw std::invalid_argument(std::string("field_update: ") + e.what());
-  }
+  } catch (const json::exception& e) { throw std::invalid_argument(std::string("field_update: ") + e.what()); }
   Fields& f = u.fields;
   const std::size_t n = f.bins();
   f.vz_mean = array_of<double>(m, "vz_mean", n);

@@ -1,9 +1,8 @@
 #include "siloflow/proto/messages.hpp"
 
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <cstring>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 
 namespace siloflow::proto {
@@ -39,9 +38,7 @@ template <class T> void field(const json& j, const char* key, T& out, const char
   if (it == j.end()) return;  // optional: keep the default
   try {
     out = it->get<T>();
-  } catch (const json::exception&) {
-    throw std::invalid_argument(std::string(what) + "." + key + ": wrong type");
-  }
+  } catch (const json::exception&) { throw std::invalid_argument(std::string(what) + "." + key + ": wrong type"); }
 }
 
 // An f64 or f32 array (checked by snapshot_layout) as owned doubles.
@@ -104,11 +101,13 @@ RunInfo parse_run_info(std::string_view text) {
   field(j, "seed", r.seed, w);
   field(j, "particles", r.particles, w);
   field(j, "config_toml", r.config_toml, w);
-  if (r.dim != 2 && r.dim != 3) throw std::invalid_argument("run_start.dim = " + std::to_string(r.dim) + ": must be 2 or 3");
+  if (r.dim != 2 && r.dim != 3)
+    throw std::invalid_argument("run_start.dim = " + std::to_string(r.dim) + ": must be 2 or 3");
   if (!(r.d > 0 && r.d < 1)) throw std::invalid_argument("run_start.d: must be in (0, 1) m");
   if (!(r.density > 0 && std::isfinite(r.density))) throw std::invalid_argument("run_start.density: must be > 0");
   // bounded so that grids built from them stay finite: at most 1e5 grain diameters
-  if (!(r.aperture_radius >= 0 && r.aperture_radius <= 1e5 * r.d) || !(r.silo_radius >= 0 && r.silo_radius <= 1e5 * r.d))
+  if (!(r.aperture_radius >= 0 && r.aperture_radius <= 1e5 * r.d) ||
+      !(r.silo_radius >= 0 && r.silo_radius <= 1e5 * r.d))
     throw std::invalid_argument("run_start.aperture_radius and silo_radius: must be in [0, 1e5 d]");
   if (!std::isfinite(r.gravity) || !std::isfinite(r.dt) || !std::isfinite(r.snapshot_interval) || r.dt < 0 ||
       r.snapshot_interval < 0)
@@ -117,8 +116,12 @@ RunInfo parse_run_info(std::string_view text) {
 }
 
 std::string run_end_json(const RunEnd& r) {
-  json j = {{"reason", r.reason},       {"steps", r.steps},       {"time", r.time},
-            {"snapshots", r.snapshots}, {"crossed", r.crossed},   {"crossed_mass", r.crossed_mass},
+  json j = {{"reason", r.reason},
+            {"steps", r.steps},
+            {"time", r.time},
+            {"snapshots", r.snapshots},
+            {"crossed", r.crossed},
+            {"crossed_mass", r.crossed_mass},
             {"discharge_time", r.discharge_time}};
   return j.dump();
 }
@@ -144,12 +147,9 @@ SnapshotHeader parse_snapshot_body(std::string_view b) { return parse_pod<Snapsh
 Heartbeat parse_heartbeat_body(std::string_view b) { return parse_pod<Heartbeat>(b, "heartbeat"); }
 Ack parse_ack_body(std::string_view b) { return parse_pod<Ack>(b, "ack"); }
 
-SnapshotArrays arrays_of(const Snapshot& s) {
-  return {s.id, s.x, s.y, s.z, s.vx, s.vy, s.vz, s.radius};
-}
+SnapshotArrays arrays_of(const Snapshot& s) { return {s.id, s.x, s.y, s.z, s.vx, s.vy, s.vz, s.radius}; }
 
-MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const SnapshotArrays& a,
-                             std::string& body) {
+MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const SnapshotArrays& a, std::string& body) {
   const std::size_t n = h.count;
   for (auto sz : {a.id.size(), a.x.size(), a.y.size(), a.z.size(), a.vx.size(), a.vy.size(), a.vz.size()})
     if (sz != n) throw std::invalid_argument("snapshot_message: array lengths differ from the count");
@@ -168,7 +168,8 @@ MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const 
 }
 
 SnapshotLayout snapshot_layout(const MessageView& m) {
-  if (m.kind != Kind::snapshot) throw std::invalid_argument("snapshot_layout: a " + std::string(kind_name(m.kind)) + " message");
+  if (m.kind != Kind::snapshot)
+    throw std::invalid_argument("snapshot_layout: a " + std::string(kind_name(m.kind)) + " message");
   SnapshotLayout l;
   l.header = parse_snapshot_body(m.body);
   const std::uint64_t n = l.header.count;

@@ -3,7 +3,6 @@
 #include <cstring>
 #include <stdexcept>
 
-
 namespace siloflow::proto {
 
 void Sink::write(const MessageView& m) {

@@ -17,7 +17,10 @@ double seconds_since(Clock::time_point t) { return std::chrono::duration<double>
 }  // namespace
 
 StreamSink::StreamSink(zmq::context_t& ctx, StreamOptions opt, spdlog::logger& log)
-    : sock_(ctx, zmq::socket_type::dealer), opt_(std::move(opt)), log_(log), last_ack_(Clock::now()),
+    : sock_(ctx, zmq::socket_type::dealer),
+      opt_(std::move(opt)),
+      log_(log),
+      last_ack_(Clock::now()),
       last_progress_(Clock::now()) {
   if (opt_.window < 1) throw std::invalid_argument("stream.window: must be >= 1");
   sock_.set(zmq::sockopt::linger, 0);
@@ -139,17 +142,18 @@ bool StreamSink::wait_for(std::size_t max_pending, double limit_s, bool first) {
       }
     }
     if (first && !acknowledged_once_ && seconds_since(t0) > opt_.connect_timeout) {
-      log_.warn("stream: no collector answered at {} within {:g} s; running without streaming (start `siloflow "
-                "collect` first, or set stream.enabled = false)",
-                opt_.endpoint, opt_.connect_timeout);
+      log_.warn(
+          "stream: no collector answered at {} within {:g} s; running without streaming (start `siloflow "
+          "collect` first, or set stream.enabled = false)",
+          opt_.endpoint, opt_.connect_timeout);
       active_ = false;
       pending_.clear();
       sock_.close();
       return false;
     }
     if (seconds_since(last_note) > 10.0) {
-      log_.warn("stream: waiting for the collector at {} ({} unacknowledged, {:.0f} s)", opt_.endpoint,
-                pending_.size(), seconds_since(t0));
+      log_.warn("stream: waiting for the collector at {} ({} unacknowledged, {:.0f} s)", opt_.endpoint, pending_.size(),
+                seconds_since(t0));
       last_note = Clock::now();
     }
     if (seconds_since(last_progress_) > limit_s) {

@@ -4,8 +4,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include <cerrno>
 #include <algorithm>
+#include <cerrno>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -52,8 +52,10 @@ bool receive(zmq::socket_t& s, Received& out, bool routed, bool dontwait) {
     }
     if (!r) return false;  // nothing waiting
     const bool more = part.more();
-    if (routed && !out.routing_id) out.routing_id = std::move(part);
-    else out.frames.push_back(std::move(part));
+    if (routed && !out.routing_id)
+      out.routing_id = std::move(part);
+    else
+      out.frames.push_back(std::move(part));
     if (!more) break;
   }
   std::vector<Frame> views;
@@ -120,9 +122,12 @@ CurveKeys read_curve_keys(const std::string& path) {
     };
     trim(key);
     trim(val);
-    if (val.size() != 40) throw std::invalid_argument("CURVE key file " + path + ": " + key + " is not 40 Z85 characters");
-    if (key == "public") k.public_key = val;
-    else if (key == "secret") k.secret_key = val;
+    if (val.size() != 40)
+      throw std::invalid_argument("CURVE key file " + path + ": " + key + " is not 40 Z85 characters");
+    if (key == "public")
+      k.public_key = val;
+    else if (key == "secret")
+      k.secret_key = val;
   }
   if (k.public_key.empty()) throw std::invalid_argument("CURVE key file " + path + ": no 'public = ...' line");
   return k;
@@ -130,14 +135,13 @@ CurveKeys read_curve_keys(const std::string& path) {
 
 std::string resolve_public_key(const std::string& v) {
   if (v.empty()) return {};
-  struct stat st{};
+  struct stat st {};
   if (::stat(v.c_str(), &st) == 0) return read_curve_keys(v).public_key;
   if (v.size() == 40) return v;
   throw std::invalid_argument("server key '" + v + "': neither a key file nor a 40-character Z85 key");
 }
 
-std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* keys,
-                          std::string_view what) {
+std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* keys, std::string_view what) {
   const bool local = is_local_endpoint(endpoint);
   if (!local && keys && !keys->secret_key.empty()) {  // this machine's own endpoints need no keys
     s.set(zmq::sockopt::curve_server, 1);

@@ -1,9 +1,6 @@
 #include "siloflow/sim/bench.hpp"
 
-#include "siloflow/proto/run_stream.hpp"
-
 #include <spdlog/logger.h>
-
 #include <unistd.h>
 
 #include <algorithm>
@@ -11,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "siloflow/proto/run_stream.hpp"
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/simulation.hpp"
 #include "siloflow/sim/state_io.hpp"
@@ -97,8 +95,8 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
       const double until = sim->time() + 0.05;
       while (sim->time() < until) sim->run_steps(100);
     }
-    log.info("bench: settled and opened soft at t = {:.3f} s ({} grains through); raising E by decades",
-             sim->time(), sim->counters().crossed);
+    log.info("bench: settled and opened soft at t = {:.3f} s ({} grains through); raising E by decades", sim->time(),
+             sim->counters().crossed);
     for (double f : {100.0, 10.0, 1.0}) {
       SimSpec s = bench_spec(b, E / f);
       sim = continue_with(s, sim->state());
@@ -120,8 +118,9 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   // streaming while timed: run_start first (untimed), then a snapshot every snapshot_every steps
   std::unique_ptr<proto::RunStream> stream;
   if (sink && b.snapshot_every > 0) {
-    stream = std::make_unique<proto::RunStream>(
-        *sink, "bench-" + std::to_string(b.dim) + "d-" + std::to_string(b.particles) + "-" + std::to_string(::getpid()));
+    stream =
+        std::make_unique<proto::RunStream>(*sink, "bench-" + std::to_string(b.dim) + "d-" +
+                                                      std::to_string(b.particles) + "-" + std::to_string(::getpid()));
     stream->start(run_info(stiff, stream->run_id(), static_cast<std::int64_t>(sim->particles().size())));
   }
   std::int64_t snaps = 0;
@@ -136,8 +135,13 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
       sim->run_steps(k);
       done += k;
       const Particles& p = sim->particles();
-      proto::SnapshotHeader h{sim->steps(), sim->time(), sim->time(), p.size(), sim->counters().crossed - last_crossed,
-                              sim->counters().crossed_mass - last_mass, 0};
+      proto::SnapshotHeader h{sim->steps(),
+                              sim->time(),
+                              sim->time(),
+                              p.size(),
+                              sim->counters().crossed - last_crossed,
+                              sim->counters().crossed_mass - last_mass,
+                              0};
       last_crossed = sim->counters().crossed;
       last_mass = sim->counters().crossed_mass;
       stream->snapshot(h, {p.id, p.x, p.y, p.z, p.vx, p.vy, p.vz, {}});
@@ -154,7 +158,8 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   r.grains_in_silo = sim->grains_above_aperture();
   r.flow_rate_grains = (sim->counters().crossed - crossed0) / (b.steps * sim->dt());
   r.list_builds = sim->neighbor_list().builds() - builds0;
-  r.neighbors_per_grain = sim->particles().size() ? double(sim->neighbor_list().entries()) / sim->particles().size() : 0;
+  r.neighbors_per_grain =
+      sim->particles().size() ? double(sim->neighbor_list().entries()) / sim->particles().size() : 0;
   r.contacts_per_grain = contacts_per_grain(*sim);
   r.snapshots = snaps;
   r.H_d = stiff.geometry.silo_radius_d;

@@ -1,6 +1,4 @@
 // Checkpoints: the full Simulation::State and DriverState in HDF5 (docs/checkpoint.md).
-#include "siloflow/sim/checkpoint.hpp"
-
 #include <hdf5.h>
 
 #include <array>
@@ -10,8 +8,9 @@
 #include <vector>
 
 #include "siloflow/common/atomic_file.hpp"
-#include "state_h5.hpp"
+#include "siloflow/sim/checkpoint.hpp"
 #include "siloflow/sim/walls.hpp"
+#include "state_h5.hpp"
 
 namespace siloflow::sim::io {
 namespace {
@@ -20,7 +19,6 @@ using namespace detail;
 using namespace common::hdf5;
 
 constexpr std::int64_t kCheckpointVersion = 1;  // root attribute siloflow_checkpoint_version
-
 
 // Every per-grain array of Particles but id, as (dataset name, member).
 struct GrainArray {

@@ -70,8 +70,7 @@ double hertz_restitution_of_c(double c) { return integrate_restitution(c); }
 const std::vector<DampingModel>& damping_models() {
   static const std::vector<DampingModel> table{
       {"restitution", "calibrated: measured restitution equals the configured e", &eta_calibrated},
-      {"liggghts", "LIGGGHTS/EDEM formula eta = -2 sqrt(5/6) ln e / sqrt(ln^2 e + pi^2)",
-       &eta_liggghts},
+      {"liggghts", "LIGGGHTS/EDEM formula eta = -2 sqrt(5/6) ln e / sqrt(ln^2 e + pi^2)", &eta_liggghts},
   };
   return table;
 }
@@ -82,8 +81,7 @@ const DampingModel& find_damping_model(std::string_view name) {
     if (m.name == name) return m;
     known += (known.empty() ? "" : ", ") + std::string(m.name);
   }
-  throw std::invalid_argument("material.damping = \"" + std::string(name) +
-                              "\": unknown model (known: " + known + ")");
+  throw std::invalid_argument("material.damping = \"" + std::string(name) + "\": unknown model (known: " + known + ")");
 }
 
 }  // namespace siloflow::sim::contact

@@ -46,10 +46,14 @@ std::string changed_keys(const std::string& a, const std::string& b) {
     std::string line, section;
     while (std::getline(in, line)) {
       if (line.empty()) continue;
-      if (line.front() == '[') { section = line.substr(1, line.find(']') - 1); continue; }
+      if (line.front() == '[') {
+        section = line.substr(1, line.find(']') - 1);
+        continue;
+      }
       const auto eq = line.find(" = ");
       // outputs and streaming do not change the trajectory
-      if (eq != std::string::npos && section != "io" && section != "stream") m[section + "." + line.substr(0, eq)] = line.substr(eq + 3);
+      if (eq != std::string::npos && section != "io" && section != "stream")
+        m[section + "." + line.substr(0, eq)] = line.substr(eq + 3);
     }
     return m;
   };
@@ -137,9 +141,10 @@ class Run {
   void warn_time_step() const {
     const double dt_safe = safe_time_step(spec_);
     if (spec_.run.dt > 0.0 && spec_.run.dt > dt_safe)
-      log_.warn("run.dt = {:.3g} s exceeds the safe step {:.3g} s (20% of the Rayleigh time {:.3g} s of this "
-                "material); contacts may be under-resolved",
-                spec_.run.dt, dt_safe, rayleigh_time(spec_));
+      log_.warn(
+          "run.dt = {:.3g} s exceeds the safe step {:.3g} s (20% of the Rayleigh time {:.3g} s of this "
+          "material); contacts may be under-resolved",
+          spec_.run.dt, dt_safe, rayleigh_time(spec_));
   }
 
   // steps since the aperture opened (or since the phase began)
@@ -190,8 +195,7 @@ class Run {
     stream_ = std::make_unique<proto::RunStream>(*hooks_.sink, ds_.run_id, ds_.stream_seq);
     log_.info("run {}: a snapshot every {} steps ({:.4g} s) while discharging, to the collector", ds_.run_id,
               snap_every_, static_cast<double>(snap_every_) * dt_);
-    stream_->start(
-        run_info(spec_, ds_.run_id, static_cast<std::int64_t>(sim_->particles().size()), dt_, spec_toml_));
+    stream_->start(run_info(spec_, ds_.run_id, static_cast<std::int64_t>(sim_->particles().size()), dt_, spec_toml_));
     ds_.stream_seq = stream_->next_seq();
   }
 
@@ -220,10 +224,10 @@ class Run {
     const auto now = Clock::now();
     if (std::chrono::duration<double>(now - last_heartbeat_).count() < spec_.stream.heartbeat_seconds) return;
     last_heartbeat_ = now;
-    stream_->heartbeat({sim_->steps(), sim_->time(),
-                        std::chrono::duration_cast<std::chrono::nanoseconds>(
-                            std::chrono::system_clock::now().time_since_epoch())
-                            .count()});
+    stream_->heartbeat(
+        {sim_->steps(), sim_->time(),
+         std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+             .count()});
   }
 
   void write_outputs(bool final) {
@@ -270,11 +274,11 @@ class Run {
     else if (ds_.phase == Phase::discharge)
       left_steps = discharge_steps_ - steps_since(ds_.open_time);
     const double eta = rate > 0 ? static_cast<double>(left_steps) * n / rate : NAN;
-    log_.info("{:<9} step {:>9}  t = {:8.4f} s  in silo {:>7}  W = {:8.4g} kg/s ({:7.1f} grains/s)  "
-              "{:.3g} particle-steps/s  ETA {}",
-              ds_.phase == Phase::settle ? "settle" : (ds_.phase == Phase::discharge ? "discharge" : "done"),
-              sim_->steps(), sim_->time(), sim_->grains_above_aperture(), r.flow_rate_mass, r.flow_rate_grains, rate,
-              eta_text(eta));
+    log_.info(
+        "{:<9} step {:>9}  t = {:8.4f} s  in silo {:>7}  W = {:8.4g} kg/s ({:7.1f} grains/s)  "
+        "{:.3g} particle-steps/s  ETA {}",
+        ds_.phase == Phase::settle ? "settle" : (ds_.phase == Phase::discharge ? "discharge" : "done"), sim_->steps(),
+        sim_->time(), sim_->grains_above_aperture(), r.flow_rate_mass, r.flow_rate_grains, rate, eta_text(eta));
   }
 
   // Settled (or settle_time reached): open the aperture. Returns true when it did.

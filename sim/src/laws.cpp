@@ -14,8 +14,9 @@ Law hertz_mindlin(const LawInputs& in) {
 
 const std::vector<LawModel>& law_models() {
   static const std::vector<LawModel> table{
-      {"hertz_mindlin", "Hertz normal spring, Mindlin tangential spring with history, Coulomb cap, viscous damping "
-                        "(LIGGGHTS model hertz tangential history)",
+      {"hertz_mindlin",
+       "Hertz normal spring, Mindlin tangential spring with history, Coulomb cap, viscous damping "
+       "(LIGGGHTS model hertz tangential history)",
        &hertz_mindlin},
   };
   return table;

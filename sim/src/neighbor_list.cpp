@@ -45,9 +45,12 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
                   std::numeric_limits<double>::lowest()};
   double r_max = 0.0;
   for (std::size_t i = 0; i < n; ++i) {
-    lo[0] = std::min(lo[0], p.x[i]); hi[0] = std::max(hi[0], p.x[i]);
-    lo[1] = std::min(lo[1], p.y[i]); hi[1] = std::max(hi[1], p.y[i]);
-    lo[2] = std::min(lo[2], p.z[i]); hi[2] = std::max(hi[2], p.z[i]);
+    lo[0] = std::min(lo[0], p.x[i]);
+    hi[0] = std::max(hi[0], p.x[i]);
+    lo[1] = std::min(lo[1], p.y[i]);
+    hi[1] = std::max(hi[1], p.y[i]);
+    lo[2] = std::min(lo[2], p.z[i]);
+    hi[2] = std::max(hi[2], p.z[i]);
     r_max = std::max(r_max, p.radius[i]);
   }
   double cell = 2.0 * r_max + skin_;
@@ -105,8 +108,7 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
     for (const std::uint32_t j : found) {
       Vec3 xi{};
       while (k_old < k_old_end && old_partner[k_old] < j) ++k_old;
-      if (k_old < k_old_end && old_partner[k_old] == j && !drop_i && !(!fresh.empty() && fresh[j]))
-        xi = old_xi[k_old];
+      if (k_old < k_old_end && old_partner[k_old] == j && !drop_i && !(!fresh.empty() && fresh[j])) xi = old_xi[k_old];
       partner_.push_back(j);
       xi_.push_back(xi);
     }
@@ -143,9 +145,7 @@ void NeighborList::compact(const std::vector<std::uint8_t>& keep) {
   offsets_ = std::move(offsets);
 }
 
-NeighborList::State NeighborList::state() const {
-  return State{offsets_, partner_, xi_, x0_, y0_, z0_, builds_};
-}
+NeighborList::State NeighborList::state() const { return State{offsets_, partner_, xi_, x0_, y0_, z0_, builds_}; }
 
 void NeighborList::restore(State s) {
   offsets_ = std::move(s.offsets);

@@ -7,12 +7,24 @@ namespace siloflow::sim {
 
 std::size_t Particles::add(std::int64_t pid, Vec3 pos, Vec3 vel, Vec3 om, double r, double rho) {
   id.push_back(pid);
-  x.push_back(pos.x); y.push_back(pos.y); z.push_back(pos.z);
-  vx.push_back(vel.x); vy.push_back(vel.y); vz.push_back(vel.z);
-  wx.push_back(om.x); wy.push_back(om.y); wz.push_back(om.z);
-  fx.push_back(0); fy.push_back(0); fz.push_back(0);
-  tx.push_back(0); ty.push_back(0); tz.push_back(0);
-  radius.push_back(0); mass.push_back(0); inertia.push_back(0);
+  x.push_back(pos.x);
+  y.push_back(pos.y);
+  z.push_back(pos.z);
+  vx.push_back(vel.x);
+  vy.push_back(vel.y);
+  vz.push_back(vel.z);
+  wx.push_back(om.x);
+  wy.push_back(om.y);
+  wz.push_back(om.z);
+  fx.push_back(0);
+  fy.push_back(0);
+  fz.push_back(0);
+  tx.push_back(0);
+  ty.push_back(0);
+  tz.push_back(0);
+  radius.push_back(0);
+  mass.push_back(0);
+  inertia.push_back(0);
   set_radius(id.size() - 1, r, rho);
   return id.size() - 1;
 }
@@ -24,14 +36,16 @@ void Particles::set_radius(std::size_t i, double r, double rho) {
 }
 
 void Particles::zero_forces() {
-  std::fill(fx.begin(), fx.end(), 0.0); std::fill(fy.begin(), fy.end(), 0.0);
-  std::fill(fz.begin(), fz.end(), 0.0); std::fill(tx.begin(), tx.end(), 0.0);
-  std::fill(ty.begin(), ty.end(), 0.0); std::fill(tz.begin(), tz.end(), 0.0);
+  std::fill(fx.begin(), fx.end(), 0.0);
+  std::fill(fy.begin(), fy.end(), 0.0);
+  std::fill(fz.begin(), fz.end(), 0.0);
+  std::fill(tx.begin(), tx.end(), 0.0);
+  std::fill(ty.begin(), ty.end(), 0.0);
+  std::fill(tz.begin(), tz.end(), 0.0);
 }
 
 namespace {
-template <class T>
-void compact_array(std::vector<T>& v, const std::vector<std::uint8_t>& keep) {
+template <class T> void compact_array(std::vector<T>& v, const std::vector<std::uint8_t>& keep) {
   std::size_t w = 0;
   for (std::size_t i = 0; i < v.size(); ++i)
     if (keep[i]) v[w++] = v[i];

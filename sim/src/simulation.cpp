@@ -202,7 +202,10 @@ void Simulation::exit_and_reinsert() {
   const std::size_t n = p_.size();
   bool any = false;
   for (std::size_t i = 0; i < n; ++i)
-    if (p_.z[i] < z_exit_) { any = true; break; }
+    if (p_.z[i] < z_exit_) {
+      any = true;
+      break;
+    }
   if (!any) return;
   const double d = spec_.particles.diameter;
   double r_max = 0.0;
@@ -274,7 +277,9 @@ void Simulation::exit_and_reinsert() {
         free = dx * dx + dy * dy + dz * dz >= c * c;
       }
       if (free) {
-        p_.x[i] = xc; p_.y[i] = yc; p_.z[i] = zc;
+        p_.x[i] = xc;
+        p_.y[i] = yc;
+        p_.z[i] = zc;
         placed = true;
         near.push_back(i);
       }
@@ -340,7 +345,8 @@ std::int64_t Simulation::grains_above_aperture() const {
 Simulation::State Simulation::state() const {
   std::ostringstream rng;
   rng << rng_;
-  return State{p_, wall_xi_, list_.state(), rng.str(), time_, step_, counters_, walls_.aperture_open, reinsert_, insert_z_};
+  return State{p_,    wall_xi_,  list_.state(),        rng.str(), time_,
+               step_, counters_, walls_.aperture_open, reinsert_, insert_z_};
 }
 
 void Simulation::restore(State s) {

@@ -1,11 +1,12 @@
 #include "siloflow/sim/spec.hpp"
 
+#include <toml++/toml.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
-#include <toml++/toml.h>
 #include <type_traits>
 
 #include "siloflow/common/key_table.hpp"
@@ -40,12 +41,13 @@ using common::config_key;
 using SimKey = common::ConfigKey<SimSpec>;
 constexpr std::string_view kLister = "siloflow sim --list-keys";
 
-template <class Get>
-SimKey key(const char* name, const char* unit, const char* doc, Get get) {
+template <class Get> SimKey key(const char* name, const char* unit, const char* doc, Get get) {
   return config_key<SimSpec>(name, unit, doc, get);
 }
 
 const std::vector<SimKey>& key_rows() {
+  // one key per line: a table
+  // clang-format off
   static const std::vector<SimKey> keys{
       SimKey{"geometry.kind", "string", "-", "silo (flat bottom with aperture, walls), floor (plane z = 0), none (free space)",
                 [](const SimSpec& s) { return "\"" + kind_name(s.geometry.kind) + "\""; },
@@ -107,6 +109,7 @@ const std::vector<SimKey>& key_rows() {
       key("stream.wait_limit", "s", "wait this long for a collector that went away, then stop streaming (the run goes on)", [](SimSpec& s) -> auto& { return s.stream.wait_limit; }),
       key("stream.heartbeat_seconds", "s", "wall-clock seconds between heartbeats to the collector; 0 = none", [](SimSpec& s) -> auto& { return s.stream.heartbeat_seconds; }),
   };
+  // clang-format on
   return keys;
 }
 
@@ -159,8 +162,8 @@ void validate(const SimSpec& s) {
   need(p.polydispersity >= 0.0 && p.polydispersity < 0.5, "particles.polydispersity", fmt(p.polydispersity),
        "must be in [0, 0.5)");
   auto check_material = [&](const contact::Material& m, const std::string& pre) {
-    need(m.youngs_modulus > 0.0 && std::isfinite(m.youngs_modulus), pre + ".youngs_modulus",
-         fmt(m.youngs_modulus), "must be > 0");
+    need(m.youngs_modulus > 0.0 && std::isfinite(m.youngs_modulus), pre + ".youngs_modulus", fmt(m.youngs_modulus),
+         "must be > 0");
     need(m.poisson > -1.0 && m.poisson <= 0.5, pre + ".poisson", fmt(m.poisson), "must be in (-1, 0.5]");
   };
   check_material(s.material.particle, "material");
@@ -199,8 +202,8 @@ void validate(const SimSpec& s) {
   need(st.snapshot_every >= 0, "stream.snapshot_every", std::to_string(st.snapshot_every), "must be >= 0");
   need(st.snapshot_interval >= 0.0 && std::isfinite(st.snapshot_interval), "stream.snapshot_interval",
        fmt(st.snapshot_interval), "must be >= 0 (0 = the paper's)");
-  need(st.run_id.size() <= 128 && std::all_of(st.run_id.begin(), st.run_id.end(),
-                                               [](char c) { return c > 0x20 && c < 0x7f; }),
+  need(st.run_id.size() <= 128 &&
+           std::all_of(st.run_id.begin(), st.run_id.end(), [](char c) { return c > 0x20 && c < 0x7f; }),
        "stream.run_id", "\"" + st.run_id + "\"", "must be at most 128 printable characters without spaces");
   need(st.window >= 1 && st.window <= 1024, "stream.window", std::to_string(st.window), "must be in [1, 1024]");
   need(st.connect_timeout > 0.0, "stream.connect_timeout", fmt(st.connect_timeout), "must be > 0");
@@ -210,8 +213,8 @@ void validate(const SimSpec& s) {
 
 std::int64_t snapshot_steps(const SimSpec& s) {
   if (s.stream.snapshot_every > 0) return s.stream.snapshot_every;
-  const double interval = s.stream.snapshot_interval > 0 ? s.stream.snapshot_interval
-                                                         : (s.geometry.dim == 2 ? 0.01 : 0.05);
+  const double interval =
+      s.stream.snapshot_interval > 0 ? s.stream.snapshot_interval : (s.geometry.dim == 2 ? 0.01 : 0.05);
   return std::max<std::int64_t>(1, std::llround(interval / time_step(s)));
 }
 

@@ -1,6 +1,4 @@
 // CSV state files: the layout in state_io.hpp.
-#include "state_detail.hpp"
-
 #include <cerrno>
 #include <charconv>
 #include <cstdio>
@@ -13,9 +11,10 @@
 #include <string_view>
 #include <vector>
 
+#include "state_detail.hpp"
+
 namespace siloflow::sim::io::detail {
 namespace {
-
 
 std::string_view trim(std::string_view s) {
   const auto blank = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };

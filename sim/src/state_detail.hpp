@@ -30,7 +30,6 @@ inline Format format_of(const std::string& path) {
   throw std::runtime_error(path + ": unknown state file type \"" + ext + "\" (expected .csv, .h5 or .hdf5)");
 }
 
-
 // ---------------------------------------------------------------------------
 // Grain rows, shared by CSV and HDF5 state files
 

@@ -18,17 +18,13 @@
 
 namespace siloflow::sim::io::detail {
 
-
 using namespace common::hdf5;  // Hid, own, check, QuietHdf5, H5Type, has_link, name_of, string_type
 
 // Runs `body`, naming `path` in the message of any std::runtime_error from it.
-template <class Body>
-auto naming(const std::string& path, Body&& body) {
+template <class Body> auto naming(const std::string& path, Body&& body) {
   try {
     return body();
-  } catch (const std::runtime_error& e) {
-    throw std::runtime_error(path + ": " + e.what());
-  }
+  } catch (const std::runtime_error& e) { throw std::runtime_error(path + ": " + e.what()); }
 }
 
 inline Hid create_file(const std::string& path) {
@@ -36,7 +32,9 @@ inline Hid create_file(const std::string& path) {
              "cannot create the file " + path);
 }
 
-inline void close_file(Hid& file, const std::string& path) { check(file.close(), "cannot close (flush) the file " + path); }
+inline void close_file(Hid& file, const std::string& path) {
+  check(file.close(), "cannot close (flush) the file " + path);
+}
 
 inline Hid open_file(const std::string& path) {
   if (!std::filesystem::exists(path)) throw std::runtime_error("no such file");
@@ -55,14 +53,13 @@ inline std::string path_of(hid_t loc, const char* name) {
   return base + (base == "/" ? "" : "/") + name;
 }
 
-
 inline Hid open_group(hid_t loc, const char* name) {
   if (!has_link(loc, name)) throw std::runtime_error("missing group " + path_of(loc, name));
   return own(H5Gopen2(loc, name, H5P_DEFAULT), H5Gclose, "cannot open group " + path_of(loc, name));
 }
 
-inline void write_dataset(hid_t loc, const char* name, const std::vector<hsize_t>& dims, hid_t file_type, hid_t memory_type,
-                   const void* data) {
+inline void write_dataset(hid_t loc, const char* name, const std::vector<hsize_t>& dims, hid_t file_type,
+                          hid_t memory_type, const void* data) {
   const Hid space = own(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose,
                         "cannot make the dataspace of " + path_of(loc, name));
   const Hid set = own(H5Dcreate2(loc, name, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose,
@@ -73,8 +70,7 @@ inline void write_dataset(hid_t loc, const char* name, const std::vector<hsize_t
           "cannot write dataset " + path_of(loc, name));
 }
 
-template <class T>
-void write_array(hid_t loc, const char* name, const std::vector<T>& v) {
+template <class T> void write_array(hid_t loc, const char* name, const std::vector<T>& v) {
   write_dataset(loc, name, {v.size()}, H5Type<T>::file(), H5Type<T>::memory(), v.data());
 }
 
@@ -88,8 +84,7 @@ inline void write_vec3s(hid_t loc, const char* name, std::vector<hsize_t> dims, 
 }
 
 // A dataset of T (any stored width; integers only into integers) with its shape.
-template <class T>
-std::vector<T> read_dataset(hid_t loc, const char* name, std::vector<hsize_t>& dims) {
+template <class T> std::vector<T> read_dataset(hid_t loc, const char* name, std::vector<hsize_t>& dims) {
   if (!has_link(loc, name)) throw std::runtime_error("missing dataset " + path_of(loc, name));
   const Hid set = own(H5Dopen2(loc, name, H5P_DEFAULT), H5Dclose, "cannot open dataset " + path_of(loc, name));
   const Hid type = own(H5Dget_type(set.get()), H5Tclose, "cannot read the type of " + path_of(loc, name));
@@ -119,8 +114,7 @@ inline std::string shape_text(const std::vector<hsize_t>& dims) {
 }
 
 // A 1-D dataset; `length` when given is the required number of values.
-template <class T>
-std::vector<T> read_array(hid_t loc, const char* name, std::optional<std::size_t> length = {}) {
+template <class T> std::vector<T> read_array(hid_t loc, const char* name, std::optional<std::size_t> length = {}) {
   std::vector<hsize_t> dims;
   std::vector<T> v = read_dataset<T>(loc, name, dims);
   if (dims.size() != 1)
@@ -144,18 +138,18 @@ inline std::vector<Vec3> read_vec3s(hid_t loc, const char* name, std::vector<hsi
   return v;
 }
 
-template <class T>
-void write_attribute(hid_t loc, const char* name, T value) {
+template <class T> void write_attribute(hid_t loc, const char* name, T value) {
   const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + attribute_what(loc, name));
   const Hid attr = own(H5Acreate2(loc, name, H5Type<T>::file(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
                        "cannot create " + attribute_what(loc, name));
   check(H5Awrite(attr.get(), H5Type<T>::memory(), &value), "cannot write " + attribute_what(loc, name));
 }
 
-inline void write_flag(hid_t loc, const char* name, bool value) { write_attribute<std::uint8_t>(loc, name, value ? 1 : 0); }
+inline void write_flag(hid_t loc, const char* name, bool value) {
+  write_attribute<std::uint8_t>(loc, name, value ? 1 : 0);
+}
 
-template <class T>
-T read_attribute(hid_t loc, const char* name) {
+template <class T> T read_attribute(hid_t loc, const char* name) {
   if (H5Aexists(loc, name) <= 0) throw std::runtime_error("missing " + attribute_what(loc, name));
   const Hid attr = own(H5Aopen(loc, name, H5P_DEFAULT), H5Aclose, "cannot open " + attribute_what(loc, name));
   const Hid space = own(H5Aget_space(attr.get()), H5Sclose, "cannot read the shape of " + attribute_what(loc, name));

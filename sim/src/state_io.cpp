@@ -58,7 +58,6 @@ Particles read_h5_state(const std::string& path, double density) {
 
 }  // namespace
 
-
 Particles read_state(const std::string& path, double density) {
   if (format_of(path) == Format::csv) return read_csv(path, density);
   const QuietHdf5 quiet;

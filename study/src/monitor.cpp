@@ -4,13 +4,13 @@
 #include <httplib.h>
 #include <sys/ioctl.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
 #include <sstream>
 #include <stdexcept>
-#include <chrono>
 #include <thread>
 
 #include "monitor_page.hpp"  // generated from monitor/page.html: kMonitorPage
@@ -25,9 +25,7 @@ std::optional<json> read_json_file(const fs::path& p) {
   if (!in) return std::nullopt;
   try {
     return json::parse(in);
-  } catch (const json::exception&) {
-    return std::nullopt;
-  }
+  } catch (const json::exception&) { return std::nullopt; }
 }
 
 std::string plus_minus(const json& j, const char* key, const char* f) {
@@ -92,8 +90,8 @@ std::string study_view_of(const fs::path& dir) {
       if (!st.count(id)) ids.push_back(id);
       rep[id] = r;
     }
-  out += fmt::format("  {:<18} {:>5} {:<12} {:>7} {:>6}  {:<22} {:<22} {}\n", "run", "R/d", "state", "t [s]",
-                     "snaps", "v_z(0,0) [m/s]", "W [kg/s]", "converged");
+  out += fmt::format("  {:<18} {:>5} {:<12} {:>7} {:>6}  {:<22} {:<22} {}\n", "run", "R/d", "state", "t [s]", "snaps",
+                     "v_z(0,0) [m/s]", "W [kg/s]", "converged");
   for (const auto& id : ids) {
     const json s = st.count(id) ? st[id] : json::object();
     const json r = rep.count(id) ? rep[id] : json::object();
@@ -104,8 +102,8 @@ std::string study_view_of(const fs::path& dir) {
     const std::string Rd = s.contains("R_d") ? number(s, "R_d", "{:g}") : number(r, "R_over_d", "{:.3g}");
     out += fmt::format("  {:<18} {:>5} {:<12} {:>7} {:>6}  {:<22} {:<22} {}\n", id, Rd, s.value("state", "-"),
                        number(r, "discharge_time", "{:.3f}"),
-                       r.contains("snapshots") ? std::to_string(r.value("snapshots", 0)) : "-",
-                       plus_minus(r, "v0"), plus_minus(r, "W", "{:.4e}"), conv);
+                       r.contains("snapshots") ? std::to_string(r.value("snapshots", 0)) : "-", plus_minus(r, "v0"),
+                       plus_minus(r, "W", "{:.4e}"), conv);
   }
   if (report) {
     out += fmt::format("  g lambda = {} m/s^2   k2 = {}   collapse chi2/dof = {}", plus_minus(*report, "g_lambda"),
@@ -179,11 +177,10 @@ HttpMonitor::HttpMonitor(fs::path dir, const std::string& address) : impl_(std::
   int port = -1;
   try {
     if (colon != std::string::npos) port = std::stoi(address.substr(colon + 1));
-  } catch (const std::exception&) {
-  }
+  } catch (const std::exception&) {}
   if (colon == std::string::npos || colon == 0 || port < 0 || port > 65535)
-    throw std::invalid_argument(fmt::format("--http {}: give HOST:PORT, e.g. 127.0.0.1:8470 (PORT 0: any free port)",
-                                            address));
+    throw std::invalid_argument(
+        fmt::format("--http {}: give HOST:PORT, e.g. 127.0.0.1:8470 (PORT 0: any free port)", address));
   const std::string host = address.substr(0, colon);
   auto& srv = impl_->server;
   srv.Get("/", [](const httplib::Request&, httplib::Response& res) {
@@ -192,24 +189,29 @@ HttpMonitor::HttpMonitor(fs::path dir, const std::string& address) : impl_(std::
   });
   for (const char* name : {"report.json", "fields.json", "status.json"})
     srv.Get(std::string("/") + name, [dir, name](const httplib::Request&, httplib::Response& res) {
-      send_file(dir / name, "application/json; charset=utf-8", res);  // (exactly application/json: httplib brotli-compresses it, slowly)
+      send_file(dir / name, "application/json; charset=utf-8",
+                res);  // (exactly application/json: httplib brotli-compresses it, slowly)
     });
   srv.Get(R"(/plots/([A-Za-z0-9_.-]+\.png))", [dir](const httplib::Request& req, httplib::Response& res) {
     send_file(dir / req.matches[1].str(), "image/png", res);
   });
-  if (port == 0) port = srv.bind_to_any_port(host);
-  else if (!srv.bind_to_port(host, port)) port = -1;
+  if (port == 0)
+    port = srv.bind_to_any_port(host);
+  else if (!srv.bind_to_port(host, port))
+    port = -1;
   if (port <= 0)
-    throw std::runtime_error(fmt::format("--http {}: cannot listen there (port in use, or not an address of this "
-                                         "machine); give another, or --http off",
-                                         address));
+    throw std::runtime_error(
+        fmt::format("--http {}: cannot listen there (port in use, or not an address of this "
+                    "machine); give another, or --http off",
+                    address));
   url_ = fmt::format("http://{}:{}/", host, port);
   impl_->thread = std::thread([this] { impl_->server.listen_after_bind(); });
 }
 
 HttpMonitor::~HttpMonitor() {
   // stop() does nothing before the listening loop runs: wait for it first
-  for (int i = 0; i < 200 && !impl_->server.is_running(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  for (int i = 0; i < 200 && !impl_->server.is_running(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   impl_->server.stop();
   if (impl_->thread.joinable()) impl_->thread.join();
 }

@@ -2,18 +2,18 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <toml++/toml.h>
 
 #include <algorithm>
 #include <map>
 #include <sstream>
 #include <stdexcept>
-#include <toml++/toml.h>
 
-#include "siloflow/study/analyze_config.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
 #include "siloflow/common/key_table.hpp"
 #include "siloflow/sim/spec.hpp"
+#include "siloflow/study/analyze_config.hpp"
 #include "siloflow_study_presets.hpp"  // generated from studies/*.toml: kPresets {name, text}
 #include "siloflow/common/text_file.hpp"
 
@@ -25,6 +25,8 @@ namespace {
 using common::config_key;
 using S = StudySpec;
 const std::vector<common::ConfigKey<S>>& key_table() {
+  // one key per line: a table
+  // clang-format off
   static const std::vector<common::ConfigKey<S>> k{
       config_key<S>("study.name", "-", "run ids are NAME-R<R/d>", [](S& s) -> auto& { return s.name; }),
       config_key<S>("study.sim_preset", "-", "sim preset every run starts from (siloflow sim --list-presets)", [](S& s) -> auto& { return s.sim_preset; }),
@@ -41,6 +43,7 @@ const std::vector<common::ConfigKey<S>>& key_table() {
       config_key<S>("study.collect_set", "-", "extra collector keys (or [collect] / [binning] tables)", [](S& s) -> auto& { return s.collect_set; }),
       config_key<S>("study.analyze_set", "-", "extra analyzer keys (or [analyze] / [binning] tables)", [](S& s) -> auto& { return s.analyze_set; }),
   };
+  // clang-format on
   return k;
 }
 
@@ -96,8 +99,10 @@ void flatten(const toml::table& t, const std::string& prefix, std::vector<std::s
 
 sim::SimSpec sim_spec_of(const StudySpec& s, const StudyRun& run) {
   sim::SimSpec spec;
-  if (!s.sim_config.empty()) sim::apply_toml(spec, common::read_text_file(s.sim_config, "study.sim_config"), s.sim_config);
-  else spec = sim::spec_from_preset(s.sim_preset);
+  if (!s.sim_config.empty())
+    sim::apply_toml(spec, common::read_text_file(s.sim_config, "study.sim_config"), s.sim_config);
+  else
+    spec = sim::spec_from_preset(s.sim_preset);
   for (const auto& kv : s.sim_set) sim::apply_override(spec, kv);
   spec.geometry.aperture_radius_d = run.R_d;
   spec.run.discharge_time = s.discharge_time;
@@ -110,8 +115,10 @@ std::string num(double v) { return fmt::format("{:.17g}", v); }
 // `sim` on the study's preset or sim file, then the study's keys and `keys` as --set.
 std::vector<std::string> sim_command(const StudySpec& s, const std::vector<std::string>& keys) {
   std::vector<std::string> a{"sim"};
-  if (!s.sim_config.empty()) a.insert(a.end(), {"--config", s.sim_config});
-  else a.insert(a.end(), {"--preset", s.sim_preset});
+  if (!s.sim_config.empty())
+    a.insert(a.end(), {"--config", s.sim_config});
+  else
+    a.insert(a.end(), {"--preset", s.sim_preset});
   for (const auto& x : keys) a.insert(a.end(), {"--set", x});
   return a;
 }
@@ -166,15 +173,15 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
     for (const auto& [k, v] : *st) {
       try {
         common::apply_key(study_keys(), s, "study." + std::string(k.str()), v, "siloflow study --list-keys");
-      } catch (const std::invalid_argument& e) {
-        fail(fmt::format("{}: {}", origin, e.what()));
-      }
+      } catch (const std::invalid_argument& e) { fail(fmt::format("{}: {}", origin, e.what())); }
     }
   }
   for (const auto& [section, node] : t) {
     const std::string name(section.str());
     const auto* tab = node.as_table();
-    if (!tab) fail(fmt::format("{}: {}: expected a [section] ([study], [sim...], [analyze], [binning], [collect])", origin, name));
+    if (!tab)
+      fail(fmt::format("{}: {}: expected a [section] ([study], [sim...], [analyze], [binning], [collect])", origin,
+                       name));
     if (name == "study") {
       continue;  // above
     } else if (name == "sim") {
@@ -187,12 +194,15 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
       s.collect_set.insert(s.collect_set.end(), kv.begin(), kv.end());
       s.analyze_set.insert(s.analyze_set.end(), kv.begin(), kv.end());
     } else {
-      fail(fmt::format("{}: [{}]: unknown section (known: [study], [sim], [analyze], [binning], [collect])", origin, name));
+      fail(fmt::format("{}: [{}]: unknown section (known: [study], [sim], [analyze], [binning], [collect])", origin,
+                       name));
     }
   }
 }
 
-void apply_study_override(StudySpec& s, std::string_view a) { common::apply_override(study_keys(), s, a, "siloflow study --list-keys"); }
+void apply_study_override(StudySpec& s, std::string_view a) {
+  common::apply_override(study_keys(), s, a, "siloflow study --list-keys");
+}
 
 void validate(const StudySpec& s) {
   if (s.name.empty() || s.name.find_first_of(" /\\\"'") != std::string::npos)
@@ -208,15 +218,19 @@ void validate(const StudySpec& s) {
         fail(fmt::format("study.radii_d: {} and {} give the same run id {}", runs[j].R_d, runs[i].R_d, runs[i].id));
   if (!(s.discharge_time > 0)) fail(fmt::format("study.discharge_time = {}: must be > 0", s.discharge_time));
   if (s.parallel < 0) fail(fmt::format("study.parallel = {}: must be >= 0", s.parallel));
-  if (s.threads_per_sim < 0) fail(fmt::format("study.threads_per_sim = {}: must be >= 0 (0 = all cores)", s.threads_per_sim));
-  if (s.checkpoint_snapshots < 0) fail(fmt::format("study.checkpoint_snapshots = {}: must be >= 0", s.checkpoint_snapshots));
-  if (!(s.status_seconds > 0 && s.status_seconds < 1e6)) fail(fmt::format("study.status_seconds = {}: must be > 0", s.status_seconds));
+  if (s.threads_per_sim < 0)
+    fail(fmt::format("study.threads_per_sim = {}: must be >= 0 (0 = all cores)", s.threads_per_sim));
+  if (s.checkpoint_snapshots < 0)
+    fail(fmt::format("study.checkpoint_snapshots = {}: must be >= 0", s.checkpoint_snapshots));
+  if (!(s.status_seconds > 0 && s.status_seconds < 1e6))
+    fail(fmt::format("study.status_seconds = {}: must be > 0", s.status_seconds));
   for (const auto& kv : s.sim_set) check_not_reserved("study.sim_set", kv);
   if (s.shared_fill)
     for (const auto& kv : s.sim_set)
       if (kv.rfind("io.init_file=", 0) == 0)
-        fail("study.shared_fill = true and [sim.io] init_file are exclusive: the shared fill writes the packing every "
-             "run starts from; set study.shared_fill = false to start from your own");
+        fail(
+            "study.shared_fill = true and [sim.io] init_file are exclusive: the shared fill writes the packing every "
+            "run starts from; set study.shared_fill = false to start from your own");
   for (const auto& kv : s.analyze_set) check_not_reserved("study.analyze_set", kv);
   for (const auto& kv : s.collect_set) check_not_reserved("study.collect_set", kv);
   // each stage's own checks, here, before anything starts
@@ -248,7 +262,6 @@ std::vector<std::string> changed_keys(const StudySpec& a, const StudySpec& b) {
   return out;
 }
 
-
 std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l) {
   const sim::SimSpec spec = sim_spec_of(s, run);
   std::vector<std::string> kv = s.sim_set;
@@ -256,8 +269,10 @@ std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, 
                        "run.threads=" + std::to_string(s.threads_per_sim), "stream.endpoint=" + l.endpoint,
                        "stream.run_id=" + run.id, "stream.connect_timeout=30", "io.checkpoint_file=" + l.checkpoint,
                        "io.checkpoint_every=" + std::to_string(s.checkpoint_snapshots * sim::snapshot_steps(spec))});
-  if (l.restart) kv.push_back("io.restart_file=" + l.checkpoint);
-  else if (!l.init_file.empty()) kv.push_back("io.init_file=" + l.init_file);
+  if (l.restart)
+    kv.push_back("io.restart_file=" + l.checkpoint);
+  else if (!l.init_file.empty())
+    kv.push_back("io.init_file=" + l.init_file);
   return sim_command(s, kv);
 }
 

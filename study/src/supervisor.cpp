@@ -17,12 +17,12 @@
 #include <thread>
 #include <zmq.hpp>
 
-#include "siloflow/study/child_process.hpp"
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/common/atomic_file.hpp"
 #include "siloflow/common/text_file.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
+#include "siloflow/study/child_process.hpp"
 #include "siloflow/study/monitor.hpp"
 
 namespace siloflow::study {
@@ -80,7 +80,8 @@ struct IpcFiles {
 
 // A collector or analyzer: restarted (same arguments) when it dies unasked.
 struct Stage {
-  Stage(std::string n, std::vector<std::string> a, std::string l) : name(std::move(n)), args(std::move(a)), log(std::move(l)) {}
+  Stage(std::string n, std::vector<std::string> a, std::string l)
+      : name(std::move(n)), args(std::move(a)), log(std::move(l)) {}
   std::string name;
   std::vector<std::string> args;
   std::string log;
@@ -124,9 +125,7 @@ std::unique_ptr<HttpMonitor> open_http(const fs::path& out, const std::string& a
       auto h = std::make_unique<HttpMonitor>(out, address.substr(0, address.rfind(':')) + ":0");
       log.warn("study: --http {} is taken; serving on a free port instead", address);
       return h;
-    } catch (const std::runtime_error&) {
-      throw e;
-    }
+    } catch (const std::runtime_error&) { throw e; }
   }
 }
 
@@ -138,10 +137,16 @@ class Supervisor {
  public:
   Supervisor(const StudySpec& spec, const SupervisorOptions& o, spdlog::logger& log, zmq::context_t& zmq,
              const std::atomic<bool>& stop)
-      : spec_(spec), out_(o.out), resuming_(o.resuming), log_(log), zmq_(zmq), stop_(stop),
+      : spec_(spec),
+        out_(o.out),
+        resuming_(o.resuming),
+        log_(log),
+        zmq_(zmq),
+        stop_(stop),
         cores_(usable_cores()),
         ipc_{fmt::format("/tmp/siloflow-study-{}-", ::getpid())},
-        listen_("ipc://" + ipc_.base + "in"), fields_("ipc://" + ipc_.base + "fields"),
+        listen_("ipc://" + ipc_.base + "in"),
+        fields_("ipc://" + ipc_.base + "fields"),
         requests_("ipc://" + ipc_.base + "req"),
         col_{"collector",
              {"collect", "--listen", listen_, "--fields", fields_, "--requests", requests_, "--record",
@@ -435,8 +440,8 @@ std::optional<StudySpec> stored_study(const fs::path& out) {
     return s;
   }
   if (fs::exists(out / "recording.h5"))
-    throw std::invalid_argument(
-        fmt::format("{}: holds a recording but no study.toml (not a study's directory); give another --out", out.string()));
+    throw std::invalid_argument(fmt::format(
+        "{}: holds a recording but no study.toml (not a study's directory); give another --out", out.string()));
   return std::nullopt;
 }
 

@@ -43,9 +43,7 @@ struct Rng {
   double normal() {  // Marsaglia's polar method
     if (has_spare) return has_spare = false, spare;
     double u, v, q;
-    do {
-      u = 2 * uniform() - 1, v = 2 * uniform() - 1, q = u * u + v * v;
-    } while (q >= 1 || q == 0);
+    do { u = 2 * uniform() - 1, v = 2 * uniform() - 1, q = u * u + v * v; } while (q >= 1 || q == 0);
     const double m = std::sqrt(-2 * std::log(q) / q);
     spare = v * m, has_spare = true;
     return u * m;
@@ -65,10 +63,10 @@ struct SyntheticStudy {
   int dim = 2;
   double d = 1e-3, rho = 2500, g = 9.81;
   double g_lambda = 48.7, k2 = 0.1, nu = 0.5;
-  double n = 0.9;        // grains per d^2 (2D) or per d^3 (3D)
-  double noise = 0.25;   // per-grain v_z noise / |v0|
-  double common = 0.0;   // sd of the common fluctuation eps of each snapshot: v = v_true (1 + eps) + noise
-  double dt = 0.01;      // s between snapshots
+  double n = 0.9;       // grains per d^2 (2D) or per d^3 (3D)
+  double noise = 0.25;  // per-grain v_z noise / |v0|
+  double common = 0.0;  // sd of the common fluctuation eps of each snapshot: v = v_true (1 + eps) + noise
+  double dt = 0.01;     // s between snapshots
   int snapshots = 200;
   double lambda() const { return g_lambda / g; }
   double mass() const { return rho * std::numbers::pi * d * d * d / 6; }
@@ -83,7 +81,8 @@ struct SyntheticStudy {
   double density() const { return dim == 2 ? n / (d * d) : n / (d * d * d); }
   double W(double R) const {
     const double base = mass() * density() * std::fabs(v0(R));
-    if (dim == 2) return base * 2 * R_r(R) * std::sqrt(std::numbers::pi) * std::tgamma(nu + 1) / (2 * std::tgamma(nu + 1.5));
+    if (dim == 2)
+      return base * 2 * R_r(R) * std::sqrt(std::numbers::pi) * std::tgamma(nu + 1) / (2 * std::tgamma(nu + 1.5));
     return base * std::numbers::pi * R_r(R) * R_r(R) / (nu + 1);
   }
   double flow_rho() const { return dim == 3 ? rho : rho * 2.0 / 3.0 * d; }

@@ -7,17 +7,17 @@
 #include <cmath>
 #include <random>
 
+#include "analyzer/synthetic.hpp"
 #include "siloflow/analyzer/bin_covariance.hpp"
 #include "siloflow/analyzer/fit.hpp"
 #include "siloflow/analyzer/run_analysis.hpp"
 #include "siloflow/analyzer/study_analysis.hpp"
-#include "analyzer/synthetic.hpp"
 
 namespace siloflow::analyzer {
 namespace {
 
-using testing::SyntheticStudy;
 using testing::exact_update;
+using testing::SyntheticStudy;
 
 TEST(Fit, LineMatchesTheClosedForm) {
   // y = 3 x + 2 at x = 1, 2, 3 with unit errors: var a = S/Delta = 1/2,
@@ -172,7 +172,8 @@ TEST(Study, ExactFieldsGiveTheInputs) {
     st.dim = dim;
     if (dim == 3) st.g_lambda = 26.3, st.k2 = -1.0, st.nu = 0.7;
     std::vector<RunAnalysis> runs;
-    for (double Rd : {8.0, 10.0, 15.0, 20.0, 25.0}) runs.push_back(analyze_run(exact_update(st, Rd * st.d), exact_spec()));
+    for (double Rd : {8.0, 10.0, 15.0, 20.0, 25.0})
+      runs.push_back(analyze_run(exact_update(st, Rd * st.d), exact_spec()));
     const auto s = analyze_study(runs, exact_spec());
     EXPECT_NEAR(s.g_lambda.value, st.g_lambda, 1e-9 * st.g_lambda);
     EXPECT_NEAR(s.k2.value, st.k2, 1e-9);

@@ -12,9 +12,9 @@
 #include <string>
 #include <vector>
 
+#include "analyzer/synthetic.hpp"
 #include "siloflow/analyzer/run_analysis.hpp"
 #include "siloflow/analyzer/study_analysis.hpp"
-#include "analyzer/synthetic.hpp"
 
 namespace siloflow::analyzer {
 namespace {
@@ -42,8 +42,8 @@ struct Pulls {
       m /= n;
       const double rms = std::sqrt(ss / n), frac = in1 / n;
       const double band = 3 * std::sqrt(0.683 * 0.317 / n), rband = 3 / std::sqrt(2 * n);
-      std::printf("  %-18s n %3.0f  mean %+.2f  rms %.2f  within 1 sigma %.0f%%%s\n", name.c_str(), n, m, rms, 100 * frac,
-                  conservative.at(name) ? "  (conservative error)" : "");
+      std::printf("  %-18s n %3.0f  mean %+.2f  rms %.2f  within 1 sigma %.0f%%%s\n", name.c_str(), n, m, rms,
+                  100 * frac, conservative.at(name) ? "  (conservative error)" : "");
       EXPECT_LT(std::fabs(m), 3 / std::sqrt(n) + 0.1) << name << " mean pull";
       EXPECT_LT(rms, 1 + rband) << name << " errors too small";
       if (conservative.at(name)) {

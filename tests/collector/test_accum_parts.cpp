@@ -31,20 +31,23 @@ TEST(BatchMeansStore, MergesPairsWeightedByCountAndDoubles) {
   ASSERT_EQ(bm.batch_size(), 2);
   EXPECT_DOUBLE_EQ(bm.batch_mean(0, 0), 1.5);
   EXPECT_DOUBLE_EQ(bm.batch_mean(1, 0), 3.5);
-  EXPECT_EQ(bm.batch_n(1, 1), 1);       // snapshot 3 had no value for series 1
+  EXPECT_EQ(bm.batch_n(1, 1), 1);  // snapshot 3 had no value for series 1
   EXPECT_DOUBLE_EQ(bm.batch_mean(1, 1), 30.0);
   EXPECT_DOUBLE_EQ(bm.batch_mean(0, 1), 15.0);
   // sd of {1.5, 3.5} / sqrt 2 = sqrt(2) / sqrt(2)
   EXPECT_DOUBLE_EQ(bm.sem(0), 1.0);
   EXPECT_NEAR(bm.sem(1), std::sqrt(112.5) / std::sqrt(2.0), 1e-12);
-  bm.add(0, 5); bm.end_snapshot();  // an open batch does not count
+  bm.add(0, 5);
+  bm.end_snapshot();  // an open batch does not count
   EXPECT_EQ(bm.batches(), 2);
-  bm.add(0, 6); bm.end_snapshot();
+  bm.add(0, 6);
+  bm.end_snapshot();
   EXPECT_EQ(bm.batches(), 3);
   EXPECT_DOUBLE_EQ(bm.batch_mean(2, 0), 5.5);
   EXPECT_TRUE(std::isnan(bm.sem(1)) == false);
   BatchMeans one(1, 4);
-  one.add(0, 1); one.end_snapshot();
+  one.add(0, 1);
+  one.end_snapshot();
   EXPECT_TRUE(std::isnan(one.sem(0)));  // fewer than 2 batches
 }
 
@@ -88,9 +91,9 @@ TEST(BatchMeansStore, FirstBatchLongerThanTheCorrelationTimeGivesTheTrueError) {
 
 TEST(TransientDetector, NeedsTwoWindowsAndNonZeroFlow) {
   TransientDetector t(3);
-  for (int k = 0; k < 10; ++k) EXPECT_FALSE(t.add(0));  // no flow yet
+  for (int k = 0; k < 10; ++k) EXPECT_FALSE(t.add(0));   // no flow yet
   for (int k = 0; k < 5; ++k) EXPECT_FALSE(t.add(100));  // N1 = 0 + 100s in N2: far apart
-  EXPECT_TRUE(t.add(100));  // windows (100,100,100) vs (100,100,100)
+  EXPECT_TRUE(t.add(100));                               // windows (100,100,100) vs (100,100,100)
   EXPECT_TRUE(t.done());
   EXPECT_FALSE(t.add(100));  // only once
 }
@@ -98,11 +101,15 @@ TEST(TransientDetector, NeedsTwoWindowsAndNonZeroFlow) {
 TEST(TransientDetector, PoissonCriterionAtItsBoundary) {
   // N1 = 50, N2 = 50 + 20 = 70: |N1 - N2| = 20 <= 2 sqrt(120) = 21.9 -> ends
   TransientDetector a(2);
-  a.add(25); a.add(25); a.add(35);
+  a.add(25);
+  a.add(25);
+  a.add(35);
   EXPECT_TRUE(a.add(35));
   // N1 = 50, N2 = 74: 24 > 2 sqrt(124) = 22.3 -> not yet
   TransientDetector b(2);
-  b.add(25); b.add(25); b.add(37);
+  b.add(25);
+  b.add(25);
+  b.add(37);
   EXPECT_FALSE(b.add(37));
 }
 
@@ -176,7 +183,10 @@ TEST(KernelPhi, ShapesAndSupport) {
 TEST(BinningAxis, CellsMatchADirectScanOfTheWindows) {
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(0, 1);
-  struct P { double origin, s, half; int n; };
+  struct P {
+    double origin, s, half;
+    int n;
+  };
   for (const P& p : {P{0, 0.5e-3, 0.5e-3, 40}, P{-1e-3, 0.3e-3, 0.35e-3, 30}, P{0.2e-3, 0.5e-3, 0.15e-3, 20},
                      P{0, 0.1e-3, 1.7e-3, 60}}) {
     const BinAxis ax(p.origin, p.s, p.n, p.half);
@@ -186,9 +196,12 @@ TEST(BinningAxis, CellsMatchADirectScanOfTheWindows) {
       double x;
       const int i = static_cast<int>(u(rng) * p.n);
       const double pick = u(rng);
-      if (pick < 0.3) x = ax.lo(i);
-      else if (pick < 0.6) x = ax.hi(i);
-      else x = p.origin - 3 * p.half + (p.n * p.s + 6 * p.half) * u(rng);
+      if (pick < 0.3)
+        x = ax.lo(i);
+      else if (pick < 0.6)
+        x = ax.hi(i);
+      else
+        x = p.origin - 3 * p.half + (p.n * p.s + 6 * p.half) * u(rng);
       const int c = ax.cell(x);
       bool any = false;
       for (int b = 0; b < p.n; ++b) {

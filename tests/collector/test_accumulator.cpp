@@ -61,8 +61,8 @@ TEST(BinningGrid, PaperDefaults2DAndSmallAperture) {
   RunAccumulator acc(sp, run_info(2, 100, 2));
   const proto::Fields f = acc.fields();
   EXPECT_EQ(f.r.size(), 201u);
-  EXPECT_EQ(f.z.size(), 21u);               // z_max = max(4 R, 10 d) = 10 d
-  EXPECT_DOUBLE_EQ(f.z_half, 0.75 * d);     // dh = 1.5 d in 2D
+  EXPECT_EQ(f.z.size(), 21u);            // z_max = max(4 R, 10 d) = 10 d
+  EXPECT_DOUBLE_EQ(f.z_half, 0.75 * d);  // dh = 1.5 d in 2D
   BinningSpec sp2;
   sp2.z_min_d = -2;
   sp2.z_max_d = 3;
@@ -238,14 +238,18 @@ void check_against_brute_force(const Cfg& c, std::uint64_t seed) {
 }
 
 TEST(BinningBruteForce, Paper3D) { check_against_brute_force({3, 0.5, 1.0, 0.0, 0.0, -1.0, 0.0, 6, 1.5, false}, 1); }
-TEST(BinningBruteForce, Paper2DWithRadii) { check_against_brute_force({2, 0.5, 1.0, 0.0, 0.0, 0.0, 8.0, 5, 2, true}, 2); }
+TEST(BinningBruteForce, Paper2DWithRadii) {
+  check_against_brute_force({2, 0.5, 1.0, 0.0, 0.0, 0.0, 8.0, 5, 2, true}, 2);
+}
 TEST(BinningBruteForce, OddWindows3DWithRadii) {
   check_against_brute_force({3, 0.3, 0.7, 1.1, 4.1, 0.2, 5.0, 60, 5, true}, 3);
 }
 TEST(BinningBruteForce, GapsBetweenWindows2D) {
   check_against_brute_force({2, 0.5, 0.4, 0.3, 4.0, -0.5, 4.0, 60, 5, false}, 4);
 }
-TEST(BinningBruteForce, WideOverlap3D) { check_against_brute_force({3, 0.35, 2.5, 3.1, 5.0, 0.0, 6.0, 60, 5, false}, 5); }
+TEST(BinningBruteForce, WideOverlap3D) {
+  check_against_brute_force({3, 0.35, 2.5, 3.1, 5.0, 0.0, 6.0, 60, 5, false}, 5);
+}
 
 // ---------------------------------------------------------------- known field
 
@@ -540,7 +544,8 @@ TEST(AccumBatchMeans, SemOfIndependentNoiseAndPullCoverage) {
     std::normal_distribution<double> noise(0, sigma);
     for (int t = 1; t <= S; ++t) {
       Snap s;
-      for (std::size_t b = 0; b < g.bins(); ++b) s.push(g.r[b % nr] + 0.1 * d, 0, g.z[b / nr] + 0.1 * d, mu + noise(rng));
+      for (std::size_t b = 0; b < g.bins(); ++b)
+        s.push(g.r[b % nr] + 0.1 * d, 0, g.z[b / nr] + 0.1 * d, mu + noise(rng));
       acc.add(t, header(0.01 * t), s.arrays());
     }
     const proto::Fields f = acc.fields();
@@ -689,7 +694,7 @@ TEST(AccumBatchMeans, MinBatchTimeSetsTheFirstBatchInSnapshotsOfTheRunsInterval)
   for (int k = 1; k <= 21; ++k) acc.add(k, header(0.1 * k, 5, 0), s.arrays());
   const proto::Fields f = acc.fields();
   EXPECT_EQ(f.batch_size, 4);
-  EXPECT_EQ(f.batches, 5);  // 20 snapshots in complete batches, the 21st in the open one
+  EXPECT_EQ(f.batches, 5);                              // 20 snapshots in complete batches, the 21st in the open one
   RunAccumulator unknown(sp, run_info(3, 10, 2, 0.0));  // no interval: batches of one snapshot
   for (int k = 1; k <= 3; ++k) unknown.add(k, header(0.1 * k, 5, 0), s.arrays());
   EXPECT_EQ(unknown.fields().batch_size, 1);

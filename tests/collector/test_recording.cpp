@@ -60,8 +60,13 @@ proto::Snapshot make_snapshot(const std::string& run_id, std::uint64_t seq, std:
   proto::Snapshot s;
   s.run_id = run_id;
   s.seq = seq;
-  s.header = {static_cast<std::int64_t>(1000 * seq), 0.001 * static_cast<double>(seq), 0.0005 * static_cast<double>(seq),
-              n, static_cast<std::int64_t>(seq % 7) - 2, 1.3e-6 * static_cast<double>(seq % 7), 0};
+  s.header = {static_cast<std::int64_t>(1000 * seq),
+              0.001 * static_cast<double>(seq),
+              0.0005 * static_cast<double>(seq),
+              n,
+              static_cast<std::int64_t>(seq % 7) - 2,
+              1.3e-6 * static_cast<double>(seq % 7),
+              0};
   for (std::size_t i = 0; i < n; ++i) {
     s.id.push_back(static_cast<std::int64_t>(3 * i + seq));
     s.x.push_back(u(rng));
@@ -116,9 +121,9 @@ void send_snapshot_f32(proto::Sink& sink, const proto::Snapshot& s, const F32Arr
   m.run_id = s.run_id;
   m.seq = s.seq;
   m.body = body;
-  m.arrays = {proto::ArrayView::of<std::int64_t>("id", s.id),  proto::ArrayView::of<float>("x", f.x),
-              proto::ArrayView::of<float>("y", f.y),           proto::ArrayView::of<float>("z", f.z),
-              proto::ArrayView::of<float>("vx", f.vx),         proto::ArrayView::of<float>("vy", f.vy),
+  m.arrays = {proto::ArrayView::of<std::int64_t>("id", s.id), proto::ArrayView::of<float>("x", f.x),
+              proto::ArrayView::of<float>("y", f.y),          proto::ArrayView::of<float>("z", f.z),
+              proto::ArrayView::of<float>("vx", f.vx),        proto::ArrayView::of<float>("vy", f.vy),
               proto::ArrayView::of<float>("vz", f.vz)};
   if (!f.radius.empty()) m.arrays.push_back(proto::ArrayView::of<float>("radius", f.radius));
   sink.write(m);
@@ -243,13 +248,10 @@ void expect_same(const proto::Fields& got, const proto::Fields& want) {
   EXPECT_EQ(got.gaps, want.gaps);
 }
 
-template <class F>
-std::string error_of(F&& f) {
+template <class F> std::string error_of(F&& f) {
   try {
     f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
+  } catch (const std::exception& e) { return e.what(); }
   return "(no exception)";
 }
 
@@ -424,7 +426,7 @@ TEST(Recording, ReopeningAFileAppendsToItsRuns) {
     EXPECT_EQ(runs[0].last_seq, 3u);
     EXPECT_FALSE(runs[0].ended);
     EXPECT_EQ(runs[0].info.aperture_radius, 3e-3);
-    send_run_start(rec, info);                          // the same run: accepted, not duplicated
+    send_run_start(rec, info);                           // the same run: accepted, not duplicated
     send_snapshot(rec, make_snapshot("run-a", 3, 200));  // re-sent: skipped
     for (std::uint64_t seq = 4; seq <= 6; ++seq) send_snapshot(rec, make_snapshot("run-a", seq, 100 + seq));
     rec.write_fields(make_fields("run-a", 4, 4, 6));
@@ -464,7 +466,7 @@ TEST(Recording, MalformedMessagesThrowAndRecordNothing) {
     bad.vz_mean.pop_back();
     EXPECT_THROW(rec.write_fields(bad), std::invalid_argument);
     send_snapshot(rec, make_snapshot("run-a", 2, 10));  // still recording
-    rec.close();  // errors of the last flush surface here
+    rec.close();                                        // errors of the last flush surface here
   }
   const RecordingReader reader(path);
   ASSERT_EQ(reader.snapshots("run-a"), 1u);
@@ -583,14 +585,10 @@ std::pair<std::uint64_t, std::int64_t> check_killed_file(const std::string& path
     if (::testing::Test::HasFailure()) break;
   }
   std::int64_t b = -1;  // kill-B starts in the 6th loop; it may be there before the 6th flush was reported
-  if (flushed >= 6) {
-    EXPECT_TRUE(reader.has_run("kill-B")) << "kill-B started before a reported flush";
-  }
+  if (flushed >= 6) { EXPECT_TRUE(reader.has_run("kill-B")) << "kill-B started before a reported flush"; }
   if (reader.has_run("kill-B")) {
     const std::uint64_t nb = reader.snapshots("kill-B");
-    if (flushed >= 6) {
-      EXPECT_GE(nb, (flushed - 6) / 2 + 1) << "a flushed snapshot of kill-B is missing";
-    }
+    if (flushed >= 6) { EXPECT_GE(nb, (flushed - 6) / 2 + 1) << "a flushed snapshot of kill-B is missing"; }
     for (std::uint64_t k = 0; k < nb; ++k)
       expect_same(reader.snapshot("kill-B", k), make_snapshot("kill-B", k + 1, 100, true));
     b = static_cast<std::int64_t>(nb);
@@ -637,7 +635,8 @@ TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
     ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the child ended on its own: " << status;
     ASSERT_GE(flushed, at_least);
     const auto keep = [&](const char* stage) {  // a failing file is kept for inspection
-      const std::string kept = (fs::temp_directory_path() / ("siloflow-kill-failure-" + std::to_string(trial) + ".h5")).string();
+      const std::string kept =
+          (fs::temp_directory_path() / ("siloflow-kill-failure-" + std::to_string(trial) + ".h5")).string();
       fs::copy_file(path, kept, fs::copy_options::overwrite_existing);
       ADD_FAILURE() << stage << ": file kept at " << kept << " (" << flushed << " flushes reported)";
     };
@@ -669,7 +668,7 @@ TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
     EXPECT_EQ(b2, b >= 0 ? b + 1 : b);
     if (HasFailure()) return keep("after the takeover");
     if (kTrials <= 20)
-        std::printf("[ trial %d ] killed after %llu flushes (waited for %llu, +%d us): %llu + %lld snapshots recorded\n",
+      std::printf("[ trial %d ] killed after %llu flushes (waited for %llu, +%d us): %llu + %lld snapshots recorded\n",
                   trial, static_cast<unsigned long long>(flushed), static_cast<unsigned long long>(at_least), delay_us,
                   static_cast<unsigned long long>(a), static_cast<long long>(std::max<std::int64_t>(b, 0)));
   }
@@ -765,9 +764,7 @@ void disk_full_case(const std::string& path, int compression) {
         const std::uint64_t report = seq;
         if (::write(fds[1], &report, sizeof report) != sizeof report) ::_exit(3);
       }
-    } catch (const std::runtime_error& e) {
-      message = e.what();
-    }
+    } catch (const std::runtime_error& e) { message = e.what(); }
     const std::uint64_t end = 0;  // then the message
     if (::write(fds[1], &end, sizeof end) != sizeof end) ::_exit(3);
     if (::write(fds[1], message.data(), message.size()) < 0) ::_exit(3);
@@ -794,7 +791,8 @@ void disk_full_case(const std::string& path, int compression) {
     const RecordingReader reader(path);
     found = reader.snapshots("full");
     EXPECT_GE(found, flushed);
-    for (std::uint64_t k = 0; k < found; ++k) expect_same(reader.snapshot("full", k), make_snapshot("full", k + 1, 1000));
+    for (std::uint64_t k = 0; k < found; ++k)
+      expect_same(reader.snapshot("full", k), make_snapshot("full", k + 1, 1000));
   }
   {  // with room again, a new writer appends
     Recorder rec(path);

@@ -3,7 +3,6 @@
 // name the key) and the atomic file replacement (a failed write leaves the previous
 // file and no temporary).
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <filesystem>
@@ -32,6 +31,8 @@ struct Demo {
 };
 
 const std::vector<ConfigKey<Demo>>& demo_keys() {
+  // one key per line: a table
+  // clang-format off
   static const std::vector<ConfigKey<Demo>> k{
       config_key<Demo>("s.x", "m", "a float", [](Demo& d) -> auto& { return d.x; }),
       config_key<Demo>("s.n", "-", "an integer", [](Demo& d) -> auto& { return d.n; }),
@@ -40,15 +41,14 @@ const std::vector<ConfigKey<Demo>>& demo_keys() {
       config_key<Demo>("s.radii", "d", "floats", [](Demo& d) -> auto& { return d.radii; }),
       config_key<Demo>("s.sub.nested", "-", "in a nested table", [](Demo& d) -> auto& { return d.nested; }),
   };
+  // clang-format on
   return k;
 }
 
 std::string error_of(const auto& f) {
   try {
     f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
+  } catch (const std::invalid_argument& e) { return e.what(); }
   return "(no error)";
 }
 
@@ -80,8 +80,8 @@ TEST(KeyTable, LiftedRowsSetAndShowThePartInsideTheWhole) {
 }
 
 TEST(KeyTable, ShownValuesReadBackExactly) {
-  for (double v : {0.1, 0.1 + 0.2, 5e-6, 7.2e10, 1.0, -0.0, 1e-300, 123456789.123456789,
-                   std::numeric_limits<double>::max()}) {
+  for (double v :
+       {0.1, 0.1 + 0.2, 5e-6, 7.2e10, 1.0, -0.0, 1e-300, 123456789.123456789, std::numeric_limits<double>::max()}) {
     const std::string s = show_value(v);
     EXPECT_NE(s.find_first_of(".eE"), std::string::npos) << s << ": must read back as a float";
     EXPECT_EQ(toml::parse("v = " + s)["v"].value<double>().value(), v) << s;

@@ -27,7 +27,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!d.ok) return 0;
   try {
     switch (d.message.kind) {
-      case Kind::snapshot: (void)view_snapshot(d.message); (void)to_snapshot(d.message); break;
+      case Kind::snapshot:
+        (void)view_snapshot(d.message);
+        (void)to_snapshot(d.message);
+        break;
       case Kind::run_start: (void)parse_run_info(d.message.body); break;
       case Kind::run_end: (void)parse_run_end(d.message.body); break;
       case Kind::heartbeat: (void)parse_heartbeat_body(d.message.body); break;

@@ -6,8 +6,8 @@
 #include <string>
 
 #include "siloflow/proto/messages.hpp"
-#include "siloflow/proto/sink.hpp"
 #include "siloflow/proto/run_stream.hpp"
+#include "siloflow/proto/sink.hpp"
 
 int main(int argc, char** argv) {
   using namespace siloflow::proto;

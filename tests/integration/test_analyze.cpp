@@ -23,10 +23,10 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using test::collector_ready;
 using test::eventually;
+using test::expect_no_nan;
 using test::Place;
 using test::Process;
 using test::read_json;
-using test::expect_no_nan;
 
 void expect_within(const json& r, const char* key, double truth, double sigmas = 4) {
   ASSERT_TRUE(r[key].is_number()) << key << " is null: " << r["notes"].dump();
@@ -90,7 +90,8 @@ TEST(AnalyzePipeline, SyntheticStudyLiveFromReplayAndFromTheRecording) {
   EXPECT_DOUBLE_EQ(live["d"].get<double>(), st.d);
   ASSERT_EQ(live["runs"].size(), 3u);
   for (const auto& r : live["runs"]) {
-    for (const char* k : {"R", "v0", "v0_err", "W", "W_err", "a_eff00_over_g", "snapshots"}) EXPECT_TRUE(r.contains(k)) << k;
+    for (const char* k : {"R", "v0", "v0_err", "W", "W_err", "a_eff00_over_g", "snapshots"})
+      EXPECT_TRUE(r.contains(k)) << k;
     const double R = r["R"].get<double>();
     expect_within(r, "v0", st.v0(R));
     expect_within(r, "W", st.W(R));
@@ -164,9 +165,9 @@ TEST(AnalyzePipeline, SyntheticStudyLiveFromReplayAndFromTheRecording) {
   ASSERT_EQ(retaken["runs"].size(), 3u);
   EXPECT_EQ(retaken["runs"][0]["run_id"], "synthetic-R8");
 
-  Process wrong({"analyze", "--from", p.path("live.h5"), "--out", p.path("wrong"), "--set",
-                 "analyze.runs=[\"synthetic-R9\"]"},
-                p.path("wrong.log"));
+  Process wrong(
+      {"analyze", "--from", p.path("live.h5"), "--out", p.path("wrong"), "--set", "analyze.runs=[\"synthetic-R9\"]"},
+      p.path("wrong.log"));
   EXPECT_EQ(wrong.wait(60), 1);
   EXPECT_NE(wrong.output().find("analyze.runs: synthetic-R9 is not in"), std::string::npos) << wrong.output();
 }
@@ -178,7 +179,8 @@ TEST(AnalyzePipeline, BadInputGivesOneLineErrors) {
   EXPECT_NE(missing.output().find("nope.h5"), std::string::npos) << missing.output();
   Process badkey({"analyze", "--set", "analyze.derivative_degree=7"}, p.path("b.log"));
   EXPECT_EQ(badkey.wait(30), 1);
-  EXPECT_NE(badkey.output().find("analyze.derivative_degree = 7: must be 1, 2 or 3"), std::string::npos) << badkey.output();
+  EXPECT_NE(badkey.output().find("analyze.derivative_degree = 7: must be 1, 2 or 3"), std::string::npos)
+      << badkey.output();
   Process unknown({"analyze", "--set", "analyze.no_such_key=1"}, p.path("c.log"));
   EXPECT_EQ(unknown.wait(30), 1);
   EXPECT_NE(unknown.output().find("analyze.no_such_key: unknown key"), std::string::npos) << unknown.output();
@@ -195,9 +197,26 @@ TEST(AnalyzePipeline, ConvergedRunIsToldToStop) {
   cargs.insert(cargs.end(), {"--set", "binning.field_every=2"});  // field updates every 2 snapshots
   Process col(cargs, p.path("collect.log"));
   ASSERT_TRUE(eventually(30, [&] { return collector_ready(ctx, p); })) << col.output();
-  Process an({"analyze", "--fields", p.fields, "--requests", p.requests, "--out", "", "--stop-converged",
-              "--exit-after-runs", "1", "--set", "analyze.update_seconds=0.2", "--set", "analyze.v0_rel_err=10",
-              "--set", "analyze.W_rel_err=10", "--set", "analyze.min_batches=2", "--set", "analyze.min_snapshots=2"},
+  Process an({"analyze",
+              "--fields",
+              p.fields,
+              "--requests",
+              p.requests,
+              "--out",
+              "",
+              "--stop-converged",
+              "--exit-after-runs",
+              "1",
+              "--set",
+              "analyze.update_seconds=0.2",
+              "--set",
+              "analyze.v0_rel_err=10",
+              "--set",
+              "analyze.W_rel_err=10",
+              "--set",
+              "analyze.min_batches=2",
+              "--set",
+              "analyze.min_snapshots=2"},
              p.path("analyze.log"));
   Process sim(test::sim_args(p.listen, "run-stop", 300, 4, 50, 20.0), p.path("sim.log"));
   ASSERT_EQ(sim.wait(300), 0) << sim.output();

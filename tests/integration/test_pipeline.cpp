@@ -13,8 +13,8 @@
 #include <zmq.hpp>
 
 #include "siloflow/collector/accumulator.hpp"
-#include "siloflow/proto/field_update.hpp"
 #include "siloflow/collector/recording.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 #include "support/pipeline.hpp"
@@ -47,9 +47,7 @@ proto::Fields recompute(const collector::RecordingReader& rec, const std::string
 void expect_same_doubles(const std::vector<double>& a, const std::vector<double>& b, const char* what) {
   ASSERT_EQ(a.size(), b.size()) << what;
   for (std::size_t i = 0; i < a.size(); ++i)
-    if (!(std::isnan(a[i]) && std::isnan(b[i]))) {
-      ASSERT_EQ(a[i], b[i]) << what << " bin " << i;
-    }
+    if (!(std::isnan(a[i]) && std::isnan(b[i]))) { ASSERT_EQ(a[i], b[i]) << what << " bin " << i; }
 }
 
 void expect_same_fields(const proto::Fields& a, const proto::Fields& b) {
@@ -240,7 +238,8 @@ TEST(Pipeline, NewCollectorMidRunRecordsOnAndCountsTheGap) {
   EXPECT_GT(n2, 0u);
   // between them the two files hold every snapshot (the sim kept what the first did not acknowledge)
   EXPECT_GE(static_cast<std::int64_t>(n1 + n2), second.run_end("run-f")->snapshots);
-  for (std::uint64_t i = 1; i < n2; ++i) ASSERT_EQ(second.snapshot("run-f", i).seq, second.snapshot("run-f", i - 1).seq + 1);
+  for (std::uint64_t i = 1; i < n2; ++i)
+    ASSERT_EQ(second.snapshot("run-f", i).seq, second.snapshot("run-f", i - 1).seq + 1);
 }
 
 TEST(Pipeline, InterruptedSimDoesNotWaitForAFrozenCollector) {
@@ -330,13 +329,16 @@ void write_dump(const std::string& path, bool malformed) {
   const double zs[3][4] = {{0.002, 0.0005, 0.001, 0.01}, {0.0005, -0.0005, 0.03, 0.01}, {-0.001, -0.002, 0.029, 0.01}};
   for (int f = 0; f < 3; ++f) {
     const int n = f == 0 ? 4 : 3;  // grain 4 vanishes after frame 0
-    o << "ITEM: TIMESTEP\n" << 1000 * (f + 1) << "\nITEM: NUMBER OF ATOMS\n" << n
-      << "\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n-0.1 0.1\n-0.1 0.1\nITEM: ATOMS id type vz z x y vx vy\n";
+    o << "ITEM: TIMESTEP\n"
+      << 1000 * (f + 1) << "\nITEM: NUMBER OF ATOMS\n"
+      << n << "\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n-0.1 0.1\n-0.1 0.1\nITEM: ATOMS id type vz z x y vx vy\n";
     for (int i = 0; i < n; ++i) {
       const double z = zs[f][i] + 0.05;  // the dump's aperture plane is at z = 0.05
       o << (i + 1) << " 1 " << -0.1 * (i + 1) << " ";
-      if (malformed && f == 1 && i == 1) o << "oops";  // line 24
-      else o << z;
+      if (malformed && f == 1 && i == 1)
+        o << "oops";  // line 24
+      else
+        o << z;
       o << " " << 0.001 * i << " 0 0 0\n";
     }
   }
@@ -351,8 +353,8 @@ TEST(Pipeline, ImportDumpStreamsLikeASim) {
   write_dump(dump, false);
   Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
   ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
-  Process imp({"import-dump", dump, "--dim", "3", "--d", "1e-3", "--R", "3e-3", "--H", "0.02", "--dt", "1e-5",
-               "--center", "0", "0", "0.05", "--run-id", "lammps", "--to", p.listen},
+  Process imp({"import-dump", dump,   "--dim",    "3", "--d", "1e-3", "--R",      "3e-3",   "--H",  "0.02",
+               "--dt",        "1e-5", "--center", "0", "0",   "0.05", "--run-id", "lammps", "--to", p.listen},
               p.path("import.log"));
   ASSERT_EQ(imp.wait(60), 0) << imp.output();
   col.signal(SIGTERM);
@@ -370,9 +372,9 @@ TEST(Pipeline, ImportDumpStreamsLikeASim) {
   EXPECT_NEAR(s2.header.time, 3000 * 1e-5, 1e-15);
 
   write_dump(dump, true);
-  Process bad({"import-dump", dump, "--dim", "3", "--R", "3e-3", "--H", "0.02", "--to", p.listen,
-               "--connect-timeout", "0.5"},
-              p.path("bad.log"));
+  Process bad(
+      {"import-dump", dump, "--dim", "3", "--R", "3e-3", "--H", "0.02", "--to", p.listen, "--connect-timeout", "0.5"},
+      p.path("bad.log"));
   EXPECT_EQ(bad.wait(60), 1);
   EXPECT_NE(bad.output().find("dump.txt:24: z 'oops' is not a finite number"), std::string::npos) << bad.output();
 }
@@ -432,10 +434,11 @@ TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   const std::string out2 = col2.output();
   const auto at2 = out2.find(tag);
   ASSERT_NE(at2, std::string::npos) << out2;
-  const std::string remote2 = "tcp://127.0.0.1:" + out2.substr(at2 + tag.size(), out2.find(',', at2) - at2 - tag.size());
+  const std::string remote2 =
+      "tcp://127.0.0.1:" + out2.substr(at2 + tag.size(), out2.find(',', at2) - at2 - tag.size());
   auto listed = sim_args(remote2, "run-listed", 200, 4, 100, 0.01);
-  listed.insert(listed.end(), {"--set", "stream.server_key=" + p.path("k.pub"), "--set",
-                               "stream.client_key=" + p.path("sim1.key")});
+  listed.insert(listed.end(),
+                {"--set", "stream.server_key=" + p.path("k.pub"), "--set", "stream.client_key=" + p.path("sim1.key")});
   Process s0(listed, p.path("s0.log"));
   ASSERT_EQ(s0.wait(120), 0) << s0.output();
   auto stranger = sim_args(remote2, "run-stranger", 200, 4, 100, 0.01);

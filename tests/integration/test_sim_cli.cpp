@@ -1,13 +1,13 @@
 // The `siloflow` binary as a user meets it: one-line errors with a non-zero exit
 // status for bad input, the time-step warning with the safe value, a real run.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <array>
+#include <cstdio>
 #include <map>
 #include <sstream>
-#include <cstdio>
 #include <string>
-#include <sys/wait.h>
 
 namespace {
 
@@ -54,9 +54,9 @@ TEST(Cli, HelpListsOptionsWithDefaults) {
 TEST(Cli, TooLargeTimeStepIsWarnedWithTheSafeValue) {
   // quick-2d grains (E = 7.2e7 Pa) have a safe step of ~2.8e-6 s; ask for 1e-5 and
   // run a handful of steps on a tiny silo
-  const auto r = run(
-      "sim --preset quick-2d --set particles.count=50 --set run.dt=1e-5 --set run.settle_time=1e-4 "
-      "--set run.discharge_time=1e-4 --set io.progress_seconds=0");
+  const auto r =
+      run("sim --preset quick-2d --set particles.count=50 --set run.dt=1e-5 --set run.settle_time=1e-4 "
+          "--set run.discharge_time=1e-4 --set io.progress_seconds=0");
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("run.dt = 1e-05 s exceeds the safe step 2.8"), std::string::npos) << r.output;
 }
@@ -64,9 +64,10 @@ TEST(Cli, TooLargeTimeStepIsWarnedWithTheSafeValue) {
 TEST(Cli, SmallRunWritesItsEndState) {
   const std::string out = ::testing::TempDir() + "cli_end.csv";
   std::remove(out.c_str());
-  const auto r = run("sim --preset quick-2d --set particles.count=100 --set run.settle_time=0.01 "
-                     "--set run.discharge_time=0.005 --set io.progress_seconds=0 --set io.state_file=" + out +
-                     " --set stream.endpoint=ipc://" + ::testing::TempDir() + "nobody-listens --set stream.connect_timeout=0.3");
+  const auto r = run(
+      "sim --preset quick-2d --set particles.count=100 --set run.settle_time=0.01 "
+      "--set run.discharge_time=0.005 --set io.progress_seconds=0 --set io.state_file=" +
+      out + " --set stream.endpoint=ipc://" + ::testing::TempDir() + "nobody-listens --set stream.connect_timeout=0.3");
   EXPECT_EQ(r.status, 0) << r.output;
   // nowhere to send: the sim says so once and runs as without streaming
   EXPECT_NE(r.output.find("running without streaming"), std::string::npos) << r.output;
@@ -100,7 +101,10 @@ TEST(Cli, ListKeysShowsTheValuesTheCommandLineRuns) {
     std::string line, section;
     while (std::getline(in, line)) {
       if (line.empty()) continue;
-      if (line.front() == '[') { section = line.substr(1, line.find(']') - 1); continue; }
+      if (line.front() == '[') {
+        section = line.substr(1, line.find(']') - 1);
+        continue;
+      }
       const auto eq = line.find(" = ");
       if (eq != std::string::npos) m[section + "." + line.substr(0, eq)] = line.substr(eq + 3);
     }

@@ -42,8 +42,7 @@ json run_value(const std::string& out, const char* file, const std::string& id, 
     const json j = json::parse(in);  // (not a temporary: the loop would outlive it)
     for (const auto& r : j["runs"])
       if (r["run_id"] == id) return r[key];
-  } catch (const json::exception&) {
-  }
+  } catch (const json::exception&) {}
   return nullptr;
 }
 std::int64_t snapshots_of(const std::string& out, const std::string& id) {
@@ -128,7 +127,7 @@ TEST(Study, SimKilledMidRunIsReportedAndTheOtherRunFinishes) {
   const std::string out = p.path("study");
   Process st(study_args(out, {"study.discharge_time=0.8"}), p.path("study.log"));
   kill_mid_run(st, out, "tiny-R4", out + "/checkpoints/tiny-R4.h5");  // its sim
-  ASSERT_EQ(st.wait(300), 2) << st.output();  // 2: some runs failed
+  ASSERT_EQ(st.wait(300), 2) << st.output();                          // 2: some runs failed
   const std::string log = st.output();
   EXPECT_NE(log.find("run tiny-R4 failed (exit status 137)"), std::string::npos) << log;
   EXPECT_NE(log.find("run tiny-R3 finished"), std::string::npos) << log;
@@ -163,8 +162,9 @@ TEST(Study, InterruptedStudyResumesWhereItStopped) {
   std::int64_t before = 0;
   {
     Process st(args, p.path("first.log"));
-    ASSERT_TRUE(eventually(180, [&] { return state_of(out, "tiny-R3") == "finished" && snapshots_of(out, "tiny-R4") >= 10; }))
-        << st.output();
+    ASSERT_TRUE(eventually(180, [&] {
+      return state_of(out, "tiny-R3") == "finished" && snapshots_of(out, "tiny-R4") >= 10;
+    })) << st.output();
     st.signal(SIGINT);  // Ctrl-C
     ASSERT_EQ(st.wait(120), 130) << st.output();
     EXPECT_TRUE(pids_with_argument(out).empty()) << "a stage outlived the study";
@@ -177,7 +177,8 @@ TEST(Study, InterruptedStudyResumesWhereItStopped) {
     EXPECT_GE(before, 10);
     EXPECT_EQ(rec.run_ids().size(), 2u);  // R5 never started
   }
-  const std::int64_t r3 = static_cast<std::int64_t>(collector::RecordingReader(out + "/recording.h5").snapshots("tiny-R3"));
+  const std::int64_t r3 =
+      static_cast<std::int64_t>(collector::RecordingReader(out + "/recording.h5").snapshots("tiny-R3"));
   Process again(args, p.path("second.log"));
   ASSERT_EQ(again.wait(300), 0) << again.output();
   const std::string log = again.output();

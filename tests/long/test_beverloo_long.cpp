@@ -71,7 +71,11 @@ TEST(BeverlooLong, QuasiTwoDFlowRateFollowsThreeHalvesLaw) {
   // weighted straight line y = a + b R
   double S = 0, Sx = 0, Sy = 0, Sxx = 0, Sxy = 0;
   for (std::size_t i = 0; i < R.size(); ++i) {
-    S += w[i]; Sx += w[i] * R[i]; Sy += w[i] * y[i]; Sxx += w[i] * R[i] * R[i]; Sxy += w[i] * R[i] * y[i];
+    S += w[i];
+    Sx += w[i] * R[i];
+    Sy += w[i] * y[i];
+    Sxx += w[i] * R[i] * R[i];
+    Sxy += w[i] * R[i] * y[i];
   }
   const double det = S * Sxx - Sx * Sx;
   const double a = (Sxx * Sy - Sx * Sxy) / det, b = (S * Sxy - Sx * Sy) / det;

@@ -20,8 +20,12 @@ Snapshot make_snapshot(std::size_t n, std::uint64_t seed) {
   s.header = {123, 0.25, 0.05, n, 7, 7 * 1.3e-6, 0};
   for (std::size_t i = 0; i < n; ++i) {
     s.id.push_back(static_cast<std::int64_t>(i));
-    s.x.push_back(u(rng)); s.y.push_back(u(rng)); s.z.push_back(u(rng));
-    s.vx.push_back(u(rng)); s.vy.push_back(u(rng)); s.vz.push_back(u(rng));
+    s.x.push_back(u(rng));
+    s.y.push_back(u(rng));
+    s.z.push_back(u(rng));
+    s.vx.push_back(u(rng));
+    s.vy.push_back(u(rng));
+    s.vz.push_back(u(rng));
   }
   return s;
 }
@@ -204,8 +208,10 @@ TEST(Codec, FuzzDamagedMessagesAreRejected) {
       for (auto& b : e.header) b = std::byte(rng() & 0xff);
       if (e.header.size() >= 4 && rng() % 2) std::memcpy(e.header.data(), &kMagic, 4);
     } else {  // drop or duplicate frames
-      if (rng() % 2 && !e.arrays.empty()) e.arrays.erase(e.arrays.begin() + rng() % e.arrays.size());
-      else e.arrays.push_back(e.arrays[rng() % e.arrays.size()]);
+      if (rng() % 2 && !e.arrays.empty())
+        e.arrays.erase(e.arrays.begin() + rng() % e.arrays.size());
+      else
+        e.arrays.push_back(e.arrays[rng() % e.arrays.size()]);
     }
     const auto frames = e.frames();
     const Decoded d = decode(frames);

@@ -51,8 +51,10 @@ TEST(FieldsMsg, RoundTripThroughTheWire) {
   EXPECT_EQ(back.fields.W, 0.12);
   EXPECT_TRUE(std::isnan(back.fields.W_err));
   for (std::size_t i = 0; i < f.vz_mean.size(); ++i) {
-    if (std::isnan(f.vz_mean[i])) EXPECT_TRUE(std::isnan(back.fields.vz_mean[i]));
-    else EXPECT_EQ(back.fields.vz_mean[i], f.vz_mean[i]);
+    if (std::isnan(f.vz_mean[i]))
+      EXPECT_TRUE(std::isnan(back.fields.vz_mean[i]));
+    else
+      EXPECT_EQ(back.fields.vz_mean[i], f.vz_mean[i]);
   }
   // the body is valid JSON without NaN
   EXPECT_EQ(body.find("NaN"), std::string::npos);

@@ -1,8 +1,7 @@
 #include <gtest/gtest.h>
 
-#include <cmath>
-
 #include <algorithm>
+#include <cmath>
 #include <numbers>
 
 #include "siloflow/sim/contact/damping.hpp"
@@ -23,7 +22,7 @@ HertzMindlin law(double eta_n = 0.0, double eta_t = 0.0, double mu = 0.5) {
   const double E = 7.2e10, nu = 0.2, G = 3.0e10;
   return HertzMindlin{{E / (2 * (1 - nu * nu)), G / (2 * (2 - nu)), eta_n, eta_t, mu}};
 }
-constexpr double kR = 0.25e-3;                                        // R* of two 0.5 mm radii
+constexpr double kR = 0.25e-3;                                                               // R* of two 0.5 mm radii
 const double kM = 0.5 * 2500.0 * (4.0 / 3.0) * std::numbers::pi * 0.5e-3 * 0.5e-3 * 0.5e-3;  // m* of two such grains
 
 ContactGeometry at(double delta, Vec3 n, Vec3 v_rel = {}) { return {delta, n, v_rel, kR, kM}; }

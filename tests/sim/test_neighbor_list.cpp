@@ -57,9 +57,7 @@ std::vector<Pair> listed_pairs(const NeighborList& list, std::size_t n) {
       const std::uint32_t j = list.partner(k);
       EXPECT_GT(j, i) << "partner below its owner";
       EXPECT_LT(j, n) << "partner out of range";
-      if (k > list.begin(i)) {
-        EXPECT_LT(list.partner(k - 1), j) << "row " << i << " not ascending";
-      }
+      if (k > list.begin(i)) { EXPECT_LT(list.partner(k - 1), j) << "row " << i << " not ascending"; }
       out.emplace_back(i, j);
     }
   }
@@ -218,9 +216,7 @@ TEST(NeighborListHistory, SurvivesRebuildsForKeptPairsAndIsDroppedForFreshGrains
       }
     EXPECT_GT(kept, 100) << "round " << round;
     EXPECT_GT(new_pairs, 0) << "round " << round << ": the moves made no new pair";
-    if (round % 3 == 2) {
-      EXPECT_GT(dropped, 0) << "round " << round << ": no kept pair of a re-inserted grain";
-    }
+    if (round % 3 == 2) { EXPECT_GT(dropped, 0) << "round " << round << ": no kept pair of a re-inserted grain"; }
   }
 }
 

@@ -135,7 +135,10 @@ TEST(Reinsertion, GrainsArePlacedAsFastAsTheyLeaveAndJoinThePackingAtItsSpeed) {
     double vt = 0;
     int nt = 0;
     for (std::size_t i = 0; i < p.size(); ++i)
-      if (p.z[i] > top - 8 * d && p.z[i] < top - 3 * d) { vt += p.vz[i]; ++nt; }
+      if (p.z[i] > top - 8 * d && p.z[i] < top - 3 * d) {
+        vt += p.vz[i];
+        ++nt;
+      }
     if (nt == 0) return;
     top_speed_sum += vt / nt;
     new_speed_sum += sim.reinsertion_velocity();
@@ -146,6 +149,7 @@ TEST(Reinsertion, GrainsArePlacedAsFastAsTheyLeaveAndJoinThePackingAtItsSpeed) {
   ASSERT_GT(samples, 10);
   const double top_speed = top_speed_sum / samples, new_speed = new_speed_sum / samples;
   ASSERT_LT(top_speed, -0.1) << "the packing's top barely sinks: not the case this test is about";
-  EXPECT_NEAR(new_speed, top_speed, 0.25 * std::fabs(top_speed)) << "grains put back at another speed than the packing's top";
+  EXPECT_NEAR(new_speed, top_speed, 0.25 * std::fabs(top_speed))
+      << "grains put back at another speed than the packing's top";
   EXPECT_LE(most_waiting, 3u) << "grains waited below the silo for a place";
 }

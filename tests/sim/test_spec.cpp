@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <functional>
 #include <cstdio>
+#include <functional>
 #include <string>
 
 #include "siloflow/sim/contact/laws.hpp"
@@ -19,9 +19,7 @@ namespace {
 std::string error_of(const std::function<void()>& f) {
   try {
     f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
+  } catch (const std::invalid_argument& e) { return e.what(); }
   return "";
 }
 
@@ -129,31 +127,29 @@ TEST_P(SpecRefuses, UnphysicalValueWithOneLineErrorNamingTheKey) {
   EXPECT_EQ(e.find('\n'), std::string::npos) << e;
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Cases, SpecRefuses,
-    ::testing::Values(BadValue{"particles.diameter=-1e-3", "particles.diameter"},
-                      BadValue{"particles.diameter=0", "particles.diameter"},
-                      BadValue{"material.restitution=1.3", "material.restitution"},
-                      BadValue{"material.restitution=0", "material.restitution"},
-                      BadValue{"wall.restitution=-0.5", "wall.restitution"},
-                      BadValue{"geometry.aperture_radius_d=12", "geometry.aperture_radius_d"},
-                      BadValue{"geometry.dim=4", "geometry.dim"},
-                      BadValue{"material.poisson=0.7", "material.poisson"},
-                      BadValue{"material.youngs_modulus=-5", "material.youngs_modulus"},
-                      BadValue{"material.friction=-0.1", "material.friction"},
-                      BadValue{"material.shear_modulus=1e10", "material.shear_modulus"},
-                      BadValue{"material.damping=\"viscous\"", "material.damping"},
-                      BadValue{"contact.law=\"hooke\"", "contact.law"},
-                      BadValue{"particles.polydispersity=0.6", "particles.polydispersity"},
-                      BadValue{"run.dt=-1e-7", "run.dt"},
-                      BadValue{"run.skin_d=0", "run.skin_d"},
-                      BadValue{"particles.count=-3", "particles.count"}),
-    [](const ::testing::TestParamInfo<BadValue>& i) {
-      std::string n = std::to_string(i.index) + "_" + i.param.key;
-      for (char& c : n)
-        if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-      return n;
-    });
+INSTANTIATE_TEST_SUITE_P(Cases, SpecRefuses,
+                         ::testing::Values(BadValue{"particles.diameter=-1e-3", "particles.diameter"},
+                                           BadValue{"particles.diameter=0", "particles.diameter"},
+                                           BadValue{"material.restitution=1.3", "material.restitution"},
+                                           BadValue{"material.restitution=0", "material.restitution"},
+                                           BadValue{"wall.restitution=-0.5", "wall.restitution"},
+                                           BadValue{"geometry.aperture_radius_d=12", "geometry.aperture_radius_d"},
+                                           BadValue{"geometry.dim=4", "geometry.dim"},
+                                           BadValue{"material.poisson=0.7", "material.poisson"},
+                                           BadValue{"material.youngs_modulus=-5", "material.youngs_modulus"},
+                                           BadValue{"material.friction=-0.1", "material.friction"},
+                                           BadValue{"material.shear_modulus=1e10", "material.shear_modulus"},
+                                           BadValue{"material.damping=\"viscous\"", "material.damping"},
+                                           BadValue{"contact.law=\"hooke\"", "contact.law"},
+                                           BadValue{"particles.polydispersity=0.6", "particles.polydispersity"},
+                                           BadValue{"run.dt=-1e-7", "run.dt"}, BadValue{"run.skin_d=0", "run.skin_d"},
+                                           BadValue{"particles.count=-3", "particles.count"}),
+                         [](const ::testing::TestParamInfo<BadValue>& i) {
+                           std::string n = std::to_string(i.index) + "_" + i.param.key;
+                           for (char& c : n)
+                             if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+                           return n;
+                         });
 
 TEST(Spec, RayleighTimeStepOfThePaperMaterial) {
   // t_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), r = 0.5 mm, G = 3e10 Pa

@@ -49,9 +49,7 @@ std::string read_file(const std::string& path) {
 std::string error_of(const std::function<void()>& f) {
   try {
     f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
+  } catch (const std::runtime_error& e) { return e.what(); }
   ADD_FAILURE() << "no std::runtime_error thrown";
   return {};
 }
@@ -73,8 +71,7 @@ std::string show(std::int64_t v) { return std::to_string(v); }
 std::string show(std::uint32_t v) { return std::to_string(v); }
 std::string show(const Vec3& v) { return "(" + show(v.x) + ", " + show(v.y) + ", " + show(v.z) + ")"; }
 
-template <class T>
-void expect_same(const std::vector<T>& a, const std::vector<T>& b, const std::string& what) {
+template <class T> void expect_same(const std::vector<T>& a, const std::vector<T>& b, const std::string& what) {
   ASSERT_EQ(a.size(), b.size()) << what << ": sizes differ";
   std::size_t differing = 0, first = 0;
   for (std::size_t i = 0; i < a.size(); ++i)
@@ -460,7 +457,8 @@ Simulation heap_on_floor() {
 
 TEST(CheckpointFile, RoundTripKeepsEveryField) {
   const Simulation sim = heap_on_floor();
-  Checkpoint cp{sim.state(), DriverState{Phase::discharge, 0.125, 0.25, 42, 1.5e-3, "run-7", 12, 11, 40, 1.25e-3}, to_toml(sim.spec())};
+  Checkpoint cp{sim.state(), DriverState{Phase::discharge, 0.125, 0.25, 42, 1.5e-3, "run-7", 12, 11, 40, 1.25e-3},
+                to_toml(sim.spec())};
   ASSERT_GT(nonzero(cp.sim.list.xi), 10u) << "the heap should have pair contacts with history";
   ASSERT_GT(nonzero(cp.sim.wall_xi), 3u) << "the heap should touch the floor with history";
   cp.sim.counters = FlowCounters{-7, -1.25e-4, 3, 2, 1};  // arbitrary values, to see each one carried
@@ -619,12 +617,8 @@ TEST_P(RestartFromCheckpoint, ContinuesBitForBit) {
   EXPECT_GT(nonzero(at_stop.list.xi), 100u);
   EXPECT_GT(nonzero(at_stop.wall_xi), 10u);
   EXPECT_GT(c.neighbor_list().builds(), at_stop.list.builds);
-  if (outlet == Outlet::reinsert) {
-    EXPECT_GT(c.counters().reinserted, at_stop.counters.reinserted);
-  }
-  if (outlet == Outlet::drain) {
-    EXPECT_LT(c.particles().size(), at_stop.grains.size());
-  }
+  if (outlet == Outlet::reinsert) { EXPECT_GT(c.counters().reinserted, at_stop.counters.reinserted); }
+  if (outlet == Outlet::drain) { EXPECT_LT(c.particles().size(), at_stop.grains.size()); }
 }
 
 INSTANTIATE_TEST_SUITE_P(Cases, RestartFromCheckpoint,

@@ -6,15 +6,15 @@
 
 #include <chrono>
 #include <cstdlib>
-#include <fstream>
 #include <filesystem>
+#include <fstream>
 #include <optional>
 #include <string>
 #include <vector>
 #include <zmq.hpp>
 
-#include "siloflow/proto/field_update.hpp"
 #include "siloflow/collector/recording.hpp"
+#include "siloflow/proto/field_update.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 
@@ -41,14 +41,25 @@ struct Place {
   }
   std::string path(const std::string& f) const { return (dir / f).string(); }
   std::vector<std::string> collect_args(const std::string& recording) const {
-    return {"collect", "--listen", listen, "--fields", fields, "--requests", requests, "--record", recording,
-            "--set", "collect.status_seconds=0", "--set", "binning.transient_time=0"};
+    return {"collect",
+            "--listen",
+            listen,
+            "--fields",
+            fields,
+            "--requests",
+            requests,
+            "--record",
+            recording,
+            "--set",
+            "collect.status_seconds=0",
+            "--set",
+            "binning.transient_time=0"};
   }
 };
 
 // Asks the collector for every run's fields; nullopt if it does not answer in time.
 inline std::optional<std::vector<proto::FieldUpdate>> request_fields(zmq::context_t& ctx, const std::string& ep,
-                                                                  double seconds) {
+                                                                     double seconds) {
   zmq::socket_t s(ctx, zmq::socket_type::dealer);
   s.set(zmq::sockopt::linger, 0);
   s.connect(ep);
@@ -68,17 +79,40 @@ inline std::optional<std::vector<proto::FieldUpdate>> request_fields(zmq::contex
   return std::nullopt;
 }
 
-inline bool collector_ready(zmq::context_t& ctx, const Place& p) { return request_fields(ctx, p.requests, 0.5).has_value(); }
+inline bool collector_ready(zmq::context_t& ctx, const Place& p) {
+  return request_fields(ctx, p.requests, 0.5).has_value();
+}
 
 // A small quasi-2D sim streaming `every` steps to the place's collector.
-inline std::vector<std::string> sim_args(const std::string& endpoint, const std::string& run_id, int grains, double R_d, int every,
-                                  double discharge = 0.05) {
-  return {"sim", "--preset", "quick-2d", "--set", "particles.count=" + std::to_string(grains), "--set",
-          "geometry.silo_radius_d=12", "--set", "geometry.aperture_radius_d=" + std::to_string(R_d), "--set",
-          "run.settle_time=0.02", "--set", "run.discharge_time=" + std::to_string(discharge), "--set",
-          "run.threads=1", "--set", "io.progress_seconds=0", "--set", "stream.endpoint=" + endpoint, "--set",
-          "stream.run_id=" + run_id, "--set", "stream.snapshot_every=" + std::to_string(every), "--set",
-          "stream.connect_timeout=30", "--set", "stream.wait_limit=60"};
+inline std::vector<std::string> sim_args(const std::string& endpoint, const std::string& run_id, int grains, double R_d,
+                                         int every, double discharge = 0.05) {
+  return {"sim",
+          "--preset",
+          "quick-2d",
+          "--set",
+          "particles.count=" + std::to_string(grains),
+          "--set",
+          "geometry.silo_radius_d=12",
+          "--set",
+          "geometry.aperture_radius_d=" + std::to_string(R_d),
+          "--set",
+          "run.settle_time=0.02",
+          "--set",
+          "run.discharge_time=" + std::to_string(discharge),
+          "--set",
+          "run.threads=1",
+          "--set",
+          "io.progress_seconds=0",
+          "--set",
+          "stream.endpoint=" + endpoint,
+          "--set",
+          "stream.run_id=" + run_id,
+          "--set",
+          "stream.snapshot_every=" + std::to_string(every),
+          "--set",
+          "stream.connect_timeout=30",
+          "--set",
+          "stream.wait_limit=60"};
 }
 
 // Sequence numbers of the recorded snapshots are 1..n without a gap or a repeat.

@@ -17,9 +17,7 @@ inline nlohmann::json read_json(const std::string& path) {
 
 // Every number in the report is finite (JSON has no NaN: a missing value is null).
 inline void expect_no_nan(const nlohmann::json& j, const std::string& where) {
-  if (j.is_number()) {
-    EXPECT_TRUE(std::isfinite(j.get<double>())) << where;
-  }
+  if (j.is_number()) { EXPECT_TRUE(std::isfinite(j.get<double>())) << where; }
   if (j.is_object())
     for (auto it = j.begin(); it != j.end(); ++it) expect_no_nan(*it, where + "." + it.key());
   if (j.is_array())

@@ -58,7 +58,7 @@ class BinCovariance {
   double bin_cov(int a, int b) const;              // of the two bins' means, both parts
   double cov(const LinearForm& a, const LinearForm& b) const;
   double var(const LinearForm& a) const { return cov(a, a); }
-  double noise_sd(int b) const { return sn_[b]; }   // sn_b, the grain-noise part of the bin's error
+  double noise_sd(int b) const { return sn_[b]; }  // sn_b, the grain-noise part of the bin's error
 
  private:
   double rho_r(int i, int j) const;

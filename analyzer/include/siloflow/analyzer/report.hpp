@@ -19,7 +19,7 @@ namespace siloflow::analyzer {
 inline constexpr int kReportVersion = 1;
 
 struct ReportMeta {
-  std::string source;        // "live: <endpoint>" or the recording's path
+  std::string source;  // "live: <endpoint>" or the recording's path
   std::string code_version;
 };
 

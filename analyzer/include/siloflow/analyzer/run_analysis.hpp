@@ -70,8 +70,8 @@ struct RunAnalysis {
   std::string convergence;  // what is still short of the precision asked for
   std::vector<std::string> notes;
 
-  proto::Fields fields;  // the run's fields as received
-  int k0 = -1;               // z index of the aperture plane (-1: none)
+  proto::Fields fields;                            // the run's fields as received
+  int k0 = -1;                                     // z index of the aperture plane (-1: none)
   std::vector<double> f, f_err, a_eff, a_eff_err;  // per bin; NaN where not estimable
 
   // v_z / v0 at bin b; nullopt for an empty bin or a run that is not flowing.

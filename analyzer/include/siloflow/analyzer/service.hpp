@@ -28,8 +28,12 @@
 #include "siloflow/analyzer/recorded_runs.hpp"
 #include "siloflow/analyzer/study_analysis.hpp"
 
-namespace spdlog { class logger; }
-namespace zmq { class context_t; }
+namespace spdlog {
+class logger;
+}
+namespace zmq {
+class context_t;
+}
 
 namespace siloflow::analyzer {
 
@@ -40,20 +44,21 @@ struct AnalyzerSpec {
   std::string client_key;                         // this analyzer's CURVE key pair, for a collector with an allow-list
   std::string out = "siloflow-analysis";          // output directory ("" = none)
   bool plots = true;
-  std::string python = "";                        // interpreter for the plots; "" = /usr/bin/python3, else python3
-  double update_seconds = 2.0;                    // re-analysis at most this often [s]
-  bool stop_converged = false;                    // tell converged runs' sims to stop
-  std::int64_t exit_after_runs = 0;               // exit once this many runs have ended (0: until stopped)
-  double exit_when_idle = 0;                      // exit after this long without an update [s] (0: never)
+  std::string python = "";           // interpreter for the plots; "" = /usr/bin/python3, else python3
+  double update_seconds = 2.0;       // re-analysis at most this often [s]
+  bool stop_converged = false;       // tell converged runs' sims to stop
+  std::int64_t exit_after_runs = 0;  // exit once this many runs have ended (0: until stopped)
+  double exit_when_idle = 0;         // exit after this long without an update [s] (0: never)
   std::string code_version;
   AnalysisSpec analysis;
-  bool stored_fields = false;                     // --from: use the recorded fields instead
-  std::vector<std::string> runs;                  // --from: analyse only these run ids (empty: all)
+  bool stored_fields = false;     // --from: use the recorded fields instead
+  std::vector<std::string> runs;  // --from: analyse only these run ids (empty: all)
 };
 void validate(const AnalyzerSpec& s);
 
 // Live; returns the last analysis when stopped or an exit rule is met.
-StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::logger& log, const std::atomic<bool>& stop);
+StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::logger& log,
+                       const std::atomic<bool>& stop);
 // Once, from one or more recordings: every run of each, in the order given (a study
 // extended later by another study's runs is analysed whole); a run id found in several
 // is taken from the last one given (a radius run again replaces the first try; the log

@@ -31,8 +31,8 @@
 // add() and end_snapshot() are O(1) (a batch closes by moving to the next,
 // zeroed, slot); merging is O(K series) and happens once per doubling;
 // summary() and sem() are O(K).
-#include <cstdint>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace siloflow::collector {
@@ -52,9 +52,7 @@ class BatchMeans {
   // that add many series at once: open_sums()[i] += x (and ++open_counts()[i])
   // is add(i, x). Valid until the next end_snapshot().
   double* open_sums() { return sums_.data() + static_cast<std::size_t>(nb_) * series_; }
-  std::int32_t* open_counts() {
-    return dense_ ? nullptr : counts_.data() + static_cast<std::size_t>(nb_) * series_;
-  }
+  std::int32_t* open_counts() { return dense_ ? nullptr : counts_.data() + static_cast<std::size_t>(nb_) * series_; }
   // Slot b's sums, b = 0 .. batches() (b = batches(): the open batch).
   double* sums(int b) { return sums_.data() + static_cast<std::size_t>(b) * series_; }
   // The current snapshot is complete: closes the batch when it holds
@@ -67,7 +65,7 @@ class BatchMeans {
   std::size_t series() const { return series_; }
   bool dense() const { return dense_; }
   std::int64_t batch_size() const { return batch_size_; }
-  int batches() const { return nb_; }  // complete batches
+  int batches() const { return nb_; }                                       // complete batches
   std::int64_t snapshots() const { return nb_ * batch_size_ + in_batch_; }  // all, the open batch's included
   double batch_sum(int b, std::size_t i) const { return sums_[static_cast<std::size_t>(b) * series_ + i]; }
   std::int64_t batch_n(int b, std::size_t i) const {
@@ -98,7 +96,7 @@ class BatchMeans {
   bool dense_ = false;
   std::int64_t batch_size_ = 1, in_batch_ = 0;
   int nb_ = 0;
-  std::vector<double> sums_;         // [2K][series]; slot nb_ is the open batch
+  std::vector<double> sums_;          // [2K][series]; slot nb_ is the open batch
   std::vector<std::int32_t> counts_;  // [2K][series]; empty when dense
 };
 

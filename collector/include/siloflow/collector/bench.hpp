@@ -19,8 +19,8 @@ struct CollectorBenchSpec {
   std::int64_t particles = 20000;
   int snapshots = 200;
   std::string kernel = "box";
-  int compression = 1;        // deflate level of the record stage (the collector's default)
-  std::string dir = "/tmp";   // where the recording of the record stage goes (removed after)
+  int compression = 1;       // deflate level of the record stage (the collector's default)
+  std::string dir = "/tmp";  // where the recording of the record stage goes (removed after)
 };
 
 struct CollectorBenchResult {

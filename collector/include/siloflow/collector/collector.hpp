@@ -31,8 +31,12 @@
 
 #include "siloflow/collector/binning_spec.hpp"
 
-namespace spdlog { class logger; }
-namespace zmq { class context_t; }
+namespace spdlog {
+class logger;
+}
+namespace zmq {
+class context_t;
+}
 
 namespace siloflow::collector {
 
@@ -41,26 +45,26 @@ struct CollectorSpec {
   std::string fields = "tcp://127.0.0.1:5871";
   std::string requests = "tcp://127.0.0.1:5872";
   std::string recording = "siloflow-recording.h5";  // empty: do not record
-  int compression = 1;            // deflate level of the recorded grain arrays (0: none, fastest)
-  std::string curve_key;          // key file (siloflow keygen) for endpoints beyond this machine
-  std::string curve_clients;      // directory of allowed client public keys (*.pub); empty: any client with the server key
+  int compression = 1;                              // deflate level of the recorded grain arrays (0: none, fastest)
+  std::string curve_key;                            // key file (siloflow keygen) for endpoints beyond this machine
+  std::string curve_clients;  // directory of allowed client public keys (*.pub); empty: any client with the server key
   BinningSpec binning;
-  int batch = 64;                 // messages taken between flushes and acks
+  int batch = 64;                    // messages taken between flushes and acks
   std::int64_t exit_after_runs = 0;  // exit once this many runs have ended (0: run until stopped)
-  double exit_when_idle = 0;      // [s] exit when no message came for this long (0: never)
-  double status_seconds = 10;     // wall seconds between status lines (0: none)
+  double exit_when_idle = 0;         // [s] exit when no message came for this long (0: never)
+  double status_seconds = 10;        // wall seconds between status lines (0: none)
 };
 void validate(const CollectorSpec& s);
 
 struct CollectorStats {
   std::int64_t messages = 0;
   std::int64_t snapshots = 0;
-  std::int64_t bad_messages = 0;   // failed decoding or validation; counted and dropped
+  std::int64_t bad_messages = 0;  // failed decoding or validation; counted and dropped
   std::int64_t duplicates = 0;
-  std::int64_t out_of_order = 0;   // messages after a lost one: not recorded, the sim sends again from the loss
-  std::int64_t gaps = 0;           // sequence numbers the sim no longer had: missing from the recording
+  std::int64_t out_of_order = 0;  // messages after a lost one: not recorded, the sim sends again from the loss
+  std::int64_t gaps = 0;          // sequence numbers the sim no longer had: missing from the recording
   std::int64_t runs = 0;
-  std::int64_t runs_ended = 0;     // runs that ended while this collector ran
+  std::int64_t runs_ended = 0;  // runs that ended while this collector ran
   std::int64_t field_updates = 0;
   std::int64_t requests = 0;
   std::int64_t grains_binned = 0;

@@ -51,15 +51,15 @@ class DumpReader {
 
 struct DumpImportOptions {
   int dim = 3;
-  double d = 1e-3;                           // [m]
-  double aperture_radius = 0;                // R [m]
-  double silo_radius = 0;                    // H [m]
-  double density = 2500;                     // [kg/m^3]
+  double d = 1e-3;             // [m]
+  double aperture_radius = 0;  // R [m]
+  double silo_radius = 0;      // H [m]
+  double density = 2500;       // [kg/m^3]
   double gravity = 9.81;
-  double dt = 0;                             // [s] per dump timestep; 0: the timestep number is the time
-  std::array<double, 3> center{0, 0, 0};     // aperture centre in the dump's coordinates [m]
-  std::int64_t open_step = 0;                // timestep at which the aperture opened
-  double reinsert_jump = 0;                  // [m]; 0 = 10 d
+  double dt = 0;                          // [s] per dump timestep; 0: the timestep number is the time
+  std::array<double, 3> center{0, 0, 0};  // aperture centre in the dump's coordinates [m]
+  std::int64_t open_step = 0;             // timestep at which the aperture opened
+  double reinsert_jump = 0;               // [m]; 0 = 10 d
 };
 
 // Turns successive frames into snapshots: shifts, sorts by id, counts crossings.
@@ -68,7 +68,7 @@ class DumpConverter {
   explicit DumpConverter(DumpImportOptions o);
   proto::Snapshot convert(DumpFrame f);  // throws for a frame whose timestep does not increase, or a repeated id
   proto::RunInfo run_info(const std::string& run_id, std::int64_t particles, double interval) const;
-  std::int64_t crossed() const { return crossed_; }          // totals over the frames so far
+  std::int64_t crossed() const { return crossed_; }  // totals over the frames so far
   double crossed_mass() const { return crossed_mass_; }
 
  private:

@@ -69,9 +69,9 @@ class BinAxis {
  private:
   std::vector<double> centres_;
   double spacing_ = 0, half_ = 0;
-  std::vector<double> edges_;      // e_0 .. e_{m-1}, +inf
-  std::vector<int> cell_index_;    // elementary cell j -> covered cell index or -1
-  std::vector<int> table_;         // lookup slot -> an elementary cell near it
+  std::vector<double> edges_;    // e_0 .. e_{m-1}, +inf
+  std::vector<int> cell_index_;  // elementary cell j -> covered cell index or -1
+  std::vector<int> table_;       // lookup slot -> an elementary cell near it
   std::vector<int> cell_begin_, cell_end_;
   double e0_ = 0, inv_delta_ = 0, t_end_ = 0;
   int ncells_ = 0;

@@ -49,13 +49,13 @@ namespace siloflow::collector {
 inline constexpr std::int64_t kRecordingVersion = 1;
 
 struct RecordingOptions {
-  int compression = 1;                       // deflate level 0..9 of the per-grain datasets (0: none)
-  bool shuffle = true;                       // byte shuffle before deflate
-  std::uint64_t chunk = 65536;               // elements per chunk of the per-grain datasets; 0: the first
-                                             // snapshot's grain count (clamped to 1024..2^20), so snapshots
-                                             // fill whole chunks (what the collector uses)
-  std::uint64_t snapshot_chunk = 1024;       // elements per chunk of the per-snapshot datasets
-  bool sync = false;                         // flush() also fsync()s (survives a machine crash, not only a kill)
+  int compression = 1;                  // deflate level 0..9 of the per-grain datasets (0: none)
+  bool shuffle = true;                  // byte shuffle before deflate
+  std::uint64_t chunk = 65536;          // elements per chunk of the per-grain datasets; 0: the first
+                                        // snapshot's grain count (clamped to 1024..2^20), so snapshots
+                                        // fill whole chunks (what the collector uses)
+  std::uint64_t snapshot_chunk = 1024;  // elements per chunk of the per-snapshot datasets
+  bool sync = false;                    // flush() also fsync()s (survives a machine crash, not only a kill)
 };
 
 // What a recording holds of one run.

@@ -106,35 +106,28 @@ class QuietHdf5 {
 };
 
 // The stored (file) and in-memory HDF5 types of T.
-template <class T>
-struct H5Type;
-template <>
-struct H5Type<double> {
+template <class T> struct H5Type;
+template <> struct H5Type<double> {
   static hid_t file() { return H5T_IEEE_F64LE; }
   static hid_t memory() { return H5T_NATIVE_DOUBLE; }
 };
-template <>
-struct H5Type<std::int64_t> {
+template <> struct H5Type<std::int64_t> {
   static hid_t file() { return H5T_STD_I64LE; }
   static hid_t memory() { return H5T_NATIVE_INT64; }
 };
-template <>
-struct H5Type<std::uint64_t> {
+template <> struct H5Type<std::uint64_t> {
   static hid_t file() { return H5T_STD_U64LE; }
   static hid_t memory() { return H5T_NATIVE_UINT64; }
 };
-template <>
-struct H5Type<std::int32_t> {
+template <> struct H5Type<std::int32_t> {
   static hid_t file() { return H5T_STD_I32LE; }
   static hid_t memory() { return H5T_NATIVE_INT32; }
 };
-template <>
-struct H5Type<std::uint32_t> {
+template <> struct H5Type<std::uint32_t> {
   static hid_t file() { return H5T_STD_U32LE; }
   static hid_t memory() { return H5T_NATIVE_UINT32; }
 };
-template <>
-struct H5Type<std::uint8_t> {
+template <> struct H5Type<std::uint8_t> {
   static hid_t file() { return H5T_STD_U8LE; }
   static hid_t memory() { return H5T_NATIVE_UINT8; }
 };

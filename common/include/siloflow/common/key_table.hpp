@@ -22,10 +22,9 @@
 
 namespace siloflow::common {
 
-template <class Spec>
-struct ConfigKey {
-  std::string name, type, unit, doc;                                        // type: float, integer, bool, string, floats, strings
-  std::function<std::string(const Spec&)> show;                             // value as TOML
+template <class Spec> struct ConfigKey {
+  std::string name, type, unit, doc;             // type: float, integer, bool, string, floats, strings
+  std::function<std::string(const Spec&)> show;  // value as TOML
   std::function<void(Spec&, const toml::node&, const std::string&)> set;  // throws naming the key
 };
 
@@ -67,12 +66,8 @@ inline std::string show_value(const std::string& v) {  // quotes, backslashes es
   return o.str();
 }
 template <class I>
-  requires std::is_integral_v<I>
-std::string show_value(I v) {
-  return std::to_string(v);
-}
-template <class T>
-std::string show_value(const std::vector<T>& v) {
+requires std::is_integral_v<I> std::string show_value(I v) { return std::to_string(v); }
+template <class T> std::string show_value(const std::vector<T>& v) {
   std::string o = "[";
   for (std::size_t i = 0; i < v.size(); ++i) o += (i ? ", " : "") + show_value(v[i]);
   return o + "]";
@@ -97,17 +92,21 @@ ConfigKey<Spec> config_key(const char* name, const char* unit, const char* doc, 
       if (!arr) fail(k + ": expected an array [...]");
       T out;
       for (const auto& e : *arr) {
-        if constexpr (std::is_same_v<T, std::vector<double>>) out.push_back(as_float(e, k));
-        else out.push_back(as_string(e, k));
+        if constexpr (std::is_same_v<T, std::vector<double>>)
+          out.push_back(as_float(e, k));
+        else
+          out.push_back(as_string(e, k));
       }
       get(s) = std::move(out);
-    } else if constexpr (std::is_same_v<T, std::string>) get(s) = as_string(n, k);
-    else if constexpr (std::is_same_v<T, bool>) get(s) = as_bool(n, k);
-    else if constexpr (std::is_floating_point_v<T>) get(s) = as_float(n, k);
+    } else if constexpr (std::is_same_v<T, std::string>)
+      get(s) = as_string(n, k);
+    else if constexpr (std::is_same_v<T, bool>)
+      get(s) = as_bool(n, k);
+    else if constexpr (std::is_floating_point_v<T>)
+      get(s) = as_float(n, k);
     else {
       const std::int64_t v = as_int(n, k);
-      if (!std::in_range<T>(v))
-        fail(k + " = " + std::to_string(v) + ": out of range");
+      if (!std::in_range<T>(v)) fail(k + " = " + std::to_string(v) + ": out of range");
       get(s) = static_cast<T>(v);
     }
   };
@@ -121,8 +120,9 @@ std::vector<ConfigKey<Whole>> lift_keys(const std::vector<ConfigKey<Part>>& keys
   std::vector<ConfigKey<Whole>> out;
   out.reserve(keys.size());
   for (const auto& k : keys)
-    out.push_back({k.name, k.type, k.unit, k.doc, [show = k.show, member](const Whole& w) { return show(w.*member); },
-                   [set = k.set, member](Whole& w, const toml::node& n, const std::string& key) { set(w.*member, n, key); }});
+    out.push_back(
+        {k.name, k.type, k.unit, k.doc, [show = k.show, member](const Whole& w) { return show(w.*member); },
+         [set = k.set, member](Whole& w, const toml::node& n, const std::string& key) { set(w.*member, n, key); }});
   return out;
 }
 
@@ -163,9 +163,12 @@ void apply_table(const std::vector<ConfigKey<Spec>>& keys, Spec& spec, const tom
                  std::string_view lister = {}, const std::string& prefix = {}) {
   for (const auto& [k, node] : t) {
     const std::string name = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
-    if (const auto* sub = node.as_table()) apply_table(keys, spec, *sub, origin, lister, name);
-    else if (prefix.empty()) key_detail::fail(std::string(origin) + ": " + name + ": expected a [section]");
-    else apply_key(keys, spec, name, node, lister);
+    if (const auto* sub = node.as_table())
+      apply_table(keys, spec, *sub, origin, lister, name);
+    else if (prefix.empty())
+      key_detail::fail(std::string(origin) + ": " + name + ": expected a [section]");
+    else
+      apply_key(keys, spec, name, node, lister);
   }
 }
 
@@ -197,8 +200,7 @@ void apply_override(const std::vector<ConfigKey<Spec>>& keys, Spec& spec, std::s
 }
 
 // The spec as a TOML document, one [section] per first name part, in table order.
-template <class Spec>
-std::string to_toml(const std::vector<ConfigKey<Spec>>& keys, const Spec& spec) {
+template <class Spec> std::string to_toml(const std::vector<ConfigKey<Spec>>& keys, const Spec& spec) {
   std::string out, section;
   for (const auto& k : keys) {
     const auto dot = k.name.find('.');

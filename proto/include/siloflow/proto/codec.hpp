@@ -31,15 +31,15 @@ inline constexpr std::size_t kMaxBodyBytes = std::size_t{1} << 24;  // 16 MiB
 inline constexpr std::size_t kArrayNameBytes = 16;
 
 enum class Kind : std::uint16_t {
-  run_start = 1,       // sim -> collector: every parameter of the run (JSON body)
-  snapshot = 2,        // sim -> collector: one snapshot of the grains (binary body + arrays)
-  heartbeat = 3,       // sim -> collector: alive, where the run is (binary body)
-  run_end = 4,         // sim -> collector: why and where the run ended (JSON body)
-  ack = 5,             // collector -> sim: snapshots recorded up to a sequence number
-  field_update = 16,   // collector -> analyzers: a run's current fields (JSON body + arrays)
-  field_request = 17,  // analyzer -> collector: send me every run's current fields now
+  run_start = 1,           // sim -> collector: every parameter of the run (JSON body)
+  snapshot = 2,            // sim -> collector: one snapshot of the grains (binary body + arrays)
+  heartbeat = 3,           // sim -> collector: alive, where the run is (binary body)
+  run_end = 4,             // sim -> collector: why and where the run ended (JSON body)
+  ack = 5,                 // collector -> sim: snapshots recorded up to a sequence number
+  field_update = 16,       // collector -> analyzers: a run's current fields (JSON body + arrays)
+  field_request = 17,      // analyzer -> collector: send me every run's current fields now
   field_request_end = 18,  // collector -> analyzer: the reply to a field_request is complete
-  control = 19,        // analyzer -> collector -> sim: e.g. stop a converged run (JSON body)
+  control = 19,            // analyzer -> collector -> sim: e.g. stop a converged run (JSON body)
 };
 std::string_view kind_name(Kind k);  // "snapshot", ...; "unknown" otherwise
 bool known_kind(std::uint16_t k);

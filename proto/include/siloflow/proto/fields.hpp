@@ -13,35 +13,35 @@ struct Fields {
   std::string run_id;
   int dim = 3;
   // grid
-  std::vector<double> r, z;        // bin centres [m]
-  double r_half = 0, z_half = 0;   // half width / half height of a bin window [m] (box kernel)
+  std::vector<double> r, z;       // bin centres [m]
+  double r_half = 0, z_half = 0;  // half width / half height of a bin window [m] (box kernel)
   std::string kernel = "box";
-  double kernel_width = 0;         // [m]
+  double kernel_width = 0;  // [m]
   // per bin
-  std::vector<double> vz_mean, vz_sem;                 // v_z [m/s]: mean over snapshots of the per-snapshot bin mean
-  std::vector<double> vz_cov00;                        // [m^2/s^2] covariance of each bin's v_z mean with that of the bin at
-                                                       // r = 0, z = 0 (batch means; the flow's common fluctuations); empty if
-                                                       // the grid has no such bin or the source predates it
-  std::vector<double> density_mean, density_sem;       // grains per m^3 (3D) or per m^2 (2D, the y = 0 plane)
-  std::vector<double> packing_mean;                    // solid (3D) or area (2D) fraction
-  std::vector<double> flux_mean, flux_sem;             // mass flux density sum(m v_z)/V [kg/m^2/s] (3D) or [kg/m/s] (2D)
-  std::vector<std::int64_t> count;                     // grain visits summed over the snapshots used
-  std::vector<std::int64_t> snapshots_with_data;       // snapshots used that had a grain in the bin
+  std::vector<double> vz_mean, vz_sem;  // v_z [m/s]: mean over snapshots of the per-snapshot bin mean
+  std::vector<double> vz_cov00;         // [m^2/s^2] covariance of each bin's v_z mean with that of the bin at
+                                        // r = 0, z = 0 (batch means; the flow's common fluctuations); empty if
+                                        // the grid has no such bin or the source predates it
+  std::vector<double> density_mean, density_sem;  // grains per m^3 (3D) or per m^2 (2D, the y = 0 plane)
+  std::vector<double> packing_mean;               // solid (3D) or area (2D) fraction
+  std::vector<double> flux_mean, flux_sem;        // mass flux density sum(m v_z)/V [kg/m^2/s] (3D) or [kg/m/s] (2D)
+  std::vector<std::int64_t> count;                // grain visits summed over the snapshots used
+  std::vector<std::int64_t> snapshots_with_data;  // snapshots used that had a grain in the bin
   // run scalars
-  std::int64_t snapshots_total = 0;   // snapshots received
-  std::int64_t snapshots_used = 0;    // after the transient
+  std::int64_t snapshots_total = 0;  // snapshots received
+  std::int64_t snapshots_used = 0;   // after the transient
   bool transient_done = false;
   bool transient_auto = true;
-  double transient_end = 0;           // discharge time at which averaging began [s]
-  double averaged_time = 0;           // simulated time covered by the snapshots used [s]
-  double W = 0, W_err = 0;            // mass flow rate from the crossings [kg/s]
+  double transient_end = 0;               // discharge time at which averaging began [s]
+  double averaged_time = 0;               // simulated time covered by the snapshots used [s]
+  double W = 0, W_err = 0;                // mass flow rate from the crossings [kg/s]
   double W_grains = 0, W_grains_err = 0;  // [grains/s]
-  std::int64_t crossed = 0;           // net grains through z = 0 in the averaged time
-  std::int64_t outside = 0;           // grain visits outside the binned region (snapshots used)
-  std::int64_t batch_size = 0;        // snapshots per batch (batch means)
-  std::int64_t batches = 0;           // complete batches
-  std::int64_t last_seq = 0;          // last snapshot sequence number accumulated
-  std::int64_t gaps = 0;              // sequence numbers missing in what was received
+  std::int64_t crossed = 0;               // net grains through z = 0 in the averaged time
+  std::int64_t outside = 0;               // grain visits outside the binned region (snapshots used)
+  std::int64_t batch_size = 0;            // snapshots per batch (batch means)
+  std::int64_t batches = 0;               // complete batches
+  std::int64_t last_seq = 0;              // last snapshot sequence number accumulated
+  std::int64_t gaps = 0;                  // sequence numbers missing in what was received
 
   std::size_t bins() const { return r.size() * z.size(); }
 };

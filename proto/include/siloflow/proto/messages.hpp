@@ -18,28 +18,28 @@ struct RunInfo {
   std::string run_id;
   std::string source = "siloflow sim";  // or "import-dump", "replay"
   std::string code_version;
-  int dim = 3;                  // 2 (quasi-2D, y = 0) or 3
-  double d = 1e-3;              // mean grain diameter [m]
-  double aperture_radius = 0;   // R [m]
-  double silo_radius = 0;       // H [m]
-  double density = 2500;        // grain material density rho [kg/m^3]
-  double gravity = 9.81;        // g [m/s^2]
-  double dt = 0;                // DEM time step [s] (0 if unknown)
-  std::int64_t snapshot_every = 0;   // steps between snapshots
-  double snapshot_interval = 0;      // simulated seconds between snapshots
+  int dim = 3;                      // 2 (quasi-2D, y = 0) or 3
+  double d = 1e-3;                  // mean grain diameter [m]
+  double aperture_radius = 0;       // R [m]
+  double silo_radius = 0;           // H [m]
+  double density = 2500;            // grain material density rho [kg/m^3]
+  double gravity = 9.81;            // g [m/s^2]
+  double dt = 0;                    // DEM time step [s] (0 if unknown)
+  std::int64_t snapshot_every = 0;  // steps between snapshots
+  double snapshot_interval = 0;     // simulated seconds between snapshots
   std::uint64_t seed = 0;
-  std::int64_t particles = 0;   // grains at the start
-  std::string config_toml;      // the full run configuration, for the record
+  std::int64_t particles = 0;  // grains at the start
+  std::string config_toml;     // the full run configuration, for the record
 };
 
 // snapshot body (56 bytes).
 struct SnapshotHeader {
   std::int64_t step = 0;
-  double time = 0;              // simulated time [s]
-  double discharge_time = 0;    // time since the aperture opened [s]
-  std::uint64_t count = 0;      // grains in the arrays
-  std::int64_t crossed = 0;     // net grains through z = 0 downwards since the previous snapshot
-  double crossed_mass = 0;      // their mass [kg]
+  double time = 0;                 // simulated time [s]
+  double discharge_time = 0;       // time since the aperture opened [s]
+  std::uint64_t count = 0;         // grains in the arrays
+  std::int64_t crossed = 0;        // net grains through z = 0 downwards since the previous snapshot
+  double crossed_mass = 0;         // their mass [kg]
   std::int64_t retained_from = 0;  // the lowest sequence number the sender can still send again (0: unknown)
 };
 // The arrays of a snapshot: id (i64), x y z vx vy vz (f64 or f32, the same for
@@ -85,7 +85,7 @@ inline constexpr std::uint32_t kAckUnknownRun = 1;
 inline constexpr std::uint32_t kAckResend = 2;
 
 std::string run_info_json(const RunInfo& r);
-RunInfo parse_run_info(std::string_view json);   // throws std::invalid_argument naming the field
+RunInfo parse_run_info(std::string_view json);  // throws std::invalid_argument naming the field
 std::string run_end_json(const RunEnd& r);
 RunEnd parse_run_end(std::string_view json);
 
@@ -107,8 +107,7 @@ struct SnapshotArrays {
 SnapshotArrays arrays_of(const Snapshot& s);
 
 // A snapshot message over `a` (which must outlive it); `body` receives the body bytes.
-MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const SnapshotArrays& a,
-                             std::string& body);
+MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const SnapshotArrays& a, std::string& body);
 // The arrays of a snapshot message checked against its header: `id` (i64) and
 // x y z vx vy vz (f64 or f32), optional `radius`, each `count` elements of width
 // 1. The one place these rules live (to_snapshot, view_snapshot and the HDF5
@@ -135,7 +134,7 @@ struct SnapshotRef {
   SnapshotRef() = default;
   SnapshotRef(const SnapshotRef&) = delete;  // a copy would point into the original's `owned`
   SnapshotRef& operator=(const SnapshotRef&) = delete;
-  SnapshotRef(SnapshotRef&&) = default;      // moving keeps the vectors' buffers
+  SnapshotRef(SnapshotRef&&) = default;  // moving keeps the vectors' buffers
   SnapshotRef& operator=(SnapshotRef&&) = default;
 };
 SnapshotRef view_snapshot(const MessageView& m);

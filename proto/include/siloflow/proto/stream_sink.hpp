@@ -28,8 +28,6 @@
 // behind (queue past `high_water_mark`) or is not there loses messages without
 // the sim waiting; sequence numbers let a monitor see its gaps (ZeroMQ drops
 // them silently, so the sender cannot count them).
-#include <zmq.hpp>
-
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -37,11 +35,14 @@
 #include <map>
 #include <string>
 #include <vector>
+#include <zmq.hpp>
 
 #include "siloflow/proto/sink.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 
-namespace spdlog { class logger; }
+namespace spdlog {
+class logger;
+}
 
 namespace siloflow::proto {
 
@@ -61,7 +62,7 @@ class StreamSink final : public Sink {
   StreamSink(zmq::context_t& ctx, StreamOptions opt, spdlog::logger& log);
   ~StreamSink() override;
 
-  void flush() override;          // waits until every message is acknowledged (or given up)
+  void flush() override;  // waits until every message is acknowledged (or given up)
   bool active() const { return active_; }
   std::uint64_t resent() const { return resent_; }
   std::uint64_t waits() const { return waits_; }  // times write() had to wait for the window
@@ -81,8 +82,8 @@ class StreamSink final : public Sink {
   };
   void do_write(const MessageView& m) override;
   void send_pending(Pending& p);
-  void service();                              // (re)sends what is due
-  void pump(std::chrono::milliseconds wait);   // reads acks and controls
+  void service();                             // (re)sends what is due
+  void pump(std::chrono::milliseconds wait);  // reads acks and controls
   bool wait_for(std::size_t max_pending, double limit_s, bool first);
   void give_up(const std::string& why);
   bool repeated(std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>>& marks,
@@ -93,8 +94,7 @@ class StreamSink final : public Sink {
   spdlog::logger& log_;
   std::deque<Pending> pending_;
   std::map<std::string, Pending> run_starts_;
-  std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>> resend_marks_,
-      unknown_marks_;
+  std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>> resend_marks_, unknown_marks_;
   std::vector<std::string> controls_;
   bool active_ = true;
   bool acknowledged_once_ = false;
@@ -103,8 +103,8 @@ class StreamSink final : public Sink {
 };
 
 struct PublishOptions {
-  std::string endpoint;           // bound here (this machine only, unless CURVE keys)
-  int high_water_mark = 4;        // messages queued per monitor before dropping
+  std::string endpoint;     // bound here (this machine only, unless CURVE keys)
+  int high_water_mark = 4;  // messages queued per monitor before dropping
 };
 
 class PublishSink final : public Sink {

@@ -7,13 +7,12 @@
 // (tcp://*, tcp://0.0.0.0, an interface or a routable address) requires CURVE
 // keys: the binding side (the server) has a key pair, connecting sides name the
 // server's public key. docs/protocol.md says how to make and pass them.
-#include <zmq.hpp>
-
 #include <chrono>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
+#include <zmq.hpp>
 
 #include "siloflow/proto/codec.hpp"
 
@@ -56,7 +55,7 @@ struct CurveKeys {
 CurveKeys generate_curve_keys();
 // Key files: lines "public = <z85>" and (secret files only) "secret = <z85>".
 void write_curve_keys(const std::string& base_path, const CurveKeys& k);  // BASE.key (0600) and BASE.pub
-CurveKeys read_curve_keys(const std::string& path);  // throws naming the file and what is missing
+CurveKeys read_curve_keys(const std::string& path);                       // throws naming the file and what is missing
 // A server public key given as a file path or as the 40-character Z85 text itself.
 std::string resolve_public_key(const std::string& file_or_z85);
 

@@ -17,8 +17,12 @@
 #include <cstdint>
 #include <string>
 
-namespace spdlog { class logger; }
-namespace siloflow::proto { class Sink; }
+namespace spdlog {
+class logger;
+}
+namespace siloflow::proto {
+class Sink;
+}
 
 namespace siloflow::sim {
 
@@ -30,7 +34,7 @@ struct BenchSpec {
   double dt = 5e-7;
   double warmup_time = 0.03;  // [s] of discharge before timing
   std::uint64_t seed = 1;
-  std::string cache_dir;      // empty: no cache
+  std::string cache_dir;            // empty: no cache
   std::int64_t snapshot_every = 0;  // with a sink: a snapshot every this many timed steps
 };
 
@@ -43,7 +47,7 @@ struct BenchResult {
   double neighbors_per_grain = 0.0;  // half-list entries per grain at the end
   double contacts_per_grain = 0.0;
   double H_d = 0.0, R_d = 0.0;
-  std::int64_t snapshots = 0;        // snapshots streamed in the timed window
+  std::int64_t snapshots = 0;  // snapshots streamed in the timed window
 };
 
 // With `sink` and snapshot_every > 0 the timed steps also stream snapshots there

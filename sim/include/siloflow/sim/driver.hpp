@@ -15,8 +15,13 @@
 #include "siloflow/sim/simulation.hpp"
 #include "siloflow/sim/spec.hpp"
 
-namespace spdlog { class logger; }
-namespace siloflow::proto { class Sink; struct RunInfo; }
+namespace spdlog {
+class logger;
+}
+namespace siloflow::proto {
+class Sink;
+struct RunInfo;
+}  // namespace siloflow::proto
 
 namespace siloflow::sim {
 
@@ -24,14 +29,14 @@ namespace siloflow::sim {
 struct RunSummary {
   std::int64_t steps = 0;
   double time = 0.0;
-  double discharge_time = 0.0;       // simulated time with the aperture open
-  std::int64_t crossed = 0;          // net grains through z = 0 since opening
-  double flow_rate_mass = 0.0;       // kg/s since opening
-  double flow_rate_grains = 0.0;     // grains/s since opening
+  double discharge_time = 0.0;    // simulated time with the aperture open
+  std::int64_t crossed = 0;       // net grains through z = 0 since opening
+  double flow_rate_mass = 0.0;    // kg/s since opening
+  double flow_rate_grains = 0.0;  // grains/s since opening
   std::int64_t grains = 0;
   double wall_seconds = 0.0;
   double particle_steps_per_second = 0.0;
-  std::int64_t snapshots = 0;        // snapshots streamed
+  std::int64_t snapshots = 0;            // snapshots streamed
   std::string end_reason = "completed";  // completed, interrupted, stopped
 };
 

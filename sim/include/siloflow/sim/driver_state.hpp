@@ -11,15 +11,15 @@ enum class Phase : int { settle = 0, discharge = 1, done = 2 };
 
 struct DriverState {
   Phase phase = Phase::settle;
-  double phase_start = 0.0;          // simulated time the phase began [s]
-  double open_time = 0.0;            // time the aperture opened [s]
-  std::int64_t open_crossed = 0;     // counters at opening (flow rate since)
+  double phase_start = 0.0;       // simulated time the phase began [s]
+  double open_time = 0.0;         // time the aperture opened [s]
+  std::int64_t open_crossed = 0;  // counters at opening (flow rate since)
   double open_crossed_mass = 0.0;
   // the stream (kept in checkpoints so a restarted run continues its sequence)
   std::string run_id;
-  std::uint64_t stream_seq = 0;      // next sequence number
-  std::int64_t snapshots = 0;        // snapshots sent
-  std::int64_t snap_crossed = 0;     // counters at the last snapshot (crossings since it)
+  std::uint64_t stream_seq = 0;   // next sequence number
+  std::int64_t snapshots = 0;     // snapshots sent
+  std::int64_t snap_crossed = 0;  // counters at the last snapshot (crossings since it)
   double snap_crossed_mass = 0.0;
 };
 

@@ -36,14 +36,24 @@ namespace detail {
 struct DirectSink {
   double *fx, *fy, *fz, *tx, *ty, *tz;
   void add(std::size_t i, const Vec3& F, const Vec3& T) const {
-    fx[i] += F.x; fy[i] += F.y; fz[i] += F.z; tx[i] += T.x; ty[i] += T.y; tz[i] += T.z;
+    fx[i] += F.x;
+    fy[i] += F.y;
+    fz[i] += F.z;
+    tx[i] += T.x;
+    ty[i] += T.y;
+    tz[i] += T.z;
   }
 };
 struct BufferSink {
   double* b;
   void add(std::size_t i, const Vec3& F, const Vec3& T) const {
     double* q = b + 6 * i;
-    q[0] += F.x; q[1] += F.y; q[2] += F.z; q[3] += T.x; q[4] += T.y; q[5] += T.z;
+    q[0] += F.x;
+    q[1] += F.y;
+    q[2] += F.z;
+    q[3] += T.x;
+    q[4] += T.y;
+    q[5] += T.z;
   }
 };
 
@@ -77,8 +87,7 @@ void pair_loop(const Law& law, const Particles& p, NeighborList& list, double dt
       const double li = ri - 0.5 * delta, lj = rad[j] - 0.5 * delta;
       const Vec3 w_sum{li * wx[i] + lj * wx[j], li * wy[i] + lj * wy[j], li * wz[i] + lj * wz[j]};
       const Vec3 v_rel = Vec3{vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j]} - cross(w_sum, nrm);
-      const contact::ContactGeometry g{delta, nrm, v_rel, ri * rad[j] / rsum,
-                                       mass[i] * mass[j] / (mass[i] + mass[j])};
+      const contact::ContactGeometry g{delta, nrm, v_rel, ri * rad[j] / rsum, mass[i] * mass[j] / (mass[i] + mass[j])};
       const Vec3 F = law.force(g, xi, dt);
       const Vec3 nxF = cross(nrm, F);
       sink.add(i, F, -li * nxF);
@@ -91,8 +100,7 @@ void pair_loop(const Law& law, const Particles& p, NeighborList& list, double dt
 
 // Adds contact forces and torques into p.f*, p.t* (which the caller zeroed).
 template <class Law>
-void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers,
-                     int threads) {
+void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers, int threads) {
   const std::size_t n = p.size();
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   if (threads <= 1) {
@@ -132,8 +140,12 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     for (std::size_t i = 0; i < n; ++i) {
       for (int u = 1; u < threads; ++u) {
         const double* q = buffers.f[u].data() + 6 * i;
-        p.fx[i] += q[0]; p.fy[i] += q[1]; p.fz[i] += q[2];
-        p.tx[i] += q[3]; p.ty[i] += q[4]; p.tz[i] += q[5];
+        p.fx[i] += q[0];
+        p.fy[i] += q[1];
+        p.fz[i] += q[2];
+        p.tx[i] += q[3];
+        p.ty[i] += q[4];
+        p.tz[i] += q[5];
       }
     }
   }
@@ -157,8 +169,12 @@ void add_wall_forces(const Law& law, const Walls& walls, Particles& p, std::vect
       const contact::ContactGeometry g{delta, nrm, v_rel, r, p.mass[i]};
       const Vec3 F = law.force(g, wall_xi[Walls::kSlots * i + slot], dt);
       const Vec3 T = cross(c_i, F);
-      p.fx[i] += F.x; p.fy[i] += F.y; p.fz[i] += F.z;
-      p.tx[i] += T.x; p.ty[i] += T.y; p.tz[i] += T.z;
+      p.fx[i] += F.x;
+      p.fy[i] += F.y;
+      p.fz[i] += F.z;
+      p.tx[i] += T.x;
+      p.ty[i] += T.y;
+      p.tz[i] += T.z;
     });
     for (int s = 0; s < Walls::kSlots; ++s)
       if (!touched[s]) wall_xi[Walls::kSlots * i + s] = Vec3{};

@@ -43,9 +43,9 @@
 namespace siloflow::sim {
 
 struct FlowCounters {
-  std::int64_t crossed = 0;        // net grains crossing z = 0 downwards
-  double crossed_mass = 0.0;       // their net mass [kg]
-  std::int64_t left = 0;           // grains that left below the exit depth
+  std::int64_t crossed = 0;   // net grains crossing z = 0 downwards
+  double crossed_mass = 0.0;  // their net mass [kg]
+  std::int64_t left = 0;      // grains that left below the exit depth
   std::int64_t reinserted = 0;
   std::int64_t reinsert_failed = 0;  // re-insertions that found no free place (retried later)
 };
@@ -55,7 +55,9 @@ class Simulation {
   Simulation(const SimSpec& spec, Particles grains);
 
   void step();
-  void run_steps(std::int64_t n) { for (std::int64_t s = 0; s < n; ++s) step(); }
+  void run_steps(std::int64_t n) {
+    for (std::int64_t s = 0; s < n; ++s) step();
+  }
 
   const SimSpec& spec() const { return spec_; }
   Particles& particles() { return p_; }
@@ -126,7 +128,7 @@ class Simulation {
   bool quasi2d_;
   bool reinsert_;
   double z_exit_;
-  double insert_z_ = -1.0;  // fixed at the first re-insertion (< 0: not yet)
+  double insert_z_ = -1.0;    // fixed at the first re-insertion (< 0: not yet)
   double reinsert_vz_ = 0.0;  // last re-insertion's start velocity (recomputed at each)
   FlowCounters counters_;
   std::vector<std::int64_t> cross_count_;  // per thread

@@ -31,60 +31,60 @@ struct ParticleSpec {
 };
 
 struct MaterialSpec {
-  contact::Material particle;          // E, nu, rho of the grains
-  contact::Material wall;              // E, nu of the walls (rho unused)
-  double shear_modulus = 0.0;          // G [Pa]: 0 = derived; else must equal E/(2(1+nu))
-  double restitution = 0.8;            // particle-particle e
-  double friction = 0.5;               // particle-particle mu
-  double wall_restitution = 0.8;       // particle-wall e
-  double wall_friction = 0.5;          // particle-wall mu
-  std::string damping = "restitution"; // damping sub-model (damping.hpp)
+  contact::Material particle;           // E, nu, rho of the grains
+  contact::Material wall;               // E, nu of the walls (rho unused)
+  double shear_modulus = 0.0;           // G [Pa]: 0 = derived; else must equal E/(2(1+nu))
+  double restitution = 0.8;             // particle-particle e
+  double friction = 0.5;                // particle-particle mu
+  double wall_restitution = 0.8;        // particle-wall e
+  double wall_friction = 0.5;           // particle-wall mu
+  std::string damping = "restitution";  // damping sub-model (damping.hpp)
 };
 
 struct ContactSpec {
-  std::string law = "hertz_mindlin";   // contact law (contact/laws.hpp)
+  std::string law = "hertz_mindlin";  // contact law (contact/laws.hpp)
 };
 
 struct RunSpec {
-  double dt = 0.0;                 // [s]; 0 = derived from the material (safe_time_step)
-  double gravity = 9.81;           // g [m/s^2], along -z
-  double settle_time = 0.5;        // longest settling after the fill [s]
-  double settle_speed = 0.02;      // settled when the largest speed is below this [m/s]
-  double discharge_time = 0.5;     // simulated time with the aperture open [s]
-  bool open_aperture = true;       // false: keep the aperture closed (a closed box)
-  bool reinsert = true;            // re-insert particles that left through the aperture
-  double exit_depth_d = 3.0;       // particles below z = -exit_depth_d d have left
+  double dt = 0.0;              // [s]; 0 = derived from the material (safe_time_step)
+  double gravity = 9.81;        // g [m/s^2], along -z
+  double settle_time = 0.5;     // longest settling after the fill [s]
+  double settle_speed = 0.02;   // settled when the largest speed is below this [m/s]
+  double discharge_time = 0.5;  // simulated time with the aperture open [s]
+  bool open_aperture = true;    // false: keep the aperture closed (a closed box)
+  bool reinsert = true;         // re-insert particles that left through the aperture
+  double exit_depth_d = 3.0;    // particles below z = -exit_depth_d d have left
   std::uint64_t seed = 1;
-  int threads = 0;                 // 0 = OpenMP default (all cores)
-  double skin_d = 0.2;             // Verlet skin / d
+  int threads = 0;      // 0 = OpenMP default (all cores)
+  double skin_d = 0.2;  // Verlet skin / d
 };
 
 struct IoSpec {
-  std::string init_file;           // CSV or HDF5 initial state (skips the fill)
-  std::string restart_file;        // HDF5 checkpoint to continue from
-  std::string state_file;          // written at the end (and every state_every steps)
+  std::string init_file;     // CSV or HDF5 initial state (skips the fill)
+  std::string restart_file;  // HDF5 checkpoint to continue from
+  std::string state_file;    // written at the end (and every state_every steps)
   std::int64_t state_every = 0;
-  std::string checkpoint_file;     // HDF5 checkpoint written every checkpoint_every steps and at the end
+  std::string checkpoint_file;  // HDF5 checkpoint written every checkpoint_every steps and at the end
   std::int64_t checkpoint_every = 0;
-  std::string vtk_dir;             // VTK particle files, every vtk_every steps
+  std::string vtk_dir;  // VTK particle files, every vtk_every steps
   std::int64_t vtk_every = 0;
-  double progress_seconds = 2.0;   // wall-clock seconds between progress lines; 0 = none
+  double progress_seconds = 2.0;  // wall-clock seconds between progress lines; 0 = none
 };
 
 // Streaming snapshots to a collector (proto/stream_sink.hpp says how the two paths behave).
 struct StreamSpec {
-  bool enabled = true;             // false: no streaming at all
+  bool enabled = true;                            // false: no streaming at all
   std::string endpoint = "tcp://127.0.0.1:5870";  // the collector's ingest endpoint (lossless path)
-  std::string server_key;          // collector's CURVE public key (file or Z85) for a remote endpoint
-  std::string client_key;          // this sim's CURVE key pair file, for a collector with an allow-list
-  std::string monitor_endpoint;    // bind a lossy PUB here for monitors; empty = none
-  std::int64_t snapshot_every = 0; // steps between snapshots; 0 = from snapshot_interval
-  double snapshot_interval = 0.0;  // [s] between snapshots; 0 = the paper's: 0.05 s (3D), 0.01 s (2D)
-  std::string run_id;              // empty = made from dim, R, seed, date and pid
-  std::int64_t window = 8;         // unacknowledged snapshots before the sim waits for the collector
-  double connect_timeout = 2.0;    // [s] to wait for a collector at the start
-  double wait_limit = 600.0;       // [s] to wait for a vanished collector before streaming stops
-  double heartbeat_seconds = 5.0;  // wall-clock seconds between heartbeats; 0 = none
+  std::string server_key;                         // collector's CURVE public key (file or Z85) for a remote endpoint
+  std::string client_key;                         // this sim's CURVE key pair file, for a collector with an allow-list
+  std::string monitor_endpoint;                   // bind a lossy PUB here for monitors; empty = none
+  std::int64_t snapshot_every = 0;                // steps between snapshots; 0 = from snapshot_interval
+  double snapshot_interval = 0.0;                 // [s] between snapshots; 0 = the paper's: 0.05 s (3D), 0.01 s (2D)
+  std::string run_id;                             // empty = made from dim, R, seed, date and pid
+  std::int64_t window = 8;                        // unacknowledged snapshots before the sim waits for the collector
+  double connect_timeout = 2.0;                   // [s] to wait for a collector at the start
+  double wait_limit = 600.0;                      // [s] to wait for a vanished collector before streaming stops
+  double heartbeat_seconds = 5.0;                 // wall-clock seconds between heartbeats; 0 = none
 };
 
 struct SimSpec {

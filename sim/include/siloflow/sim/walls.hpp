@@ -33,8 +33,7 @@ struct Walls {
   bool aperture_open = false;
 
   // Calls f(slot, delta, n) for every wall the sphere (p, r) overlaps.
-  template <class F>
-  void for_each_contact(const Vec3& p, double r, F&& f) const {
+  template <class F> void for_each_contact(const Vec3& p, double r, F&& f) const {
     if (kind == GeometryKind::none) return;
     if (kind == GeometryKind::floor) {
       if (std::fabs(p.z) < r) f(bottom, r - std::fabs(p.z), Vec3{0, 0, p.z >= 0 ? 1.0 : -1.0});

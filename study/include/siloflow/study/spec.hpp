@@ -20,17 +20,17 @@
 namespace siloflow::study {
 
 struct StudySpec {
-  std::string name = "study";            // run ids are NAME-R<R/d>
-  std::string sim_preset = "quick-2d";   // the sim preset every run starts from
-  std::string sim_config;                // or a sim TOML file (instead of the preset)
+  std::string name = "study";           // run ids are NAME-R<R/d>
+  std::string sim_preset = "quick-2d";  // the sim preset every run starts from
+  std::string sim_config;               // or a sim TOML file (instead of the preset)
   std::vector<double> radii_d{4, 5, 6, 7, 8};
-  double discharge_time = 1.5;           // [s] each run's simulated time limit after the aperture opens
-  int parallel = 0;                      // sims at once; 0 = cores / threads_per_sim
-  int threads_per_sim = 1;               // 0 = all cores (and then one sim at a time by default)
-  bool stop_converged = true;            // stop a run once its estimates have converged
-  int checkpoint_snapshots = 10;         // a checkpoint every this many snapshots (resume; 0 = only at the end)
-  bool shared_fill = false;              // fill and settle one packing (OUT/packing.h5) and start every run from it
-  double status_seconds = 2;             // wall seconds between redraws of the progress view
+  double discharge_time = 1.5;    // [s] each run's simulated time limit after the aperture opens
+  int parallel = 0;               // sims at once; 0 = cores / threads_per_sim
+  int threads_per_sim = 1;        // 0 = all cores (and then one sim at a time by default)
+  bool stop_converged = true;     // stop a run once its estimates have converged
+  int checkpoint_snapshots = 10;  // a checkpoint every this many snapshots (resume; 0 = only at the end)
+  bool shared_fill = false;       // fill and settle one packing (OUT/packing.h5) and start every run from it
+  double status_seconds = 2;      // wall seconds between redraws of the progress view
   std::vector<std::string> sim_set, collect_set, analyze_set;  // key=value for each stage
 };
 
@@ -43,7 +43,7 @@ std::vector<StudyRun> study_runs(const StudySpec& s);
 
 // The shipped presets (studies/*.toml); the default is "quick-2d".
 std::vector<std::string> study_preset_names();
-std::string study_preset_text(std::string_view name);  // throws listing the known presets
+std::string study_preset_text(std::string_view name);     // throws listing the known presets
 std::string study_preset_summary(std::string_view name);  // the first sentence of its leading comment
 
 // Applies a study TOML document; `origin` names it in errors.
@@ -66,10 +66,10 @@ const std::vector<common::ConfigKey<StudySpec>>& study_keys();
 
 // The arguments of `siloflow sim` for one run (after the binary's name).
 struct SimLaunch {
-  std::string endpoint;         // the collector's ingest endpoint
-  std::string checkpoint;       // io.checkpoint_file
-  bool restart = false;         // continue from that checkpoint (io.restart_file)
-  std::string init_file;        // start from this packing (io.init_file; study.shared_fill)
+  std::string endpoint;    // the collector's ingest endpoint
+  std::string checkpoint;  // io.checkpoint_file
+  bool restart = false;    // continue from that checkpoint (io.restart_file)
+  std::string init_file;   // start from this packing (io.init_file; study.shared_fill)
 };
 std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l);
 // The arguments of the `siloflow sim` that fills and settles the shared packing

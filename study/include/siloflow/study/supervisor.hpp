@@ -22,8 +22,12 @@
 
 #include "siloflow/study/spec.hpp"
 
-namespace spdlog { class logger; }
-namespace zmq { class context_t; }
+namespace spdlog {
+class logger;
+}
+namespace zmq {
+class context_t;
+}
 
 namespace siloflow::study {
 

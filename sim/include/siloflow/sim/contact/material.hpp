@@ -23,8 +23,8 @@ struct PairMaterial {
 };
 
 inline PairMaterial mix(const Material& a, const Material& b, double restitution, double friction) {
-  const double inv_Y = (1.0 - a.poisson * a.poisson) / a.youngs_modulus +
-                       (1.0 - b.poisson * b.poisson) / b.youngs_modulus;
+  const double inv_Y =
+      (1.0 - a.poisson * a.poisson) / a.youngs_modulus + (1.0 - b.poisson * b.poisson) / b.youngs_modulus;
   const double inv_G = 2.0 * (2.0 - a.poisson) * (1.0 + a.poisson) / a.youngs_modulus +
                        2.0 * (2.0 - b.poisson) * (1.0 + b.poisson) / b.youngs_modulus;
   return {1.0 / inv_Y, 1.0 / inv_G, restitution, friction};
