@@ -66,8 +66,10 @@ std::optional<Linearized> RunAnalysis::f_bin(int b) const {
   return Linearized{v / u, {{b, 1.0 / u}, {b00, -v / (u * u)}}};
 }
 
-RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
-  RunAnalysis a;
+namespace {
+
+// The run's parameters and counters as the fields carry them; every per-bin field NaN.
+void take_run(RunAnalysis& a, const proto::FieldUpdate& u) {
   const auto& F = u.fields;
   a.run_id = u.run.run_id.empty() ? F.run_id : u.run.run_id;
   a.dim = u.run.dim;
@@ -84,63 +86,45 @@ RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
   a.transient_end = F.transient_end;
   a.ended = u.run_ended;
   a.fields = F;
-  const int nr = static_cast<int>(F.r.size()), nz = static_cast<int>(F.z.size());
   const std::size_t nb = F.bins();
   a.f.assign(nb, kNaN);
   a.f_err.assign(nb, kNaN);
   a.a_eff.assign(nb, kNaN);
   a.a_eff_err.assign(nb, kNaN);
+}
 
-  // flow rate from the crossings (the collector's)
-  if (F.snapshots_used == 0) {
-    a.W = Estimate::none(F.transient_done ? "no snapshot averaged yet" : "the start-up transient is not over yet");
-  } else if (F.crossed == 0) {
-    a.W = Estimate{0.0, kNaN, "no grain crossed the aperture in the averaged time: no flow"};
-  } else {
-    a.W = Estimate{F.W, std::isfinite(F.W_err) ? F.W_err : kNaN,
-                   std::isfinite(F.W_err) ? "" : "fewer than two complete batches: no error yet"};
-  }
+// W from the crossings (the collector's).
+Estimate flow_rate_from_crossings(const proto::Fields& F) {
+  if (F.snapshots_used == 0)
+    return Estimate::none(F.transient_done ? "no snapshot averaged yet" : "the start-up transient is not over yet");
+  if (F.crossed == 0) return Estimate{0.0, kNaN, "no grain crossed the aperture in the averaged time: no flow"};
+  return Estimate{F.W, std::isfinite(F.W_err) ? F.W_err : kNaN,
+                  std::isfinite(F.W_err) ? "" : "fewer than two complete batches: no error yet"};
+}
 
-  // the aperture centre bin
-  const int b00 = proto::aperture_centre_bin(F.r, F.z);
-  if (b00 < 0) {
-    a.v0 = Estimate::none("the grid has no bin at r = 0, z = 0 (binning.z_min_d must be a multiple of spacing_d <= 0)");
-    a.notes.push_back(a.v0.note);
-    a.convergence = a.v0.note;
-    return a;
-  }
-  a.k0 = b00 / nr;
-  a.error_model = BinCovariance(F, b00);
-  if (F.snapshots_used == 0) {
-    a.v0 = Estimate::none(a.W.note);
-  } else if (!std::isfinite(F.vz_mean[b00])) {
-    a.v0 = Estimate::none("no grain was ever in the bin at the aperture centre");
-  } else if (!std::isfinite(F.vz_sem[b00])) {
-    a.v0 = Estimate{F.vz_mean[b00], kNaN, "fewer than two complete batches: no error yet"};
-  } else {
-    a.v0 = Estimate::of(F.vz_mean[b00], F.vz_sem[b00]);
-  }
-  a.flowing = a.v0.ok() && a.v0.has_err() && a.v0.value < -3.0 * a.v0.err;
-  if (!a.flowing) {
-    const std::string why =
-        !a.v0.ok() || !a.v0.has_err()
-            ? "v_z(0,0) is not known with an error yet"
-            : fmt::format("v_z(0,0) = {:.3g} +- {:.2g} m/s is not clearly below zero: no flow", a.v0.value, a.v0.err);
-    a.notes.push_back(why + "; the scaled field, a_eff, nu and the flow-rate integral are not estimated");
-    a.convergence = why;
-    a.a_eff00_over_g = a.dvdz00 = a.nu = Estimate::none(why);
-    a.W_profile = a.W_flux = Estimate::none(why);
-    return a;
-  }
+// v_z(0,0): the mean of the bin at the aperture centre.
+Estimate aperture_velocity(const proto::Fields& F, int b00, const Estimate& W) {
+  if (F.snapshots_used == 0) return Estimate::none(W.note);
+  if (!std::isfinite(F.vz_mean[b00])) return Estimate::none("no grain was ever in the bin at the aperture centre");
+  if (!std::isfinite(F.vz_sem[b00]))
+    return Estimate{F.vz_mean[b00], kNaN, "fewer than two complete batches: no error yet"};
+  return Estimate::of(F.vz_mean[b00], F.vz_sem[b00]);
+}
 
-  // scaled field
-  for (std::size_t b = 0; b < nb; ++b)
+// f = v_z / v_z(0,0) in every bin, with its error through the error model.
+void scaled_field(RunAnalysis& a) {
+  for (std::size_t b = 0; b < a.fields.bins(); ++b)
     if (auto v = a.f_bin(static_cast<int>(b))) {
       a.f[b] = v->value;
       a.f_err[b] = std::sqrt(std::max(0.0, a.cov(v->form, v->form)));
     }
+}
 
-  // a_eff field and the derivative at the aperture centre
+// a_eff = v_z dv_z/dz from the local polynomial of each column, and dv_z/dz and
+// a_eff/g at the aperture centre.
+void effective_acceleration(RunAnalysis& a, const AnalysisSpec& spec) {
+  const auto& F = a.fields;
+  const int nr = static_cast<int>(F.r.size()), nz = static_cast<int>(F.z.size());
   const double w = spec.derivative_window * a.R;
   for (int ir = 0; ir < nr && F.r[ir] <= spec.aeff_r_max * a.R + 1e-9 * a.d; ++ir)
     for (int k = a.k0; k < nz; ++k) {
@@ -161,68 +145,77 @@ RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
         w / a.d, spec.derivative_degree));
     a.notes.push_back(a.a_eff00_over_g.note);
   }
+}
 
-  // flow rate from the aperture row
+// W from the aperture row: the density times v_z (W_profile, the nominal grain mass)
+// and the mass flux (W_flux), integrated over the tiles of the aperture.
+void flow_rate_from_profile(RunAnalysis& a) {
+  const auto& F = a.fields;
+  const int nr = static_cast<int>(F.r.size());
   const double hr = F.r_half, dr = nr > 1 ? F.r[1] - F.r[0] : 2 * hr;
   const int stride = static_cast<int>(std::lround(2 * hr / dr));
   const double m = grain_mass(a.rho, a.d);
   if (F.kernel != "box" || stride < 1 || std::fabs(stride * dr - 2 * hr) > 1e-6 * a.d) {
     a.W_profile = a.W_flux = Estimate::none(
         "the r windows do not tile the aperture (box windows whose width is a multiple of the spacing needed)");
-  } else {
-    double W1 = 0, v1 = 0, W2 = 0, v2 = 0;
-    LinearForm vform;  // the v_z part, through the error model (the common mode adds coherently)
-    bool err_ok = true;
-    for (int i = 0; i < nr && F.r[i] - hr < a.R; i += stride) {
-      const int b = a.k0 * nr + i;
-      const double A = tile_measure(a.dim, F.r[i], hr);
-      const double n = F.density_mean[b], sn = F.density_sem[b];
-      const double v = std::isfinite(F.vz_mean[b]) ? F.vz_mean[b] : 0.0;
-      const double sv = std::isfinite(F.vz_sem[b]) ? F.vz_sem[b] : (n > 0 ? kNaN : 0.0);
-      W1 += m * n * v * A;
-      v1 += m * m * A * A * v * v * sn * sn;
-      if (std::isfinite(F.vz_mean[b]) && n > 0) vform.emplace_back(b, m * n * A);
-      W2 += F.flux_mean[b] * A;
-      v2 += F.flux_sem[b] * F.flux_sem[b] * A * A;
-      err_ok = err_ok && std::isfinite(sn) && std::isfinite(sv) && std::isfinite(F.flux_sem[b]);
-    }
-    v1 += a.error_model.var(vform);
-    // W is positive downwards (grains leaving): v_z < 0 there
-    a.W_profile = Estimate{-W1, err_ok ? std::sqrt(v1) : kNaN, err_ok ? "" : "an aperture bin has no error yet"};
-    a.W_flux = Estimate{-W2, err_ok ? std::sqrt(v2) : kNaN, a.W_profile.note};
+    return;
   }
-
-  // radial profile exponent
-  {
-    std::vector<Linearized> pts;
-    std::vector<double> X;
-    for (int i = 1; i < nr; ++i) {
-      const double x = F.r[i] / a.R_r;
-      if (x > spec.nu_x_max + 1e-12) break;
-      auto v = a.f_bin(a.k0 * nr + i);
-      if (!v || !(v->value > 0)) continue;
-      for (auto& [b, c] : v->form) c /= v->value;  // d ln f = df / f
-      v->value = std::log(v->value);
-      pts.push_back(std::move(*v));
-      X.push_back(std::log(1 - x * x));
-    }
-    const int n = static_cast<int>(pts.size());
-    std::optional<LinearFit> fit;
-    if (n >= 2) {
-      Eigen::MatrixXd Xm(n, 1), S(n, n);
-      Eigen::VectorXd y(n);
-      for (int i = 0; i < n; ++i) {
-        Xm(i, 0) = X[i];
-        y(i) = pts[i].value;
-        for (int j = 0; j <= i; ++j) S(i, j) = S(j, i) = a.cov(pts[i].form, pts[j].form);
-      }
-      fit = weighted_fit(Xm, y, S);
-    }
-    a.nu = fit ? Estimate::of(fit->beta(0), std::sqrt(fit->cov(0, 0)))
-               : Estimate::none(fmt::format("fewer than two bins with data at 0 < r/R_r <= {}", spec.nu_x_max));
+  double W1 = 0, v1 = 0, W2 = 0, v2 = 0;
+  LinearForm vform;  // the v_z part, through the error model (the common mode adds coherently)
+  bool err_ok = true;
+  for (int i = 0; i < nr && F.r[i] - hr < a.R; i += stride) {
+    const int b = a.k0 * nr + i;
+    const double A = tile_measure(a.dim, F.r[i], hr);
+    const double n = F.density_mean[b], sn = F.density_sem[b];
+    const double v = std::isfinite(F.vz_mean[b]) ? F.vz_mean[b] : 0.0;
+    const double sv = std::isfinite(F.vz_sem[b]) ? F.vz_sem[b] : (n > 0 ? kNaN : 0.0);
+    W1 += m * n * v * A;
+    v1 += m * m * A * A * v * v * sn * sn;
+    if (std::isfinite(F.vz_mean[b]) && n > 0) vform.emplace_back(b, m * n * A);
+    W2 += F.flux_mean[b] * A;
+    v2 += F.flux_sem[b] * F.flux_sem[b] * A * A;
+    err_ok = err_ok && std::isfinite(sn) && std::isfinite(sv) && std::isfinite(F.flux_sem[b]);
   }
+  v1 += a.error_model.var(vform);
+  // W is positive downwards (grains leaving): v_z < 0 there
+  a.W_profile = Estimate{-W1, err_ok ? std::sqrt(v1) : kNaN, err_ok ? "" : "an aperture bin has no error yet"};
+  a.W_flux = Estimate{-W2, err_ok ? std::sqrt(v2) : kNaN, a.W_profile.note};
+}
 
-  // convergence of this run
+// nu of the radial profile f(r, 0) = (1 - (r/R_r)^2)^nu: ln f against ln(1 - x^2).
+Estimate radial_exponent(const RunAnalysis& a, const AnalysisSpec& spec) {
+  const auto& F = a.fields;
+  const int nr = static_cast<int>(F.r.size());
+  std::vector<Linearized> pts;
+  std::vector<double> X;
+  for (int i = 1; i < nr; ++i) {
+    const double x = F.r[i] / a.R_r;
+    if (x > spec.nu_x_max + 1e-12) break;
+    auto v = a.f_bin(a.k0 * nr + i);
+    if (!v || !(v->value > 0)) continue;
+    for (auto& [b, c] : v->form) c /= v->value;  // d ln f = df / f
+    v->value = std::log(v->value);
+    pts.push_back(std::move(*v));
+    X.push_back(std::log(1 - x * x));
+  }
+  const int n = static_cast<int>(pts.size());
+  std::optional<LinearFit> fit;
+  if (n >= 2) {
+    Eigen::MatrixXd Xm(n, 1), S(n, n);
+    Eigen::VectorXd y(n);
+    for (int i = 0; i < n; ++i) {
+      Xm(i, 0) = X[i];
+      y(i) = pts[i].value;
+      for (int j = 0; j <= i; ++j) S(i, j) = S(j, i) = a.cov(pts[i].form, pts[j].form);
+    }
+    fit = weighted_fit(Xm, y, S);
+  }
+  return fit ? Estimate::of(fit->beta(0), std::sqrt(fit->cov(0, 0)))
+             : Estimate::none(fmt::format("fewer than two bins with data at 0 < r/R_r <= {}", spec.nu_x_max));
+}
+
+// Whether the run's estimates reached the precision asked for, and what is short.
+void run_convergence(RunAnalysis& a, const AnalysisSpec& spec) {
   std::vector<std::string> short_of;
   if (!(a.v0.rel_err() < spec.v0_rel_err))
     short_of.push_back(
@@ -237,6 +230,42 @@ RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
     short_of.push_back(fmt::format("{} batches (want >= {})", a.batches, spec.min_batches));
   a.converged = short_of.empty();
   for (const auto& s : short_of) a.convergence += (a.convergence.empty() ? "" : "; ") + s;
+}
+
+}  // namespace
+
+RunAnalysis analyze_run(const proto::FieldUpdate& u, const AnalysisSpec& spec) {
+  RunAnalysis a;
+  take_run(a, u);
+  const auto& F = a.fields;
+  a.W = flow_rate_from_crossings(F);
+  const int b00 = proto::aperture_centre_bin(F.r, F.z);
+  if (b00 < 0) {
+    a.v0 = Estimate::none("the grid has no bin at r = 0, z = 0 (binning.z_min_d must be a multiple of spacing_d <= 0)");
+    a.notes.push_back(a.v0.note);
+    a.convergence = a.v0.note;
+    return a;
+  }
+  a.k0 = b00 / static_cast<int>(F.r.size());
+  a.error_model = BinCovariance(F, b00);
+  a.v0 = aperture_velocity(F, b00, a.W);
+  a.flowing = a.v0.ok() && a.v0.has_err() && a.v0.value < -3.0 * a.v0.err;
+  if (!a.flowing) {
+    const std::string why =
+        !a.v0.ok() || !a.v0.has_err()
+            ? "v_z(0,0) is not known with an error yet"
+            : fmt::format("v_z(0,0) = {:.3g} +- {:.2g} m/s is not clearly below zero: no flow", a.v0.value, a.v0.err);
+    a.notes.push_back(why + "; the scaled field, a_eff, nu and the flow-rate integral are not estimated");
+    a.convergence = why;
+    a.a_eff00_over_g = a.dvdz00 = a.nu = Estimate::none(why);
+    a.W_profile = a.W_flux = Estimate::none(why);
+    return a;
+  }
+  scaled_field(a);
+  effective_acceleration(a, spec);
+  flow_rate_from_profile(a);
+  a.nu = radial_exponent(a, spec);
+  run_convergence(a, spec);
   return a;
 }
 
