@@ -22,14 +22,12 @@
 #include <utility>
 
 #include "fields_table.hpp"
+#include "recording_layout.hpp"
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/common/hdf5.hpp"
 
 namespace siloflow::collector {
 namespace {
-
-// seq of a snapshot not (yet) recorded: the fill value of the seq datasets.
-constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::max();
 
 // ---------------------------------------------------------------------------
 // HDF5 helpers: the shared ones are in siloflow/common/hdf5.hpp. They throw
@@ -37,21 +35,7 @@ constexpr std::uint64_t kUncommittedSeq = std::numeric_limits<std::uint64_t>::ma
 // file; the public functions prefix it.
 
 using namespace common::hdf5;
-
-std::string path_of(hid_t loc, const std::string& name) {
-  const std::string base = name_of(loc);
-  return base + (base == "/" ? "" : "/") + name;
-}
-
-Hid open_group(hid_t loc, const std::string& name) {
-  if (!has_link(loc, name)) throw std::runtime_error("missing group " + path_of(loc, name));
-  return own(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), H5Gclose, "cannot open group " + path_of(loc, name));
-}
-
-Hid open_dataset(hid_t loc, const std::string& name) {
-  if (!has_link(loc, name)) throw std::runtime_error("missing dataset " + path_of(loc, name));
-  return own(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), H5Dclose, "cannot open dataset " + path_of(loc, name));
-}
+using namespace recording_layout;
 
 std::vector<hsize_t> dims_of(hid_t set, const std::string& what) {
   const Hid space = own(H5Dget_space(set), H5Sclose, "cannot read the shape of " + what);
@@ -159,30 +143,6 @@ std::optional<std::string> read_text_attribute(hid_t loc, const char* name) {
   std::vector<char> buf(size, '\0');
   check(H5Aread(attr.get(), type.get(), buf.data()), "cannot read " + what);
   return text_of(buf);
-}
-
-// Run ids are link names under /runs with '%' and '/' escaped (see recorder.cpp).
-std::string unescape(std::string_view link) {
-  std::string s;
-  for (std::size_t i = 0; i < link.size(); ++i) {
-    if (link[i] == '%' && i + 2 < link.size()) {
-      const std::string_view hex = link.substr(i + 1, 2);
-      if (hex == "25")
-        s += '%';
-      else if (hex == "2F")
-        s += '/';
-      else if (hex == "2E")
-        s += '.';
-      else {
-        s += link[i];
-        continue;
-      }
-      i += 2;
-    } else {
-      s += link[i];
-    }
-  }
-  return s;
 }
 
 // Link names of a group in creation order (name order if it has no such index).

@@ -18,7 +18,8 @@
 
 namespace siloflow::sim::io::detail {
 
-using namespace common::hdf5;  // Hid, own, check, QuietHdf5, H5Type, has_link, name_of, string_type
+using namespace common::hdf5;  // Hid, own, check, QuietHdf5, H5Type, has_link, name_of, path_of, open_group,
+                               // string_type
 
 // Runs `body`, naming `path` in the message of any std::runtime_error from it.
 template <class Body> auto naming(const std::string& path, Body&& body) {
@@ -45,17 +46,6 @@ inline Hid open_file(const std::string& path) {
 inline Hid create_group(hid_t loc, const char* name) {
   return own(H5Gcreate2(loc, name, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose,
              std::string("cannot create group /") + name);
-}
-
-// "/walls/xi": the path of `name` under `loc`.
-inline std::string path_of(hid_t loc, const char* name) {
-  const std::string base = name_of(loc);
-  return base + (base == "/" ? "" : "/") + name;
-}
-
-inline Hid open_group(hid_t loc, const char* name) {
-  if (!has_link(loc, name)) throw std::runtime_error("missing group " + path_of(loc, name));
-  return own(H5Gopen2(loc, name, H5P_DEFAULT), H5Gclose, "cannot open group " + path_of(loc, name));
 }
 
 inline void write_dataset(hid_t loc, const char* name, const std::vector<hsize_t>& dims, hid_t file_type,

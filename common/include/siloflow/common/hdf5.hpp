@@ -140,6 +140,22 @@ inline std::string name_of(hid_t loc) {
   return buf[0] ? buf : "/";
 }
 
+// "/walls/xi": the path of `name` under `loc`, for messages.
+inline std::string path_of(hid_t loc, const std::string& name) {
+  const std::string base = name_of(loc);
+  return base + (base == "/" ? "" : "/") + name;
+}
+
+// An existing group or dataset; "missing group /a/b" when there is no such link.
+inline Hid open_group(hid_t loc, const std::string& name) {
+  if (!has_link(loc, name)) throw std::runtime_error("missing group " + path_of(loc, name));
+  return own(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), H5Gclose, "cannot open group " + path_of(loc, name));
+}
+inline Hid open_dataset(hid_t loc, const std::string& name) {
+  if (!has_link(loc, name)) throw std::runtime_error("missing dataset " + path_of(loc, name));
+  return own(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), H5Dclose, "cannot open dataset " + path_of(loc, name));
+}
+
 // "attribute NAME of /path/of/loc", for messages.
 inline std::string attribute_what(hid_t loc, const char* name) {
   return std::string("attribute ") + name + " of " + name_of(loc);
