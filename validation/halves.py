@@ -56,6 +56,8 @@ def field_pulls(f1, f2, d, dim, z_window_d):
     sz = z[1] - z[0] if len(z) > 1 else d
     step_r = max(1, round(1.0 * d / sr))        # r windows are 1 d wide
     step_z = max(1, round(z_window_d * d / sz))  # z windows are 1 d (3D) or 1.5 d (2D) high
+    at2 = {round(zz / d, 6): k for k, zz in enumerate(f2["z"])}
+    at2r = {round(rr / d, 6): i for i, rr in enumerate(f2["r"])}
     pulls = []
     for k in range(0, len(z), step_z):
         if z[k] > 2 * R + 1e-12:
@@ -63,7 +65,10 @@ def field_pulls(f1, f2, d, dim, z_window_d):
         for i in range(0, len(r), step_r):
             if r[i] > 0.8 * R_r + 1e-12:
                 break
-            v1, v2, e1, e2 = f1["vz"][k][i], f2["vz"][k][i], f1["vz_err"][k][i], f2["vz_err"][k][i]
+            k2, i2 = at2.get(round(z[k] / d, 6)), at2r.get(round(r[i] / d, 6))
+            if k2 is None or i2 is None:  # the halves' fields may cover different rows (fields.json keeps
+                continue                  # the rows of the a_eff field): compare the bins both have
+            v1, v2, e1, e2 = f1["vz"][k][i], f2["vz"][k2][i2], f1["vz_err"][k][i], f2["vz_err"][k2][i2]
             if None in (v1, v2, e1, e2) or e1 <= 0 or e2 <= 0:
                 continue
             pulls.append((v1 - v2) / math.hypot(e1, e2))
