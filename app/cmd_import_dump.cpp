@@ -19,6 +19,7 @@ struct ImportOptions {
 };
 }  // namespace
 
+// Long (~80 lines) on purpose: the options, one per line, as --help lists them.
 Command add_import_dump(CLI::App& app) {
   auto o = std::make_shared<ImportOptions>();
   app.add_option("files", o->files, "dump files (dump custom with id x y z vx vy vz), in time order")->required();

@@ -26,6 +26,7 @@ struct SimOptions {
 
 }  // namespace
 
+// Long (~85 lines) on purpose: the options, one per line, as --help lists them.
 Command add_sim(CLI::App& app) {
   auto o = std::make_shared<SimOptions>();
   app.add_option("--config", o->config, "TOML file with the run's settings (on top of the preset, if any)");

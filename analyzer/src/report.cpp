@@ -46,6 +46,7 @@ std::string now_utc() {
 
 }  // namespace
 
+// Long (~90 lines) on purpose: one key per line, in the order of docs/report.md.
 json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportMeta& meta) {
   json j;
   json notes = json::array();

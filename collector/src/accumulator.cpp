@@ -248,6 +248,8 @@ void RunAccumulator::Impl::check_arrays(const proto::SnapshotArrays& a) const {
   if (!a.radius.empty()) need(a.radius.size(), "radius");
 }
 
+// Long (~80 lines) on purpose: the per-grain binning loop of every snapshot (the collector's
+// hot path), kept whole so the compiler sees one loop.
 template <int Dim, bool Radius> void RunAccumulator::Impl::bin_box(const proto::SnapshotArrays& a) {
   const std::size_t n = a.z.size();
   const double* X = a.x.data();

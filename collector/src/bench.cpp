@@ -18,6 +18,8 @@ using Clock = std::chrono::steady_clock;
 double seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 }  // namespace
 
+// Long (~110 lines) on purpose: one timed sequence (make the snapshots, then decode, bin and
+// record them stage by stage), read top to bottom like the table it prints.
 CollectorBenchResult run_collector_bench(const CollectorBenchSpec& b) {
   const double d = 1e-3;
   proto::RunInfo info;

@@ -185,6 +185,8 @@ class Service {
   }
 
   // Returns the run whose state changed (to be acknowledged), or nullptr.
+  // Long (~95 lines) on purpose: the ingest protocol as one switch over the message kinds
+  // (docs/protocol.md), each case a few lines that share the run lookup and the sequence check.
   RunState* handle(const proto::Received& msg) {
     const proto::MessageView& m = msg.message();
     auto it = runs_.find(m.run_id);

@@ -47,6 +47,8 @@ bool DumpReader::line(std::string& out) {
   return true;
 }
 
+// Long (~90 lines) on purpose: the dump format's sections in file order (ITEM: TIMESTEP, NUMBER
+// OF ATOMS, BOX BOUNDS, ATOMS), each checked where it is read so the error names its line.
 bool DumpReader::next(DumpFrame& f) {
   std::string l;
   // skip blank lines between frames; the end of the file ends the dump

@@ -64,6 +64,8 @@ double contacts_per_grain(const Simulation& sim) {
 
 }  // namespace
 
+// Long (~100 lines) on purpose: one timed experiment read top to bottom (prepare or load the
+// steady state, warm up, time, report), each step a few lines that share the timing variables.
 BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink) {
   const double E = 7.2e10;
   std::filesystem::path cache;

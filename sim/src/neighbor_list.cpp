@@ -22,6 +22,8 @@ bool NeighborList::needs_rebuild(const Particles& p, int threads) const {
   return moved;
 }
 
+// Long (~90 lines) on purpose: the hot cell-list pass (bin, scan the neighbour cells, carry
+// each surviving pair's history over), kept whole so the compiler sees one loop nest.
 void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh) {
   const std::size_t n = p.size();
   ++builds_;

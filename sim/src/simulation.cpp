@@ -198,6 +198,9 @@ double Simulation::top_of_packing() const {
   return top;
 }
 
+// Long (~100 lines) on purpose: the hot path of every step when grains leave; one pass finds
+// them, the placement loop shares the candidate cells and the RNG draw order that checkpoints
+// and restarts must reproduce bit for bit.
 void Simulation::exit_and_reinsert() {
   const std::size_t n = p_.size();
   bool any = false;
