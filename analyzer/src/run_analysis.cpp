@@ -147,14 +147,17 @@ void effective_acceleration(RunAnalysis& a, const AnalysisSpec& spec) {
   }
 }
 
-// W from the aperture row: the density times v_z (W_profile, the nominal grain mass)
+// W from the aperture row: the density times v_z times the mean grain mass (W_profile)
 // and the mass flux (W_flux), integrated over the tiles of the aperture.
 void flow_rate_from_profile(RunAnalysis& a) {
   const auto& F = a.fields;
   const int nr = static_cast<int>(F.r.size());
   const double hr = F.r_half, dr = nr > 1 ? F.r[1] - F.r[0] : 2 * hr;
   const int stride = static_cast<int>(std::lround(2 * hr / dr));
-  const double m = grain_mass(a.rho, a.d);
+  // the mean mass of a grain: that of the grains that crossed (W / W_grains), exact for
+  // polydisperse grains (whose mean mass is (1 + p^2) times the nominal one); the nominal
+  // mass of diameter d before any crossing
+  const double m = F.W > 0 && F.W_grains > 0 ? F.W / F.W_grains : grain_mass(a.rho, a.d);
   if (F.kernel != "box" || stride < 1 || std::fabs(stride * dr - 2 * hr) > 1e-6 * a.d) {
     a.W_profile = a.W_flux = Estimate::none(
         "the r windows do not tile the aperture (box windows whose width is a multiple of the spacing needed)");

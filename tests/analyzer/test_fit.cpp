@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "analyzer/synthetic.hpp"
@@ -164,6 +165,26 @@ TEST(RunAnalysis, ExactFieldGivesTheInputs) {
     EXPECT_NEAR(a.W.value, st.W(R), 1e-15);
     EXPECT_TRUE(a.converged) << a.convergence;
   }
+}
+
+// Polydisperse grains weigh more on average than one of diameter d (1 + p^2 times for
+// diameters uniform in d(1 +- p)): W_profile takes the mean mass of the grains that
+// crossed, W / W_grains, so the same number flux gives a mass flow that much larger.
+TEST(RunAnalysis, FlowRateFromTheProfileUsesTheMeanMassOfTheCrossingGrains) {
+  SyntheticStudy st;
+  const double R = 12 * st.d;
+  auto mono = exact_update(st, R);
+  mono.fields.W_grains = mono.fields.W / st.mass();  // monodisperse: the crossings' mean mass is the nominal one
+  auto poly = mono;
+  poly.fields.W = 1.01 * mono.fields.W;  // p = 0.1: the same grains per second, 1 % more mass each
+  const auto a = analyze_run(mono, exact_spec()), b = analyze_run(poly, exact_spec());
+  ASSERT_TRUE(a.W_profile.ok() && b.W_profile.ok());
+  EXPECT_NEAR(b.W_profile.value / a.W_profile.value, 1.01, 1e-12);
+  EXPECT_NEAR(b.W_profile.value / b.W.value, a.W_profile.value / a.W.value, 1e-12);
+  // no grain crossed yet: the nominal mass
+  auto early = mono;
+  early.fields.W_grains = 0;
+  EXPECT_NEAR(analyze_run(early, exact_spec()).W_profile.value, a.W_profile.value, 1e-12 * a.W_profile.value);
 }
 
 TEST(Study, ExactFieldsGiveTheInputs) {

@@ -28,8 +28,10 @@
 // [0, h_r)), summed while the window starts inside the aperture (r_i - h_r < R):
 //     W_profile = sum_i m n_i v_i A_i,   A_i = pi((r_i+h_r)^2 - max(r_i-h_r,0)^2) (3D)
 //                                          = 2((r_i+h_r) - max(r_i-h_r,0)) (2D),
-// with n the number density, v_z the mean velocity, m the mass of a grain of
-// diameter d. This is the discrete form of W = int rho v_z S_{D-1} r^{D-2} dr over
+// with n the number density, v_z the mean velocity, m the mean mass of a grain:
+// W / W_grains from the crossings (for polydisperse grains 1 + p^2 times the mass
+// of a grain of diameter d, so taking the nominal mass put W_profile 1 % low at
+// p = 0.1), the mass of a grain of diameter d before any grain crossed. This is the discrete form of W = int rho v_z S_{D-1} r^{D-2} dr over
 // the aperture. The tiles are disjoint: the density errors add in quadrature;
 // the v_z part goes through BinCovariance, where the common mode adds coherently
 // (var = sum (m A v)^2 var n + var(sum m A n v_z)). W_flux is the same sum over
