@@ -81,22 +81,7 @@ while read -r name H N E dt p; do
   todo+=("$name")
 done <<<"$variants"
 
-run_one() {
-  local name=$1
-  echo "2d-checks: $name: started $(date +%T)"
-  if OMP_WAIT_POLICY=passive "$bin" study --config "$out/$name.toml" --out "$out/$name" --http off \
-      >"$out/$name.log" 2>&1; then
-    echo "2d-checks: $name: done $(date +%T)"
-  else
-    echo "2d-checks: $name: FAILED (exit $?; see $out/$name.log)"
-  fi
-}
+source "$here/studies.sh"
 # two at a time, in the table's order (longest first)
-running=0
-for name in "${todo[@]}"; do
-  run_one "$name" &
-  running=$((running + 1))
-  if ((running >= 2)); then wait -n; running=$((running - 1)); fi
-done
-wait
+run_studies 2d-checks 2 "$bin" "$out" "${todo[@]}"
 /usr/bin/python3 "$here/table.py" "$out"/*/report.json

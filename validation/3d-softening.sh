@@ -74,20 +74,5 @@ while read -r name E dt; do
 done <<<"$variants"
 ((${#todo[@]})) || { echo "3d-softening: no variant named ${selected[*]} (known: soft3d-E8 soft3d-E9 soft3d-E10)" >&2; exit 2; }
 
-run_one() {
-  local name=$1
-  echo "3d-softening: $name: started $(date +%T)"
-  if OMP_WAIT_POLICY=passive "$bin" study --config "$out/$name.toml" --out "$out/$name" --http off \
-      >"$out/$name.log" 2>&1; then
-    echo "3d-softening: $name: done $(date +%T)"
-  else
-    echo "3d-softening: $name: FAILED (exit $?; see $out/$name.log)"
-  fi
-}
-running=0
-for name in "${todo[@]}"; do
-  run_one "$name" &
-  running=$((running + 1))
-  if ((running >= PARALLEL)); then wait -n; running=$((running - 1)); fi
-done
-wait
+source "$here/studies.sh"
+run_studies 3d-softening "$PARALLEL" "$bin" "$out" "${todo[@]}"
