@@ -52,8 +52,10 @@ Command add_study(CLI::App& app) {
   app.add_flag("--list-presets", o->list_presets, "print the shipped studies");
   app.add_flag("--print-config", o->print_config, "print the resolved study as TOML and exit");
   app.footer(
-      "Default: the quick-2d study, the quick-2d silo widened to H = 30 d at R = 6, 8, 10, 12 d, each run stopped once\n"
-      "v_z(0,0) and W have converged or after 1.5 s of discharge, as many at once as there are cores (about 4 min on 2\n"
+      "Default: the quick-2d study, the quick-2d silo widened to H = 30 d at R = 6, 8, 10, 12 d, each run stopped "
+      "once\n"
+      "v_z(0,0) and W have converged or after 1.5 s of discharge, as many at once as there are cores (about 4 min on "
+      "2\n"
       "cores).\n"
       "Progress is redrawn in place on a terminal, and served as a page at --http. At the end it prints g lambda and\n"
       "k2 with their errors. Ctrl-C stops the sims (checkpointed), then the analyzer (which writes the report) and\n"

@@ -31,12 +31,11 @@
 // with n the number density, v_z the mean velocity, m the mean mass of a grain:
 // W / W_grains from the crossings (for polydisperse grains 1 + p^2 times the mass
 // of a grain of diameter d, so taking the nominal mass put W_profile 1 % low at
-// p = 0.1), the mass of a grain of diameter d before any grain crossed. This is the discrete form of W = int rho v_z S_{D-1} r^{D-2} dr over
-// the aperture. The tiles are disjoint: the density errors add in quadrature;
-// the v_z part goes through BinCovariance, where the common mode adds coherently
-// (var = sum (m A v)^2 var n + var(sum m A n v_z)). W_flux is the same sum over
-// the mass-flux field (the mean of per-snapshot n v, so no product bias; its
-// errors in quadrature).
+// p = 0.1), the mass of a grain of diameter d before any grain crossed. This is the discrete form of W = int rho v_z
+// S_{D-1} r^{D-2} dr over the aperture. The tiles are disjoint: the density errors add in quadrature; the v_z part goes
+// through BinCovariance, where the common mode adds coherently (var = sum (m A v)^2 var n + var(sum m A n v_z)). W_flux
+// is the same sum over the mass-flux field (the mean of per-snapshot n v, so no product bias; its errors in
+// quadrature).
 //
 // Radial profile: v_z(r,0)/v0 = (1 - (r/R_r)^2)^nu, i.e. ln f = nu ln(1 - x^2),
 // x = r/R_r, fitted through the origin on the bins 0 < x <= nu_x_max with f > 0
