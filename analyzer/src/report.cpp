@@ -99,6 +99,9 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
   j["fit_dof"] = s.fit_dof;
   put(j, notes, "collapse_chi2_per_dof", s.collapse_chi2_per_dof, false);
   j["collapse_dof"] = s.collapse_dof;
+  j["collapse_by_height"] = json::array();
+  for (const auto& h : s.collapse_by_height)
+    j["collapse_by_height"].push_back({{"z_max_R", h.z_max_R}, {"chi2_per_dof", h.chi2_per_dof}, {"dof", h.dof}});
   put(j, notes, "collapse_k2", s.collapse_k2);
   if (s.scan_k2.empty()) {
     j["collapse_k2_scan"] = nullptr;

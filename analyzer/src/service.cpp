@@ -64,6 +64,12 @@ std::string summary_table(const StudyAnalysis& s) {
       s.fit_dof > 0 ? fmt::format("{:.2f}", s.fit_chi2 / s.fit_dof) : "n/a",
       s.collapse_chi2_per_dof.ok() ? fmt::format("{:.3f}", s.collapse_chi2_per_dof.value) : "n/a",
       pm(s.collapse_k2, "{:.3f}"), pm(s.lambda_from_slope, "{:.3f}"), pm(s.lambda, "{:.3f}"));
+  if (!s.collapse_by_height.empty()) {
+    std::string h;
+    for (const auto& c : s.collapse_by_height)
+      h += fmt::format("{}z <= {:g} R: {:.2f}", h.empty() ? "" : ", ", c.z_max_R, c.chi2_per_dof);
+    t += "       collapse chi2/dof by height (where the scaling form holds): " + h + "\n";
+  }
   t += fmt::format("       Beverloo C = {}, k = {}; C1 = {}; nu = {}; {}\n", pm(s.beverloo_C, "{:.4g}"),
                    pm(s.beverloo_k, "{:.3f}"), pm(s.C1, "{:.4g}"), pm(s.nu, "{:.3f}"),
                    s.converged ? "converged" : "not converged: " + s.convergence);

@@ -146,6 +146,18 @@ void collapse_at_k2(StudyAnalysis& s, const Collapse& col, const AnalysisSpec& s
   }
 }
 
+// The same collapse over z <= h R for h = 1/2, 1, 2: the height up to which the runs
+// lie on one curve (in our silos about R/2 in 2D and R in 3D, docs/VALIDATION.md).
+void collapse_by_height(StudyAnalysis& s, const std::vector<const RunAnalysis*>& used, const AnalysisSpec& spec) {
+  if (!s.k2.ok()) return;
+  for (const double h : {0.5, 1.0, 2.0}) {
+    AnalysisSpec at = spec;
+    at.collapse_z_max = h;
+    const auto q = evaluate(make_collapse(used, at), s.k2.value).q;
+    if (q.dof > 0) s.collapse_by_height.push_back({h, q.per_dof(), q.dof});
+  }
+}
+
 // k2 of the best collapse: chi2 scanned over k2, its minimum by a parabola through the
 // three lowest points, the error where chi2 has risen by max(1, chi2/dof) on each side.
 void scan_collapse_k2(StudyAnalysis& s, const Collapse& col, const AnalysisSpec& spec) {
@@ -419,6 +431,7 @@ StudyAnalysis analyze_study(std::vector<RunAnalysis> runs, const AnalysisSpec& s
     s.collapse_chi2_per_dof = s.collapse_k2 = Estimate::none("the collapse needs two flowing runs");
   } else {
     collapse_at_k2(s, col, spec);
+    collapse_by_height(s, used, spec);
     scan_collapse_k2(s, col, spec);
   }
   fit_slope_lambda(s, used, spec);

@@ -187,6 +187,42 @@ TEST(RunAnalysis, FlowRateFromTheProfileUsesTheMeanMassOfTheCrossingGrains) {
   EXPECT_NEAR(analyze_run(early, exact_spec()).W_profile.value, a.W_profile.value, 1e-12 * a.W_profile.value);
 }
 
+// collapse_by_height says up to which height the runs lie on one curve: fields that obey
+// the scaling form below z = R and break it above (by an amount that grows with R, so
+// no k2 can absorb it) leave the collapse over z <= R/2 and R as it was and spoil the
+// one over z <= 2 R.
+TEST(Study, CollapseByHeightFindsWhereTheScalingFormStopsHolding) {
+  SyntheticStudy st;
+  std::vector<RunAnalysis> exact, broken;
+  for (double Rd : {8.0, 10.0, 12.0, 15.0}) {
+    const double R = Rd * st.d;
+    auto u = exact_update(st, R, 1e-2);
+    exact.push_back(analyze_run(u, exact_spec()));
+    auto& F = u.fields;
+    const std::size_t nr = F.r.size();
+    for (std::size_t k = 0; k < F.z.size(); ++k)
+      if (F.z[k] > R)
+        for (std::size_t i = 0; i < nr; ++i) F.vz_mean[k * nr + i] *= 1 + 0.2 * (F.z[k] / R - 1) * (Rd / 10);
+    broken.push_back(analyze_run(u, exact_spec()));
+  }
+  const auto a = analyze_study(exact, exact_spec()), b = analyze_study(broken, exact_spec());
+  ASSERT_EQ(a.collapse_by_height.size(), 3u);
+  ASSERT_EQ(b.collapse_by_height.size(), 3u);
+  for (int h = 0; h < 3; ++h) {
+    EXPECT_EQ(a.collapse_by_height[h].z_max_R, std::vector<double>({0.5, 1.0, 2.0})[h]);
+    EXPECT_EQ(a.collapse_by_height[h].dof, b.collapse_by_height[h].dof);
+  }
+  EXPECT_LT(a.collapse_by_height[0].dof, a.collapse_by_height[1].dof);
+  EXPECT_LT(a.collapse_by_height[1].dof, a.collapse_by_height[2].dof);
+  for (int h = 0; h < 2; ++h)
+    EXPECT_NEAR(b.collapse_by_height[h].chi2_per_dof, a.collapse_by_height[h].chi2_per_dof,
+                1e-9 * (1 + a.collapse_by_height[h].chi2_per_dof));
+  // exact fields lie on one curve to far better than their 1 % errors; the broken ones
+  // do not, at that precision, once the bins above R are in
+  EXPECT_LT(a.collapse_by_height[2].chi2_per_dof, 0.01);
+  EXPECT_GT(b.collapse_by_height[2].chi2_per_dof, 1.0);
+}
+
 TEST(Study, ExactFieldsGiveTheInputs) {
   for (int dim : {2, 3}) {
     SyntheticStudy st;

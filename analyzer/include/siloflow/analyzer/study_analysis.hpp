@@ -80,6 +80,14 @@ struct StudyAnalysis {
   Estimate collapse_chi2_per_dof;  // value only (no error)
   int collapse_dof = 0;
   Estimate collapse_k2;
+  // Where the scaling form holds: the collapse at the fitted k2 over z <= h R for
+  // h = 1/2, 1, 2 (r <= collapse_r_max R_r as above); a height with too few bins is left out.
+  struct HeightCollapse {
+    double z_max_R;
+    double chi2_per_dof;
+    int dof;
+  };
+  std::vector<HeightCollapse> collapse_by_height;
   std::vector<double> scan_k2, scan_chi2_per_dof;
   Estimate slope_f_z00, lambda_from_slope, boundary_condition_pull;
   Estimate beverloo_C, beverloo_k;
