@@ -6,6 +6,8 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "siloflow/sim/contact/find_row.hpp"
+
 namespace siloflow::sim::contact {
 namespace {
 
@@ -76,12 +78,7 @@ const std::vector<DampingModel>& damping_models() {
 }
 
 const DampingModel& find_damping_model(std::string_view name) {
-  std::string known;
-  for (const auto& m : damping_models()) {
-    if (m.name == name) return m;
-    known += (known.empty() ? "" : ", ") + std::string(m.name);
-  }
-  throw std::invalid_argument("material.damping = \"" + std::string(name) + "\": unknown model (known: " + known + ")");
+  return find_row(damping_models(), name, "material.damping", "model");
 }
 
 }  // namespace siloflow::sim::contact

@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "siloflow/sim/contact/find_row.hpp"
+
 namespace siloflow::sim::contact {
 namespace {
 
@@ -22,13 +24,6 @@ const std::vector<LawModel>& law_models() {
   return table;
 }
 
-const LawModel& find_law_model(std::string_view name) {
-  std::string known;
-  for (const auto& m : law_models()) {
-    if (m.name == name) return m;
-    known += (known.empty() ? "" : ", ") + std::string(m.name);
-  }
-  throw std::invalid_argument("contact.law = \"" + std::string(name) + "\": unknown law (known: " + known + ")");
-}
+const LawModel& find_law_model(std::string_view name) { return find_row(law_models(), name, "contact.law", "law"); }
 
 }  // namespace siloflow::sim::contact
