@@ -151,6 +151,10 @@ void collapse_at_k2(StudyAnalysis& s, const Collapse& col, const AnalysisSpec& s
 void collapse_by_height(StudyAnalysis& s, const std::vector<const RunAnalysis*>& used, const AnalysisSpec& spec) {
   if (!s.k2.ok()) return;
   for (const double h : {0.5, 1.0, 2.0}) {
+    if (h == spec.collapse_z_max) {  // the study's own collapse region: already evaluated (collapse_at_k2)
+      if (s.collapse_dof > 0) s.collapse_by_height.push_back({h, s.collapse_chi2_per_dof.value, s.collapse_dof});
+      continue;
+    }
     AnalysisSpec at = spec;
     at.collapse_z_max = h;
     const auto q = evaluate(make_collapse(used, at), s.k2.value).q;
