@@ -172,7 +172,9 @@ def fig_v0sq(rep, runs, d):
         left = min(left, (x[0] - 0.5 * d) * 1e3)
     ax.text(0.03, 0.97, rf"$g\lambda$ = {pm(gl, rep.get('g_lambda_err'))} m/s$^2$"
             f"\n$k_2$ = {pm(k2, rep.get('k2_err'))}\n"
-            rf"$\chi^2$/dof = {pm(rep.get('fit_chi2_per_dof'))}",
+            rf"$\chi^2$/dof = {pm(rep.get('fit_chi2_per_dof'))}"
+            + (f" (right errors: {rep['fit_chi2_per_dof_expected']:.2f})"
+               if isinstance(rep.get("fit_chi2_per_dof_expected"), (int, float)) else ""),
             transform=ax.transAxes, va="top", fontsize=9, bbox=BOX)
     if not good:
         empty(ax)

@@ -1,6 +1,7 @@
 #include "siloflow/analyzer/fit.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace siloflow::analyzer {
 
@@ -65,6 +66,19 @@ std::optional<LineFit> fit_line(const std::vector<double>& x, const std::vector<
   }
   f.dof = static_cast<int>(x.size()) - 2;
   return f;
+}
+
+double expected_chi2_per_dof(long batches) {
+  if (batches <= 3) return std::numeric_limits<double>::quiet_NaN();
+  const double nu = static_cast<double>(batches - 1);
+  return nu / (nu - 2);
+}
+
+double expected_chi2_per_dof(const std::vector<long>& batches) {
+  if (batches.empty()) return std::numeric_limits<double>::quiet_NaN();
+  double sum = 0;
+  for (const long b : batches) sum += expected_chi2_per_dof(b);  // NaN if any is
+  return sum / static_cast<double>(batches.size());
 }
 
 }  // namespace siloflow::analyzer

@@ -97,6 +97,7 @@ json report_json(const StudyAnalysis& s, const AnalysisSpec& spec, const ReportM
   put(j, notes, "lambda", s.lambda);
   j["fit_chi2_per_dof"] = num(s.fit_dof > 0 ? s.fit_chi2 / s.fit_dof : NAN);
   j["fit_dof"] = s.fit_dof;
+  j["fit_chi2_per_dof_expected"] = num(s.fit_chi2_expected);
   put(j, notes, "collapse_chi2_per_dof", s.collapse_chi2_per_dof, false);
   j["collapse_dof"] = s.collapse_dof;
   j["collapse_by_height"] = json::array();

@@ -61,7 +61,11 @@ std::string summary_table(const StudyAnalysis& s) {
       "study: g lambda = {} m/s^2, k2 = {}, fit chi2/dof {}; collapse chi2/dof {} (its k2 = {}); lambda {} "
       "(slope) vs {} (fit)\n",
       pm(s.g_lambda, "{:.4g}"), pm(s.k2, "{:.3f}"),
-      s.fit_dof > 0 ? fmt::format("{:.2f}", s.fit_chi2 / s.fit_dof) : "n/a",
+      s.fit_dof > 0
+          ? fmt::format(
+                "{:.2f}{}", s.fit_chi2 / s.fit_dof,
+                std::isfinite(s.fit_chi2_expected) ? fmt::format(" (right errors: {:.2f})", s.fit_chi2_expected) : "")
+          : "n/a",
       s.collapse_chi2_per_dof.ok() ? fmt::format("{:.3f}", s.collapse_chi2_per_dof.value) : "n/a",
       pm(s.collapse_k2, "{:.3f}"), pm(s.lambda_from_slope, "{:.3f}"), pm(s.lambda, "{:.3f}"));
   if (!s.collapse_by_height.empty()) {

@@ -236,6 +236,9 @@ void fit_v0_line(StudyAnalysis& s, const std::vector<const RunAnalysis*>& used) 
     s.lambda = Estimate::of(a / s.g, s.g_lambda.err / s.g);
     s.fit_chi2 = line->chi2;
     s.fit_dof = line->dof;
+    std::vector<long> batches;
+    for (auto* r : used) batches.push_back(static_cast<long>(r->batches));
+    s.fit_chi2_expected = expected_chi2_per_dof(batches);
     if (line->dof == 0) s.notes.push_back("two radii: the line passes through both, no goodness of fit");
   } else {
     const std::string why = !few.empty() ? few : "v_z(0,0)^2 does not grow with R: no positive slope g lambda";

@@ -20,6 +20,33 @@ namespace {
 using testing::exact_update;
 using testing::SyntheticStudy;
 
+TEST(Fit, ExpectedChi2OfBatchMeansErrorsIsStudentsT) {
+  // Right errors estimated from B batch means: the mean of (mean / sem)^2 over many
+  // draws is nu / (nu - 2), nu = B - 1 (a Student t with nu dof), not 1 and not
+  // nu / (nu - 1). Monte Carlo, 200,000 draws: sd of the mean 0.006 (B = 8).
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> n01;
+  for (const long B : {8L, 16L}) {
+    double sum = 0;
+    const int draws = 200000;
+    for (int t = 0; t < draws; ++t) {
+      double s1 = 0, s2 = 0;
+      for (long b = 0; b < B; ++b) {
+        const double x = n01(rng);
+        s1 += x;
+        s2 += x * x;
+      }
+      const double m = s1 / B, var = (s2 - B * m * m) / (B - 1);
+      sum += m * m / (var / B);
+    }
+    EXPECT_NEAR(sum / draws, expected_chi2_per_dof(B), 0.03) << B << " batches";
+  }
+  EXPECT_NEAR(expected_chi2_per_dof(8), 1.4, 1e-12);
+  EXPECT_NEAR(expected_chi2_per_dof(std::vector<long>{8, 16}), 0.5 * (1.4 + 15.0 / 13.0), 1e-12);
+  EXPECT_TRUE(std::isnan(expected_chi2_per_dof(3))) << "t^2 has no mean for nu <= 2";
+  EXPECT_TRUE(std::isnan(expected_chi2_per_dof(std::vector<long>{})));
+}
+
 TEST(Fit, LineMatchesTheClosedForm) {
   // y = 3 x + 2 at x = 1, 2, 3 with unit errors: var a = S/Delta = 1/2,
   // var b = Sxx/Delta = 14/6, cov = -Sx/Delta = -1.

@@ -46,4 +46,13 @@ struct LineFit {
 std::optional<LineFit> fit_line(const std::vector<double>& x, const std::vector<double>& y,
                                 const std::vector<double>& sigma);
 
+// What chi2/dof is on average when the model is right and every error is right,
+// but each error was estimated by batch means from `batches` batches (nu =
+// batches - 1 degrees of freedom). A residual over its estimated error is then a
+// Student t variable, E[t^2] = nu / (nu - 2), so chi2/dof ~ (B - 1) / (B - 3),
+// not 1: 1.4 for 8 batches, 1.15 for 16. NaN when batches <= 3 (the mean of t^2
+// does not exist). For several points, the mean over their batch counts.
+double expected_chi2_per_dof(long batches);
+double expected_chi2_per_dof(const std::vector<long>& batches);
+
 }  // namespace siloflow::analyzer

@@ -7,7 +7,11 @@
 // 2 |v0_i| err v0_i) against R_i: y = a R + b, so g lambda = a and k2 = b / (a d)
 // (the line meets the R axis at R = -k2 d). Errors by propagation through the
 // covariance of (a, b): dk2/da = -b / (a^2 d), dk2/db = 1 / (a d). lambda =
-// g lambda / g. Goodness of fit: chi2 / dof, dof = runs - 2.
+// g lambda / g. Goodness of fit: chi2 / dof, dof = runs - 2; beside it the value
+// chi2 / dof has on average when the v0 errors are right but come from few batches
+// (fit_chi2_expected, fit.hpp: 1.4 for 8 batches), which is what to compare it with.
+// (The collapse's bin variances are smoothed over 5 x 5 bins, bin_covariance.hpp,
+// so many batches' worth enter each: its chi2/dof is compared with 1.)
 //
 // The collapse at a given k2 (a master-curve fit): every run's f = v_z / v0
 // at its bins with r/R_r <= collapse_r_max and z <= collapse_z_max R (the set of
@@ -77,7 +81,8 @@ struct StudyAnalysis {
   double cov_g_lambda_k2 = kNaN;
   double fit_chi2 = kNaN;
   int fit_dof = 0;
-  Estimate collapse_chi2_per_dof;  // value only (no error)
+  double fit_chi2_expected = kNaN;  // its mean for right errors from the runs' batches (expected_chi2_per_dof)
+  Estimate collapse_chi2_per_dof;   // value only (no error)
   int collapse_dof = 0;
   Estimate collapse_k2;
   // Where the scaling form holds: the collapse at the fitted k2 over z <= h R for
