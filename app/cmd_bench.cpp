@@ -23,6 +23,12 @@ Command add_bench(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--seed", b->seed, "fill seed")->capture_default_str();
+  app.add_option("--sort-every", b->sort_every,
+                 "timed run: re-order the grains along a Morton curve every this many list builds (0: never sorted)")
+      ->check(CLI::Range(0, 1000000))
+      ->capture_default_str();
+  app.add_flag("--shuffle", b->shuffle,
+               "put the grains in random order before timing (as a long run's re-insertions leave them)");
   const char* home = std::getenv("HOME");
   b->cache_dir = std::string(home ? home : ".") + "/.cache/siloflow/bench";
   app.add_option("--cache", b->cache_dir, "directory for prepared steady states ('' = none)")->capture_default_str();
@@ -30,6 +36,9 @@ Command add_bench(CLI::App& app) {
   app.add_option("--stream-to", *stream_to, "stream snapshots to this collector while timing (the cost of streaming)");
   app.add_option("--snapshot-every", b->snapshot_every, "with --stream-to: steps between snapshots")
       ->capture_default_str();
+  auto contact_kernel = std::make_shared<bool>(false);
+  app.add_flag("--contact-kernel", *contact_kernel,
+               "time the contact kernel alone on work in cache (contacts per second per core: the ceiling)");
   auto collector_bench = std::make_shared<collector::CollectorBenchSpec>();
   auto collector_mode = std::make_shared<bool>(false);
   app.add_flag("--collector", *collector_mode,
@@ -39,8 +48,19 @@ Command add_bench(CLI::App& app) {
   app.add_option("--compression", collector_bench->compression, "with --collector: deflate level of the recording")
       ->capture_default_str();
   app.add_option("--kernel", collector_bench->kernel, "with --collector: box, lucy or gaussian")->capture_default_str();
-  return [b, stream_to, collector_bench, collector_mode](Env& env) {
+  return [b, stream_to, collector_bench, collector_mode, contact_kernel](Env& env) {
     spdlog::logger& log = env.log;
+    if (*contact_kernel) {
+      log.info("bench: the contact kernel alone, one thread, 3 s a part");
+      const auto r = sim::run_kernel_bench(3.0);
+      nlohmann::json j{{"bench", "contact_kernel"},
+                       {"law_contacts_per_second", r.law_contacts_per_second},
+                       {"law_slip_fraction", r.slip_fraction},
+                       {"pair_loop_contacts_per_second", r.pair_loop_contacts_per_second},
+                       {"pair_loop_contacts", r.pair_loop_contacts}};
+      std::printf("%s\n", j.dump().c_str());
+      return 0;
+    }
     if (*collector_mode) {
       collector_bench->dim = b->dim;
       collector_bench->particles = b->particles;
@@ -83,7 +103,10 @@ Command add_bench(CLI::App& app) {
                      {"list_builds", r.list_builds},
                      {"neighbors_per_grain", r.neighbors_per_grain},
                      {"contacts_per_grain", r.contacts_per_grain},
+                     {"contacts_per_second", r.contacts_per_second},
                      {"snapshots", r.snapshots},
+                     {"sort_every", b->sort_every},
+                     {"shuffled", b->shuffle},
                      {"snapshot_every", b->snapshot_every}};
     std::printf("%s\n", j.dump().c_str());
     return 0;

@@ -14,6 +14,7 @@ add_library(siloflow_sim
   src/laws.cpp
   src/spec.cpp
   src/neighbor_list.cpp
+  src/morton.cpp
   src/simulation.cpp
   src/fill.cpp
   src/driver.cpp

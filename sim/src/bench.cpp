@@ -1,5 +1,6 @@
 #include "siloflow/sim/bench.hpp"
 
+#include <fmt/format.h>
 #include <spdlog/logger.h>
 #include <unistd.h>
 
@@ -7,9 +8,14 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <numbers>
+#include <numeric>
+#include <random>
+#include <string>
 
 #include "siloflow/proto/run_stream.hpp"
 #include "siloflow/sim/driver.hpp"
+#include "siloflow/sim/forces.hpp"
 #include "siloflow/sim/simulation.hpp"
 #include "siloflow/sim/state_io.hpp"
 
@@ -39,8 +45,33 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
   s.run.seed = b.seed;
   // softer stages: their own safe step, never below the benchmark's
   s.run.dt = std::max(b.dt, safe_time_step(s));
+  s.run.sort_every = b.sort_every;
   s.io.progress_seconds = 0;
   return s;
+}
+
+// Runs until simulated time `until` (or until `done` says so), logging the stage's
+// progress every 5 s of wall time.
+template <class Done>
+void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log, Done&& done) {
+  using clock = std::chrono::steady_clock;
+  const double t0 = sim.time();
+  const auto start = clock::now();
+  auto last = start;
+  while (sim.time() < until && !done()) {
+    sim.run_steps(100);
+    const auto now = clock::now();
+    if (now - last >= std::chrono::seconds(5)) {
+      last = now;
+      const double f = (sim.time() - t0) / (until - t0);
+      const double s = std::chrono::duration<double>(now - start).count();
+      log.info("bench: {}: {:3.0f} % (t = {:.4f} s of {:.4f} s), {:.0f} s, at most {:.0f} s to go", stage, 100 * f,
+               sim.time(), until, s, f > 0 ? std::max(0.0, s * (1 - f) / f) : 0.0);
+    }
+  }
+}
+void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log) {
+  advance(sim, until, stage, log, [] { return false; });
 }
 
 // Continues `state` under a new spec (other modulus / step).
@@ -86,24 +117,21 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     sim = std::make_unique<Simulation>(soft, fill_silo(soft, rng));
     log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): settling at E/1000, dt = {:.3g} s",
              b.dim, b.particles, soft.geometry.silo_radius_d, soft.geometry.aperture_radius_d, sim->dt());
-    const double settle_max = 0.3;
-    while (sim->time() < settle_max) {
-      sim->run_steps(200);
-      if (sim->max_speed() < 0.02 && sim->time() > 0.02) break;
-    }
+    // settled when the largest speed is below 0.02 m/s (at most 0.3 s)
+    int checks = 0;
+    advance(*sim, 0.3, "1/5 settling at E/1000 (ends when the grains are at rest)", log,
+            [&] { return ++checks % 2 == 0 && sim->time() > 0.02 && sim->max_speed() < 0.02; });
     // open while soft, let the discharge develop, then stiffen by decades while it flows
     sim->set_aperture_open(true);
-    {
-      const double until = sim->time() + 0.05;
-      while (sim->time() < until) sim->run_steps(100);
-    }
+    advance(*sim, sim->time() + 0.05, "2/5 discharging at E/1000", log);
     log.info("bench: settled and opened soft at t = {:.3f} s ({} grains through); raising E by decades", sim->time(),
              sim->counters().crossed);
+    int stage = 3;
     for (double f : {100.0, 10.0, 1.0}) {
       SimSpec s = bench_spec(b, E / f);
       sim = continue_with(s, sim->state());
-      const double until = sim->time() + (f > 1.0 ? 0.003 : b.warmup_time);
-      while (sim->time() < until) sim->run_steps(100);
+      const double span = f == 100.0 ? 0.003 : f == 10.0 ? 0.006 : b.warmup_time;
+      advance(*sim, sim->time() + span, fmt::format("{}/5 discharging at E/{:g}", stage++, f), log);
       log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, flowing, largest speed {:.3g} m/s", E / f, sim->dt(),
                sim->max_speed());
     }
@@ -115,6 +143,14 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     }
   }
 
+  if (b.shuffle) {  // the order a long run's re-insertions leave the grains in
+    std::vector<std::uint32_t> order(sim->particles().size());
+    std::iota(order.begin(), order.end(), 0u);
+    std::mt19937_64 rng(b.seed + 1);
+    std::shuffle(order.begin(), order.end(), rng);
+    sim->reorder(order);
+  }
+  if (b.sort_every > 0) sim->sort_grains();
   const std::int64_t builds0 = sim->neighbor_list().builds();
   const std::int64_t crossed0 = sim->counters().crossed;
   // streaming while timed: run_start first (untimed), then a snapshot every snapshot_every steps
@@ -163,10 +199,91 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   r.neighbors_per_grain =
       sim->particles().size() ? double(sim->neighbor_list().entries()) / sim->particles().size() : 0;
   r.contacts_per_grain = contacts_per_grain(*sim);
+  r.contacts_per_second = secs > 0 ? 0.5 * r.contacts_per_grain * sim->particles().size() * b.steps / secs : 0.0;
   r.snapshots = snaps;
   r.H_d = stiff.geometry.silo_radius_d;
   r.R_d = stiff.geometry.aperture_radius_d;
   return r;
+}
+
+// Long (~80 lines) on purpose: two timed experiments that share the material, the clock
+// and the repeat-until-`seconds` loop; each is a few lines of set-up and one timed loop.
+KernelBenchResult run_kernel_bench(double seconds) {
+  using clock = std::chrono::steady_clock;
+  BenchSpec b;
+  const SimSpec s = bench_spec(b, 7.2e10);
+  const auto law = std::get<contact::HertzMindlin>(pair_law(s));
+  const double d = s.particles.diameter, r = 0.5 * d, dt = b.dt;
+  const double m = 2500.0 * 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  KernelBenchResult out;
+  auto time_passes = [&](auto&& pass) {  // passes per second, repeated until `seconds` have passed
+    pass();                              // warm the cache
+    std::int64_t passes = 0;
+    const auto t0 = clock::now();
+    double el = 0;
+    do {
+      for (int k = 0; k < 16; ++k) pass();
+      passes += 16;
+      el = std::chrono::duration<double>(clock::now() - t0).count();
+    } while (el < seconds);
+    return passes / el;
+  };
+
+  // the law alone
+  const std::size_t M = 4096;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<contact::ContactGeometry> geo(M);
+  std::vector<Vec3> xi0(M), xi(M);
+  for (std::size_t c = 0; c < M; ++c) {
+    Vec3 n{u(rng), u(rng), u(rng)};
+    n = n * (1.0 / norm(n));
+    const double delta = 1e-7 * (1.0 + u(rng) * 0.9);  // ~ the overlaps of a 20,000-grain silo at 7.2e10 Pa
+    geo[c] = {delta, n, Vec3{u(rng), u(rng), u(rng)} * 0.05, 0.5 * r, 0.5 * m};
+    const Vec3 t = cross(n, Vec3{u(rng), u(rng), u(rng)});
+    xi0[c] = t * (2e-8 / std::max(norm(t), 1e-30)) * (1.0 + u(rng));  // |xi| around the Coulomb limit
+  }
+  xi = xi0;
+  double sink = 0;
+  std::size_t slips = 0;
+  for (std::size_t c = 0; c < M; ++c) {
+    Vec3 x = xi0[c];
+    const Vec3 F = law.force(geo[c], x, dt);
+    const double Fn = std::fabs(dot(F, geo[c].n));
+    slips += norm(F - dot(F, geo[c].n) * geo[c].n) >= 0.999999 * law.p.mu * Fn;
+  }
+  out.slip_fraction = static_cast<double>(slips) / M;
+  const double law_passes = time_passes([&] {
+    std::copy(xi0.begin(), xi0.end(), xi.begin());
+    for (std::size_t c = 0; c < M; ++c) sink += law.force(geo[c], xi[c], dt).z;
+  });
+  out.law_contacts_per_second = law_passes * M;
+
+  // the step's pair loop on a cluster in cache: FCC, nearest neighbours 0.999 d apart
+  Particles p;
+  const int L = 7;
+  const double a = 0.999 * d * std::sqrt(2.0);
+  const Vec3 basis[4] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
+  std::int64_t id = 0;
+  for (int i = 0; i < L; ++i)
+    for (int j = 0; j < L; ++j)
+      for (int k = 0; k < L; ++k)
+        for (const Vec3& e : basis)
+          p.add(id++, Vec3{(i + e.x) * a, (j + e.y) * a, (k + e.z) * a}, Vec3{u(rng), u(rng), u(rng)} * 0.05,
+                Vec3{u(rng), u(rng), u(rng)} * 10.0, r, 2500.0);
+  NeighborList list(1e-4 * d);
+  list.build(p);
+  out.pair_loop_contacts = static_cast<std::int64_t>(list.entries());
+  std::vector<Vec3> h0(list.entries());
+  for (std::size_t k = 0; k < h0.size(); ++k) h0[k] = xi0[k % M];
+  const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
+  const double loop_passes = time_passes([&] {
+    for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
+    detail::pair_loop(law, p, list, dt, 0, p.size(), direct, [](std::size_t) {});
+  });
+  out.pair_loop_contacts_per_second = loop_passes * static_cast<double>(list.entries());
+  if (sink == 12345.678) out.slip_fraction += 0;  // keeps the law's results alive
+  return out;
 }
 
 }  // namespace siloflow::sim

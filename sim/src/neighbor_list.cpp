@@ -118,6 +118,40 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
   }
 }
 
+void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
+  const std::size_t n = owners();
+  if (new_of_old.size() != n) return;  // never built for these grains: nothing to carry
+  std::vector<std::uint32_t> offsets(n + 1, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k)
+      ++offsets[std::min(new_of_old[i], new_of_old[partner_[k]]) + 1];
+  for (std::size_t i = 0; i < n; ++i) offsets[i + 1] += offsets[i];
+  std::vector<std::uint32_t> partner(partner_.size()), fill(offsets.begin(), offsets.end() - 1);
+  std::vector<Vec3> xi(xi_.size());
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
+      const std::uint32_t a = new_of_old[i], b = new_of_old[partner_[k]];
+      const std::uint32_t e = fill[std::min(a, b)]++;
+      partner[e] = std::max(a, b);
+      xi[e] = a < b ? xi_[k] : -xi_[k];  // the history of the pair seen from its other grain
+    }
+  // rows sorted by partner, as build() leaves them (the history carry-over merges on it)
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::uint32_t k = offsets[i] + 1; k < offsets[i + 1]; ++k)
+      for (std::uint32_t m = k; m > offsets[i] && partner[m - 1] > partner[m]; --m) {
+        std::swap(partner[m - 1], partner[m]);
+        std::swap(xi[m - 1], xi[m]);
+      }
+  offsets_ = std::move(offsets);
+  partner_ = std::move(partner);
+  xi_ = std::move(xi);
+  for (auto* v : {&x0_, &y0_, &z0_}) {
+    std::vector<double> out(v->size());
+    for (std::size_t i = 0; i < v->size(); ++i) out[new_of_old[i]] = (*v)[i];
+    v->swap(out);
+  }
+}
+
 void NeighborList::compact(const std::vector<std::uint8_t>& keep) {
   const std::size_t n = owners();
   std::vector<std::uint32_t> new_index(n);

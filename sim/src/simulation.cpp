@@ -9,6 +9,7 @@
 #include <variant>
 
 #include "siloflow/sim/contact/damping.hpp"
+#include "siloflow/sim/morton.hpp"
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -73,7 +74,44 @@ Simulation::Simulation(const SimSpec& spec, Particles grains)
   cross_count_.assign(threads_, 0);
   cross_mass_.assign(threads_, 0.0);
   list_.build(p_);
-  compute_forces(/*zeroed=*/false);
+  refresh_near_wall();
+  compute_forces(/*zeroed=*/false, /*kick=*/false);
+}
+
+void Simulation::sort_grains() {
+  if (p_.size() < 2) return;
+  reorder(morton_order(p_, spec_.particles.diameter, spec_.geometry.dim));
+  refresh_near_wall();
+}
+
+void Simulation::reorder(const std::vector<std::uint32_t>& old_of_new) {
+  const std::size_t n = p_.size();
+  if (old_of_new.size() != n) throw std::invalid_argument("reorder: the permutation has the wrong size");
+  const auto new_of_old = inverse_permutation(old_of_new);
+  p_.permute(old_of_new);
+  list_.permute(new_of_old);
+  std::vector<Vec3> xi(wall_xi_.size());
+  for (std::size_t k = 0; k < n; ++k)
+    for (int s = 0; s < Walls::kSlots; ++s) xi[Walls::kSlots * k + s] = wall_xi_[Walls::kSlots * old_of_new[k] + s];
+  wall_xi_.swap(xi);
+  std::vector<std::uint8_t> fresh(n);
+  for (std::size_t k = 0; k < n; ++k) fresh[k] = fresh_[old_of_new[k]];
+  fresh_.swap(fresh);
+  std::vector<std::uint8_t> near(near_wall_.size() == n ? n : 0);
+  for (std::size_t k = 0; k < near.size(); ++k) near[k] = near_wall_[old_of_new[k]];
+  near_wall_.swap(near);
+  refresh_inverses();
+}
+
+void Simulation::refresh_near_wall() {
+  const std::size_t n = p_.size();
+  near_wall_.assign(n, 0);
+  const double margin = list_.skin();
+  for (std::size_t i = 0; i < n; ++i) {
+    near_wall_[i] = walls_.near(p_.position(i), p_.radius[i], margin);
+    if (!near_wall_[i])
+      for (int s = 0; s < Walls::kSlots; ++s) wall_xi_[Walls::kSlots * i + s] = Vec3{};
+  }
 }
 
 void Simulation::refresh_inverses() {
@@ -85,7 +123,7 @@ void Simulation::refresh_inverses() {
   }
 }
 
-void Simulation::compute_forces(bool zeroed) {
+void Simulation::compute_forces(bool zeroed, bool kick) {
   const std::size_t n = p_.size();
   if (!zeroed) {
 #pragma omp parallel for schedule(static) num_threads(threads_)
@@ -94,12 +132,18 @@ void Simulation::compute_forces(bool zeroed) {
       p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
     }
   }
+  const double h = 0.5 * dt_, g = g_;
+  const bool q2 = quasi2d_;
   // one dispatch per step: the loops are compiled for each law
   std::visit(
       [&](const auto& pair) {
         const auto& wall = std::get<std::decay_t<decltype(pair)>>(wall_law_);
-        add_pair_forces(pair, p_, list_, dt_, buffers_, threads_);
-        add_wall_forces(wall, walls_, p_, wall_xi_, dt_, threads_);
+        const std::uint8_t* near = near_wall_.data();
+        // per grain once its pair force is complete: walls (only grains near one), then the kick
+        add_pair_forces(pair, p_, list_, dt_, buffers_, threads_, [&](std::size_t i) {
+          if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
+          if (kick) half_kick(i, h, g, q2);
+        });
       },
       pair_law_);
 }
@@ -119,12 +163,21 @@ inline void Simulation::half_kick(std::size_t i, double h, double g, bool q2) {
   }
 }
 
+// One parallel pass before the forces (kick, drift, zeroing, crossings, and the two
+// tests that used to be passes of their own: has a grain moved skin/2 since the list
+// was built, has one fallen below the exit), the list build when needed, and one pass
+// of forces that ends each grain with its closing kick.
 void Simulation::step() {
   const std::size_t n = p_.size();
   const double h = 0.5 * dt_;
   const double dt = dt_;
   const double g = g_;
   const bool q2 = quasi2d_;
+  const double z_exit = z_exit_;
+  const double lim2 = 0.25 * list_.skin() * list_.skin();
+  const bool built = list_.builds() > 0 && list_.x0().size() == n;
+  const double *x0 = list_.x0().data(), *y0 = list_.y0().data(), *z0 = list_.z0().data();
+  bool moved = !built, below = false;
   std::fill(cross_count_.begin(), cross_count_.end(), 0);
   std::fill(cross_mass_.begin(), cross_mass_.end(), 0.0);
 #pragma omp parallel num_threads(threads_)
@@ -136,7 +189,7 @@ void Simulation::step() {
 #endif
     std::int64_t crossed = 0;
     double crossed_mass = 0.0;
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) reduction(|| : moved, below)
     for (std::size_t i = 0; i < n; ++i) {
       half_kick(i, h, g, q2);
       if (!q2) p_.y[i] += dt * p_.vy[i];
@@ -153,6 +206,11 @@ void Simulation::step() {
         --crossed;
         crossed_mass -= p_.mass[i];
       }
+      below = below || p_.z[i] < z_exit;
+      if (built) {
+        const double dx = p_.x[i] - x0[i], dy = p_.y[i] - y0[i], dz = p_.z[i] - z0[i];
+        moved = moved || dx * dx + dy * dy + dz * dz > lim2;
+      }
     }
     cross_count_[t] = crossed;
     cross_mass_[t] = crossed_mass;
@@ -164,16 +222,17 @@ void Simulation::step() {
   time_ += dt_;
   ++step_;
 
-  if (walls_.kind == GeometryKind::silo) exit_and_reinsert();
-  if (any_fresh_ || list_.needs_rebuild(p_, threads_)) {
+  if (walls_.kind == GeometryKind::silo && below) exit_and_reinsert();
+  // a drained grain's removal keeps the list valid (compact); its move may still ask for a build
+  if (any_fresh_ || moved || list_.x0().size() != p_.size()) {
     list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>());
     if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
     any_fresh_ = false;
+    if (spec_.run.sort_every > 0 && list_.builds() % spec_.run.sort_every == 0)
+      reorder(morton_order(p_, spec_.particles.diameter, spec_.geometry.dim));
+    refresh_near_wall();
   }
-  compute_forces(/*zeroed=*/true);
-
-#pragma omp parallel for schedule(static) num_threads(threads_)
-  for (std::size_t i = 0; i < n; ++i) half_kick(i, h, g, q2);
+  compute_forces(/*zeroed=*/true, /*kick=*/true);
 }
 
 double Simulation::top_of_packing() const {
@@ -234,6 +293,7 @@ void Simulation::exit_and_reinsert() {
     wall_xi_.resize(Walls::kSlots * w);
     fresh_.resize(w);
     refresh_inverses();
+    refresh_near_wall();
     return;
   }
   // One pass over the grains. Only grains near or above the top can touch a new grain
@@ -369,6 +429,7 @@ void Simulation::restore(State s) {
   fresh_.assign(p_.size(), 0);
   any_fresh_ = false;
   refresh_inverses();
+  refresh_near_wall();
 }
 
 }  // namespace siloflow::sim

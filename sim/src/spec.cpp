@@ -87,6 +87,7 @@ const std::vector<SimKey>& key_rows() {
       key("run.seed", "-", "random seed (fill, polydispersity, re-insertion)", [](SimSpec& s) -> auto& { return s.run.seed; }),
       key("run.threads", "-", "OpenMP threads; 0 = all cores", [](SimSpec& s) -> auto& { return s.run.threads; }),
       key("run.skin_d", "d", "Verlet-list skin; the list is rebuilt when a grain moved skin/2", [](SimSpec& s) -> auto& { return s.run.skin_d; }),
+      key("run.sort_every", "builds", "re-order the grains along a Morton curve every this many list builds (speed only; 0 = never)", [](SimSpec& s) -> auto& { return s.run.sort_every; }),
       key("io.init_file", "-", "initial state, CSV or HDF5 (x y z vx vy vz wx wy wz d); skips fill and settle", [](SimSpec& s) -> auto& { return s.io.init_file; }),
       key("io.restart_file", "-", "HDF5 checkpoint to continue from (bit-identical continuation)", [](SimSpec& s) -> auto& { return s.io.restart_file; }),
       key("io.state_file", "-", "state written at the end, .csv or .h5 (same columns as io.init_file)", [](SimSpec& s) -> auto& { return s.io.state_file; }),
@@ -191,6 +192,8 @@ void validate(const SimSpec& s) {
   need(r.exit_depth_d > 0.5, "run.exit_depth_d", fmt(r.exit_depth_d), "must be > 0.5");
   need(r.threads >= 0, "run.threads", std::to_string(r.threads), "must be >= 0 (0 = all cores)");
   need(r.skin_d > 0.0 && r.skin_d <= 2.0, "run.skin_d", fmt(r.skin_d), "must be in (0, 2]");
+  need(r.sort_every >= 0 && r.sort_every <= 1000000, "run.sort_every", std::to_string(r.sort_every),
+       "must be in [0, 1000000] (0 = never)");
   need(s.io.state_every >= 0, "io.state_every", std::to_string(s.io.state_every), "must be >= 0");
   need(s.io.checkpoint_every >= 0, "io.checkpoint_every", std::to_string(s.io.checkpoint_every), "must be >= 0");
   need(s.io.vtk_every >= 0, "io.vtk_every", std::to_string(s.io.vtk_every), "must be >= 0");

@@ -9,11 +9,20 @@
 // Preparation (cached, keyed by dim, N, seed and warm-up, so a rerun only times):
 // fill on a lattice and settle with a soft modulus (E / 1000), open the
 // aperture and let the discharge (with re-insertion) develop for 0.05 s, raise
-// E by decades while it flows (0.003 s at E/100 and E/10: a packing stiffened
-// in one jump dilates and then runs unrealistically fast), then discharge for
-// `warmup_time` at full stiffness. Only then are `steps` steps timed, from that
-// dense, relaxed, steadily discharging state. Softer stages use their own safe
-// step when it is larger than the benchmark's.
+// E by decades while it flows (0.003 s at E/100, 0.006 s at E/10: a packing
+// stiffened in one jump dilates and then runs unrealistically fast), then
+// discharge for `warmup_time` (0.005 s) at full stiffness. Only then are `steps`
+// steps timed, from that dense, relaxed, steadily discharging state. Softer stages
+// use their own safe step when it is larger than the benchmark's, so nearly all of
+// the flow develops where a step is cheap: the full-stiffness warm-up was 0.03 s
+// (60,000 steps, most of a 20,000-grain preparation) and is 0.005 s. Every stage
+// logs its progress every few seconds.
+//
+// The timed run starts with the grains in Morton order (Simulation::sort_grains,
+// as LIGGGHTS sorts its atoms) and re-sorts every `sort_every` list builds. With
+// `shuffle` the grains are first put in random order, the order a long run's
+// re-insertions leave them in, to show what the sorting is worth (shuffle with
+// sort_every = 0: never sorted).
 #include <cstdint>
 #include <string>
 
@@ -32,7 +41,9 @@ struct BenchSpec {
   std::int64_t steps = 20000;
   int threads = 1;
   double dt = 5e-7;
-  double warmup_time = 0.03;  // [s] of discharge before timing
+  double warmup_time = 0.005;  // [s] of discharge at full stiffness before timing
+  int sort_every = 10;         // run.sort_every of the timed run (0: never sorted)
+  bool shuffle = false;        // grains in random order before timing (see above)
   std::uint64_t seed = 1;
   std::string cache_dir;            // empty: no cache
   std::int64_t snapshot_every = 0;  // with a sink: a snapshot every this many timed steps
@@ -47,8 +58,26 @@ struct BenchResult {
   double neighbors_per_grain = 0.0;  // half-list entries per grain at the end
   double contacts_per_grain = 0.0;
   double H_d = 0.0, R_d = 0.0;
-  std::int64_t snapshots = 0;  // snapshots streamed in the timed window
+  std::int64_t snapshots = 0;        // snapshots streamed in the timed window
+  double contacts_per_second = 0.0;  // grain-grain contacts resolved per second (contacts at the end x steps / s)
 };
+
+// The ceiling: the contact kernel alone, on work that sits in cache.
+//  - law: HertzMindlin::force on 4,096 made-up contacts (overlaps, normals, relative
+//    velocities and histories drawn so that about a third slip), each history reset
+//    before every pass; contacts per second is the arithmetic's own speed.
+//  - pair loop: detail::pair_loop (the step's own loop, gather of both grains and
+//    scatter of both forces) over a face-centred cubic cluster of 1,372 grains
+//    pressed 0.1 % together, so every list entry is a contact (12 per grain, 6 in the
+//    half list), about 0.3 MB: in L2.
+// One thread, the paper's material and time step, `seconds` of timing per part.
+struct KernelBenchResult {
+  double law_contacts_per_second = 0.0;
+  double pair_loop_contacts_per_second = 0.0;
+  std::int64_t pair_loop_contacts = 0;  // entries of the cluster's half list
+  double slip_fraction = 0.0;           // of the law's made-up contacts, first pass
+};
+KernelBenchResult run_kernel_bench(double seconds);
 
 // With `sink` and snapshot_every > 0 the timed steps also stream snapshots there
 // (the cost of streaming is part of the timing).

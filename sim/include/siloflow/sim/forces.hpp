@@ -3,6 +3,9 @@
 // inlines. Grain pairs come from the Verlet list (each pair once); walls from the
 // analytic primitives (walls.hpp) with the same law, R* = r, m* = m.
 //
+// Walls: only grains marked near a wall at the last list build (Walls::near) are
+// tested, once their pair force is complete (the pair loop's per-row epilogue).
+//
 // Threads: the pair loop is split statically over owners; every thread adds into
 // its own force/torque buffer, and the buffers are summed in thread order, so a
 // run is deterministic for a given thread count and race-free without atomics.
@@ -57,10 +60,13 @@ struct BufferSink {
   }
 };
 
-// The pair loop over owners [lo, hi).
-template <class Law, class Sink>
+// The pair loop over owners [lo, hi). `done(i)` runs right after owner i's row: on
+// one thread grain i's pair force is then complete (pairs (k, i), k < i, came in
+// earlier rows, pairs (i, j) in this one), so the per-grain work that needs it (walls,
+// the closing half kick) runs while the grain is in cache.
+template <class Law, class Sink, class Done>
 void pair_loop(const Law& law, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
-               const Sink& sink) {
+               const Sink& sink, Done&& done) {
   const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
   const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
   const double *wx = p.wx.data(), *wy = p.wy.data(), *wz = p.wz.data();
@@ -93,20 +99,53 @@ void pair_loop(const Law& law, const Particles& p, NeighborList& list, double dt
       sink.add(i, F, -li * nxF);
       sink.add(j, -F, -lj * nxF);
     }
+    done(i);
   }
 }
 
 }  // namespace detail
 
-// Adds contact forces and torques into p.f*, p.t* (which the caller zeroed).
+// Adds grain i's wall forces; wall_xi holds Walls::kSlots history vectors per grain,
+// and the slots of the walls it does not touch are cleared.
 template <class Law>
-void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers, int threads) {
+void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vector<Vec3>& wall_xi, double dt,
+                    std::size_t i) {
+  const Vec3 pos{p.x[i], p.y[i], p.z[i]};
+  const double r = p.radius[i];
+  bool touched[Walls::kSlots] = {false, false, false};
+  walls.for_each_contact(pos, r, [&](int slot, double delta, const Vec3& nrm) {
+    touched[slot] = true;
+    const Vec3 c_i = -(r - 0.5 * delta) * nrm;
+    const Vec3 v_rel = Vec3{p.vx[i], p.vy[i], p.vz[i]} + cross(Vec3{p.wx[i], p.wy[i], p.wz[i]}, c_i);
+    const contact::ContactGeometry g{delta, nrm, v_rel, r, p.mass[i]};
+    const Vec3 F = law.force(g, wall_xi[Walls::kSlots * i + slot], dt);
+    const Vec3 T = cross(c_i, F);
+    p.fx[i] += F.x;
+    p.fy[i] += F.y;
+    p.fz[i] += F.z;
+    p.tx[i] += T.x;
+    p.ty[i] += T.y;
+    p.tz[i] += T.z;
+  });
+  for (int s = 0; s < Walls::kSlots; ++s)
+    if (!touched[s]) wall_xi[Walls::kSlots * i + s] = Vec3{};
+}
+
+// Adds contact forces and torques into p.f*, p.t* (which the caller zeroed), then
+// calls finish(i) once for every grain whose pair force is complete: on one thread
+// right after its row of the list, on several after the buffers are summed (in the
+// same parallel region, on the thread that summed them). The sums are the same
+// either way: grain i's pair contributions, in list order, then whatever finish adds.
+template <class Law, class Finish>
+void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers, int threads,
+                     Finish&& finish) {
   const std::size_t n = p.size();
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   if (threads <= 1) {
-    detail::pair_loop(law, p, list, dt, 0, n, direct);
+    detail::pair_loop(law, p, list, dt, 0, n, direct, finish);
     return;
   }
+  const auto nothing = [](std::size_t) {};
   if (buffers.f.size() != static_cast<std::size_t>(threads)) buffers.f.assign(threads, {});
 #pragma omp parallel num_threads(threads)
   {
@@ -128,11 +167,11 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     };
     const std::size_t lo = split(t), hi = split(t + 1);
     if (t == 0) {
-      detail::pair_loop(law, p, list, dt, lo, hi, direct);
+      detail::pair_loop(law, p, list, dt, lo, hi, direct, nothing);
     } else {
       auto& buf = buffers.f[t];
       buf.assign(6 * n, 0.0);
-      detail::pair_loop(law, p, list, dt, lo, hi, detail::BufferSink{buf.data()});
+      detail::pair_loop(law, p, list, dt, lo, hi, detail::BufferSink{buf.data()}, nothing);
     }
 #pragma omp barrier
     // reduce in thread order (deterministic)
@@ -147,37 +186,8 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
         p.ty[i] += q[4];
         p.tz[i] += q[5];
       }
+      finish(i);
     }
-  }
-}
-
-// Adds wall forces; wall_xi holds Walls::kSlots history vectors per grain.
-template <class Law>
-void add_wall_forces(const Law& law, const Walls& walls, Particles& p, std::vector<Vec3>& wall_xi, double dt,
-                     int threads) {
-  const std::size_t n = p.size();
-  if (walls.kind == GeometryKind::none) return;
-#pragma omp parallel for schedule(static) num_threads(threads)
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec3 pos{p.x[i], p.y[i], p.z[i]};
-    const double r = p.radius[i];
-    bool touched[Walls::kSlots] = {false, false, false};
-    walls.for_each_contact(pos, r, [&](int slot, double delta, const Vec3& nrm) {
-      touched[slot] = true;
-      const Vec3 c_i = -(r - 0.5 * delta) * nrm;
-      const Vec3 v_rel = Vec3{p.vx[i], p.vy[i], p.vz[i]} + cross(Vec3{p.wx[i], p.wy[i], p.wz[i]}, c_i);
-      const contact::ContactGeometry g{delta, nrm, v_rel, r, p.mass[i]};
-      const Vec3 F = law.force(g, wall_xi[Walls::kSlots * i + slot], dt);
-      const Vec3 T = cross(c_i, F);
-      p.fx[i] += F.x;
-      p.fy[i] += F.y;
-      p.fz[i] += F.z;
-      p.tx[i] += T.x;
-      p.ty[i] += T.y;
-      p.tz[i] += T.z;
-    });
-    for (int s = 0; s < Walls::kSlots; ++s)
-      if (!touched[s]) wall_xi[Walls::kSlots * i + s] = Vec3{};
   }
 }
 

@@ -26,6 +26,12 @@ class NeighborList {
   // Rebuilds; `fresh[i] != 0` drops the history of i's pairs (re-inserted grains).
   void build(const Particles& p, std::span<const std::uint8_t> fresh = {});
 
+  // The grains were re-ordered (grain old goes to new_of_old[old]): the same pairs
+  // under the new indices, each stored under its lower index, its history negated
+  // where the two swapped order (morton.hpp); the build positions move with their
+  // grains. The list stays valid without a rebuild.
+  void permute(const std::vector<std::uint32_t>& new_of_old);
+
   // Drops grains with keep[i] == 0 (indices compacted in order), keeping the
   // history of every remaining pair; the list stays valid without a rebuild.
   void compact(const std::vector<std::uint8_t>& keep);
@@ -37,6 +43,11 @@ class NeighborList {
   Vec3& history(std::uint32_t k) { return xi_[k]; }
   const Vec3& history(std::uint32_t k) const { return xi_[k]; }
   std::size_t entries() const { return partner_.size(); }
+  // Positions at the last build (empty before the first), for callers that test the
+  // displacement inside a loop of their own (as needs_rebuild does).
+  const std::vector<double>& x0() const { return x0_; }
+  const std::vector<double>& y0() const { return y0_; }
+  const std::vector<double>& z0() const { return z0_; }
   std::int64_t builds() const { return builds_; }
 
   // Raw state, for checkpoints (restart continues bit for bit).

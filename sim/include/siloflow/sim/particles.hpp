@@ -33,6 +33,8 @@ struct Particles {
   void zero_forces();
   // Keeps grain i where keep[i] != 0, in order.
   void compact(const std::vector<std::uint8_t>& keep);
+  // Re-orders every array: the grain at old_of_new[k] goes to place k (a permutation).
+  void permute(const std::vector<std::uint32_t>& old_of_new);
 };
 
 }  // namespace siloflow::sim

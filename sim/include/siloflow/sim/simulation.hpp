@@ -85,6 +85,13 @@ class Simulation {
   double max_speed() const;
   std::int64_t grains_above_aperture() const;  // centres with z > 0
 
+  // The grains along a Morton curve (morton.hpp), every per-grain array and the list
+  // with them; step() does it every run.sort_every builds, right after the build.
+  void sort_grains();
+  // Any re-ordering: the grain at old_of_new[k] goes to place k (a permutation), its
+  // per-grain state and its pairs' histories with it. Nothing physical changes.
+  void reorder(const std::vector<std::uint32_t>& old_of_new);
+
   // Full state for checkpoints; restore() continues bit for bit.
   struct State {
     Particles grains;
@@ -102,7 +109,13 @@ class Simulation {
   void restore(State s);
 
  private:
-  void compute_forces(bool zeroed);  // zeroed: the force arrays already hold zeros
+  // Pair and wall forces; zeroed: the force arrays already hold zeros; kick: each
+  // grain's closing half kick follows as soon as its force is complete.
+  void compute_forces(bool zeroed, bool kick);
+  // After a list build (or a restore): which grains may touch a wall before the next
+  // build (Walls::near, margin = skin); the others' wall-history slots are cleared.
+  void refresh_near_wall();
+
   // v += h (F/m - g e_z), w += h T/I (h = dt/2): the kick of both halves of the step
   void half_kick(std::size_t i, double h, double g, bool q2);
   void exit_and_reinsert();
@@ -118,6 +131,7 @@ class Simulation {
   std::vector<Vec3> wall_xi_;
   std::vector<double> inv_mass_, inv_inertia_;  // 1/m, 1/I, derived from p_
   std::vector<std::uint8_t> fresh_;
+  std::vector<std::uint8_t> near_wall_;  // per grain: may touch a wall before the next build
   bool any_fresh_ = false;
   std::mt19937_64 rng_;
   double dt_;

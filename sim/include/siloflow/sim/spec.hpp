@@ -57,6 +57,7 @@ struct RunSpec {
   std::uint64_t seed = 1;
   int threads = 0;      // 0 = OpenMP default (all cores)
   double skin_d = 0.2;  // Verlet skin / d
+  int sort_every = 10;  // list builds between re-orderings of the grains along a Morton curve; 0 = never
 };
 
 struct IoSpec {

@@ -67,6 +67,22 @@ struct Walls {
     }
   }
 
+  // True when the sphere (p, r) grown by `margin` reaches a wall, i.e. when it may
+  // touch one before it has moved `margin`. A grain for which this is false has no
+  // wall contact until then, so the wall loop may skip it (the simulation asks at
+  // every list build with margin = skin: grains move less than skin / 2 between
+  // builds). The bottom is the band |z| < r + margin, the plate and the aperture's
+  // rim alike (a grain touches either only with |z| < r).
+  bool near(const Vec3& p, double r, double margin) const {
+    if (kind == GeometryKind::none) return false;
+    const double reach = r + margin;
+    if (std::fabs(p.z) < reach) return true;
+    if (kind == GeometryKind::floor) return false;
+    const double inner = H - reach;
+    if (inner <= 0.0) return true;
+    return dim == 3 ? p.x * p.x + p.y * p.y > inner * inner : std::fabs(p.x) > inner;
+  }
+
   // True when a centre lies beyond a wall by more than `tolerance` (tests: no
   // grain is ever found outside the walls). Valid for grains still in the silo:
   // a grain that left through the aperture may drift below the plate at rho > R,
