@@ -103,7 +103,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   if (!b.cache_dir.empty()) {
     cache = std::filesystem::path(b.cache_dir) /
             ("silo_d" + std::to_string(b.dim) + "_n" + std::to_string(b.particles) + "_s" + std::to_string(b.seed) +
-             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + ".h5");
+             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p2.h5");
   }
   std::unique_ptr<Simulation> sim;
   const SimSpec stiff = bench_spec(b, E);
@@ -113,15 +113,17 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   } else {
     const auto t0 = std::chrono::steady_clock::now();
     std::mt19937_64 rng(b.seed);
-    SimSpec soft = bench_spec(b, E / 1000.0);
+    // settle very soft (E/1e4: a step 2.5 times the E/1000 one; overlaps under the packing's
+    // weight stay below 0.5 % of d), open at E/1000, then stiffen by decades while it flows
+    SimSpec soft = bench_spec(b, E / 1e4);
     sim = std::make_unique<Simulation>(soft, fill_silo(soft, rng));
-    log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): settling at E/1000, dt = {:.3g} s",
+    log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): settling at E/1e4, dt = {:.3g} s",
              b.dim, b.particles, soft.geometry.silo_radius_d, soft.geometry.aperture_radius_d, sim->dt());
     // settled when the largest speed is below 0.02 m/s (at most 0.3 s)
     int checks = 0;
-    advance(*sim, 0.3, "1/5 settling at E/1000 (ends when the grains are at rest)", log,
+    advance(*sim, 0.3, "1/5 settling at E/1e4 (ends when the grains are at rest)", log,
             [&] { return ++checks % 2 == 0 && sim->time() > 0.02 && sim->max_speed() < 0.02; });
-    // open while soft, let the discharge develop, then stiffen by decades while it flows
+    sim = continue_with(bench_spec(b, E / 1000.0), sim->state());
     sim->set_aperture_open(true);
     advance(*sim, sim->time() + 0.05, "2/5 discharging at E/1000", log);
     log.info("bench: settled and opened soft at t = {:.3f} s ({} grains through); raising E by decades", sim->time(),
@@ -130,7 +132,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     for (double f : {100.0, 10.0, 1.0}) {
       SimSpec s = bench_spec(b, E / f);
       sim = continue_with(s, sim->state());
-      const double span = f == 100.0 ? 0.003 : f == 10.0 ? 0.006 : b.warmup_time;
+      const double span = f > 1.0 ? 0.003 : b.warmup_time;
       advance(*sim, sim->time() + span, fmt::format("{}/5 discharging at E/{:g}", stage++, f), log);
       log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, flowing, largest speed {:.3g} m/s", E / f, sim->dt(),
                sim->max_speed());

@@ -7,9 +7,9 @@
 //   3D: H = 10 d s, R = 3 d, s = (N / 20000)^(1/3)   (N = 20000: the reference silo)
 //   2D: H = 50 d s, R = 5 d, s = (N / 10000)^(1/2)
 // Preparation (cached, keyed by dim, N, seed and warm-up, so a rerun only times):
-// fill on a lattice and settle with a soft modulus (E / 1000), open the
-// aperture and let the discharge (with re-insertion) develop for 0.05 s, raise
-// E by decades while it flows (0.003 s at E/100, 0.006 s at E/10: a packing
+// fill on a lattice and settle with a soft modulus (E / 1e4), open the
+// aperture at E / 1000 and let the discharge (with re-insertion) develop for 0.05 s, raise
+// E by decades while it flows (0.003 s at E/100 and E/10: a packing
 // stiffened in one jump dilates and then runs unrealistically fast), then
 // discharge for `warmup_time` (0.005 s) at full stiffness. Only then are `steps`
 // steps timed, from that dense, relaxed, steadily discharging state. Softer stages

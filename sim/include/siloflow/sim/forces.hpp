@@ -65,8 +65,10 @@ struct BufferSink {
 // earlier rows, pairs (i, j) in this one), so the per-grain work that needs it (walls,
 // the closing half kick) runs while the grain is in cache.
 template <class Law, class Sink, class Done>
-void pair_loop(const Law& law, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
+void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
                const Sink& sink, Done&& done) {
+  // a local copy: the force stores (doubles) cannot alias it, so its constants stay in registers
+  const Law law = law_in;
   const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
   const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
   const double *wx = p.wx.data(), *wy = p.wy.data(), *wz = p.wz.data();

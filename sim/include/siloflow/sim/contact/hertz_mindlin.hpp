@@ -48,15 +48,23 @@ struct HertzMindlin {
   };
   Params p;
 
+  HertzMindlin() = default;
+  explicit HertzMindlin(const Params& q)
+      : p(q),
+        kn_per_root((4.0 / 3.0) * q.Y_eff),
+        kt_per_root(8.0 * q.G_eff),
+        gn_per_q(q.eta_n * std::sqrt(2.0 * q.Y_eff)),
+        gt_per_q(q.eta_t * std::sqrt(8.0 * q.G_eff)) {}
+
   // Force on i [N]; updates the history xi [m] in place.
   Vec3 force(const ContactGeometry& c, Vec3& xi, double dt) const {
     const double sqrt_Rd = std::sqrt(c.R_eff * c.delta);
-    const double k_n = (4.0 / 3.0) * p.Y_eff * sqrt_Rd;
-    const double k_t = 8.0 * p.G_eff * sqrt_Rd;
+    const double k_n = kn_per_root * sqrt_Rd;
+    const double k_t = kt_per_root * sqrt_Rd;
     // sqrt(S m*) = sqrt(2 Y* m*) (R* delta)^(1/4), likewise for S_t = k_t
     const double q = std::sqrt(sqrt_Rd * c.m_eff);
-    const double gamma_n = p.eta_n * std::sqrt(2.0 * p.Y_eff) * q;
-    const double gamma_t = p.eta_t * std::sqrt(8.0 * p.G_eff) * q;
+    const double gamma_n = gn_per_q * q;
+    const double gamma_t = gt_per_q * q;
 
     const double v_n = dot(c.v_rel, c.n);
     const double F_n = k_n * c.delta - gamma_n * v_n;
@@ -87,6 +95,12 @@ struct HertzMindlin {
   double elastic_energy(double delta, double R_eff) const {
     return (8.0 / 15.0) * p.Y_eff * std::sqrt(R_eff) * delta * delta * std::sqrt(delta);
   }
+
+  // The constant factors of the formulas above, computed once (the same products in the
+  // same order as written out, so the results are bit for bit those of the formulas):
+  // k_n = (4/3 Y*) sqrt(R* delta), k_t = (8 G*) sqrt(R* delta),
+  // gamma_n = (eta_n sqrt(2 Y*)) q, gamma_t = (eta_t sqrt(8 G*)) q, q = (R* delta)^(1/4) sqrt(m*).
+  double kn_per_root = 0, kt_per_root = 0, gn_per_q = 0, gt_per_q = 0;
 };
 
 }  // namespace siloflow::sim::contact
