@@ -6,9 +6,9 @@
 // Walls: only grains marked near a wall at the last list build (Walls::near) are
 // tested, once their pair force is complete (the pair loop's per-row epilogue).
 //
-// Threads: the pair loop is split statically over owners; every thread adds into
-// its own force/torque buffer, and the buffers are summed in thread order, so a
-// run is deterministic for a given thread count and race-free without atomics.
+// Threads: the pair loop is split statically over contiguous ranges of owners
+// (add_pair_forces says how the forces owed across ranges are summed), so a run is
+// deterministic for a given thread count and race-free without atomics.
 // Contact geometry for a pair, n = (x_i - x_j)/|x_i - x_j|:
 //   delta = r_i + r_j - |x_i - x_j|,  c_i = -(r_i - delta/2) n,  c_j = (r_j - delta/2) n
 //   v_rel = (v_i + w_i x c_i) - (v_j + w_j x c_j)
@@ -27,15 +27,24 @@
 
 namespace siloflow::sim {
 
-// Per-thread accumulation buffers (owned by the Simulation, reused every step).
-// Thread 0 adds straight into the grain arrays; threads 1.. into their buffer.
+// A force and torque one thread owes a grain of another thread's range.
+struct ForeignForce {
+  std::uint32_t j;
+  double f[6];  // fx fy fz tx ty tz
+};
+
+// Per-thread lists of the forces owed across ranges (owned by the Simulation,
+// reused every step: they only grow).
 struct ForceBuffers {
-  std::vector<std::vector<double>> f;  // per thread: 6 * n (fx fy fz tx ty tz interleaved)
+  std::vector<std::vector<ForeignForce>> foreign;  // per thread
 };
 
 namespace detail {
 
-// Where one thread's forces go: the grain arrays, or an interleaved buffer.
+// Where a pair's two forces go. Owner i always lies in the running thread's range.
+// DirectSink: both into the grain arrays (one thread). RangeSink: the partner j too
+// when it lies in the range (j < hi: the list stores a pair under its lower index, so
+// j > i >= lo), else into the thread's foreign list, added after a barrier.
 struct DirectSink {
   double *fx, *fy, *fz, *tx, *ty, *tz;
   void add(std::size_t i, const Vec3& F, const Vec3& T) const {
@@ -46,17 +55,18 @@ struct DirectSink {
     ty[i] += T.y;
     tz[i] += T.z;
   }
+  void add_partner(std::size_t j, const Vec3& F, const Vec3& T) const { add(j, F, T); }
 };
-struct BufferSink {
-  double* b;
-  void add(std::size_t i, const Vec3& F, const Vec3& T) const {
-    double* q = b + 6 * i;
-    q[0] += F.x;
-    q[1] += F.y;
-    q[2] += F.z;
-    q[3] += T.x;
-    q[4] += T.y;
-    q[5] += T.z;
+struct RangeSink {
+  DirectSink direct;
+  std::size_t hi;
+  std::vector<ForeignForce>* foreign;
+  void add(std::size_t i, const Vec3& F, const Vec3& T) const { direct.add(i, F, T); }
+  void add_partner(std::size_t j, const Vec3& F, const Vec3& T) const {
+    if (j < hi)
+      direct.add(j, F, T);
+    else
+      foreign->push_back({static_cast<std::uint32_t>(j), {F.x, F.y, F.z, T.x, T.y, T.z}});
   }
 };
 
@@ -99,7 +109,7 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
       const Vec3 F = law.force(g, xi, dt);
       const Vec3 nxF = cross(nrm, F);
       sink.add(i, F, -li * nxF);
-      sink.add(j, -F, -lj * nxF);
+      sink.add_partner(j, -F, -lj * nxF);
     }
     done(i);
   }
@@ -135,9 +145,15 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 
 // Adds contact forces and torques into p.f*, p.t* (which the caller zeroed), then
 // calls finish(i) once for every grain whose pair force is complete: on one thread
-// right after its row of the list, on several after the buffers are summed (in the
-// same parallel region, on the thread that summed them). The sums are the same
-// either way: grain i's pair contributions, in list order, then whatever finish adds.
+// right after its row of the list; on several, for the grains of each thread's range
+// once the forces other threads owe them are in (same parallel region, after a
+// barrier). Threads own contiguous ranges of grains with equal shares of list entries;
+// a thread writes its own grains directly and lists what it owes later ranges
+// (ForeignForce): with the grains in Morton order most partners lie in the owner's
+// range, so the lists are short and there is no per-thread copy of the force arrays to
+// clear and sum. Sums are in a fixed order for a given thread count (own rows in list
+// order, then the owed forces by thread), so runs are deterministic and race-free
+// without atomics.
 template <class Law, class Finish>
 void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers, int threads,
                      Finish&& finish) {
@@ -147,8 +163,7 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     detail::pair_loop(law, p, list, dt, 0, n, direct, finish);
     return;
   }
-  const auto nothing = [](std::size_t) {};
-  if (buffers.f.size() != static_cast<std::size_t>(threads)) buffers.f.assign(threads, {});
+  if (buffers.foreign.size() != static_cast<std::size_t>(threads)) buffers.foreign.assign(threads, {});
 #pragma omp parallel num_threads(threads)
   {
 #ifdef _OPENMP
@@ -168,28 +183,15 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
       return a;
     };
     const std::size_t lo = split(t), hi = split(t + 1);
-    if (t == 0) {
-      detail::pair_loop(law, p, list, dt, lo, hi, direct, nothing);
-    } else {
-      auto& buf = buffers.f[t];
-      buf.assign(6 * n, 0.0);
-      detail::pair_loop(law, p, list, dt, lo, hi, detail::BufferSink{buf.data()}, nothing);
-    }
+    auto& mine = buffers.foreign[t];
+    mine.clear();
+    detail::pair_loop(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, [](std::size_t) {});
 #pragma omp barrier
-    // reduce in thread order (deterministic)
-#pragma omp for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) {
-      for (int u = 1; u < threads; ++u) {
-        const double* q = buffers.f[u].data() + 6 * i;
-        p.fx[i] += q[0];
-        p.fy[i] += q[1];
-        p.fz[i] += q[2];
-        p.tx[i] += q[3];
-        p.ty[i] += q[4];
-        p.tz[i] += q[5];
-      }
-      finish(i);
-    }
+    // what the threads before this one owe its grains, in thread order (deterministic)
+    for (int u = 0; u < t; ++u)
+      for (const ForeignForce& q : buffers.foreign[u])
+        if (q.j >= lo && q.j < hi) direct.add(q.j, Vec3{q.f[0], q.f[1], q.f[2]}, Vec3{q.f[3], q.f[4], q.f[5]});
+    for (std::size_t i = lo; i < hi; ++i) finish(i);
   }
 }
 

@@ -1,0 +1,97 @@
+#!/usr/bin/python3
+"""Interleaved pairs: siloflow against LIGGGHTS 3.8 on the reference silo, per core.
+
+    /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE]
+
+The reference silo (3D, H = 10 d, R = 3 d, ~20,000 grains, paper material, dt = 5e-7 s,
+steadily discharging), both codes from their own cached steady state (siloflow:
+`siloflow bench`'s cache; LIGGGHTS: bench/liggghts/cache, made by bench/liggghts/run.sh).
+Each pair runs, back to back, siloflow (`bench --threads T`), LIGGGHTS's bare loop
+(`in.bare`: pair, cylinder, STL plate, nve/sphere; no insertion, no diagnostics) and
+LIGGGHTS with re-insertion (`in.bench`), on T threads / MPI ranks, the same number of
+steps; the order of the three rotates from pair to pair so that the host's drift
+(2x between minutes on these machines) falls on each code alike. A figure is the ratio
+within one pair; the table gives every ratio and the median. Particle-steps per second
+count the timed loop only (LIGGGHTS: "Loop time"; siloflow: the timed steps), with the
+grain count at the end of the loop (LIGGGHTS's bare run loses the grains that leave).
+"""
+import argparse
+import json
+import pathlib
+import re
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+LIG = ROOT / "bench" / "liggghts"
+
+
+def siloflow(threads, steps):
+    r = subprocess.run([str(ROOT / "build" / "siloflow"), "bench", "--dim", "3", "--particles", "20000", "--steps",
+                        str(steps), "--threads", str(threads)], capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit("pairs.py: siloflow bench failed: " + r.stderr.strip()[-300:])
+    return json.loads(r.stdout.strip().splitlines()[-1])["particle_steps_per_second"]
+
+
+def liggghts(inp, ranks, steps):
+    W = (LIG / "cache" / "flow_rate.txt").read_text().strip()
+    cmd = ["liggghts", "-in", inp, "-log", "none", "-var", "in", "cache/flowing.restart", "-var", "steps", str(steps),
+           "-var", "plate", "cache/plate.stl", "-var", "W0", W]
+    if ranks > 1:
+        cmd = ["mpirun", "--allow-run-as-root", "-np", str(ranks)] + cmd
+    r = subprocess.run(cmd, cwd=LIG, capture_output=True, text=True)
+    m = re.search(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps with (\d+) atoms", r.stdout)
+    if r.returncode != 0 or not m:
+        sys.exit(f"pairs.py: LIGGGHTS {inp} failed: " + (r.stdout + r.stderr).strip()[-300:])
+    secs, n_steps, atoms = float(m.group(1)), int(m.group(2)), int(m.group(3))
+    return atoms * n_steps / secs
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pairs", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--json", help="write every run here")
+    a = ap.parse_args()
+    if not (LIG / "cache" / "flowing.restart").exists():
+        sys.exit("pairs.py: no LIGGGHTS state: run `STEPS=0 REPS=0 NP_LIST= bash bench/liggghts/run.sh` first")
+    runs = []
+    for t in a.threads:
+        for k in range(a.pairs):
+            jobs = [("siloflow", lambda: siloflow(t, a.steps)),
+                    ("liggghts-bare", lambda: liggghts("in.bare", t, a.steps)),
+                    ("liggghts-reinsert", lambda: liggghts("in.bench", t, a.steps))]
+            jobs = jobs[k % 3:] + jobs[:k % 3]
+            got = {}
+            for name, f in jobs:
+                got[name] = f()
+                print(f"  threads {t} pair {k + 1}: {name:18s} {got[name]:.3e} particle-steps/s "
+                      f"({time.strftime('%H:%M:%S')})", file=sys.stderr, flush=True)
+            runs.append(dict(threads=t, pair=k + 1, **got))
+    print("| threads / ranks | siloflow / LIGGGHTS bare (each pair) | median | siloflow / LIGGGHTS with re-insertion | median | siloflow particle-steps/s (median) |")
+    print("|---|---|---|---|---|---|")
+    for t in a.threads:
+        rs = [r for r in runs if r["threads"] == t]
+        bare = [r["siloflow"] / r["liggghts-bare"] for r in rs]
+        rein = [r["siloflow"] / r["liggghts-reinsert"] for r in rs]
+        print(f"| {t} | {', '.join(f'{x:.2f}' for x in bare)} | **{statistics.median(bare):.2f}** | "
+              f"{', '.join(f'{x:.2f}' for x in rein)} | **{statistics.median(rein):.2f}** | "
+              f"{statistics.median(r['siloflow'] for r in rs):.3g} |")
+    if len(a.threads) >= 2 and 1 in a.threads:
+        one = {r["pair"]: r["siloflow"] for r in runs if r["threads"] == 1}
+        for t in a.threads:
+            if t == 1:
+                continue
+            sc = [r["siloflow"] / one[r["pair"]] for r in runs if r["threads"] == t and r["pair"] in one]
+            print(f"\nsiloflow 1 -> {t} threads (pairs matched by number, minutes apart): "
+                  f"{', '.join(f'{x:.2f}' for x in sc)}; median {statistics.median(sc):.2f}")
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(runs, indent=1))
+
+
+if __name__ == "__main__":
+    main()
