@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Interleaved pairs: siloflow against LIGGGHTS 3.8 on the reference silo, per core.
 
-    /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE]
+    /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE] [--siloflow BINARY]
 
 The reference silo (3D, H = 10 d, R = 3 d, ~20,000 grains, paper material, dt = 5e-7 s,
 steadily discharging), both codes from their own cached steady state (siloflow:
@@ -28,8 +28,11 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 LIG = ROOT / "bench" / "liggghts"
 
 
+SILOFLOW = str(ROOT / "build" / "siloflow")
+
+
 def siloflow(threads, steps):
-    r = subprocess.run([str(ROOT / "build" / "siloflow"), "bench", "--dim", "3", "--particles", "20000", "--steps",
+    r = subprocess.run([SILOFLOW, "bench", "--dim", "3", "--particles", "20000", "--steps",
                         str(steps), "--threads", str(threads)], capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit("pairs.py: siloflow bench failed: " + r.stderr.strip()[-300:])
@@ -56,7 +59,9 @@ def main():
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--json", help="write every run here")
+    ap.add_argument("--siloflow", default=SILOFLOW, help="the siloflow binary (default: build/siloflow)")
     a = ap.parse_args()
+    globals()["SILOFLOW"] = a.siloflow
     if not (LIG / "cache" / "flowing.restart").exists():
         sys.exit("pairs.py: no LIGGGHTS state: run `STEPS=0 REPS=0 NP_LIST= bash bench/liggghts/run.sh` first")
     runs = []
