@@ -275,7 +275,6 @@ KernelBenchResult run_kernel_bench(double seconds) {
                 Vec3{u(rng), u(rng), u(rng)} * 10.0, r, 2500.0);
   NeighborList list(1e-4 * d);
   list.build(p);
-  list.build_shell(p, 1e-4 * d);
   out.pair_loop_contacts = static_cast<std::int64_t>(list.entries());
   std::vector<Vec3> h0(list.entries());
   for (std::size_t k = 0; k < h0.size(); ++k) h0[k] = xi0[k % M];

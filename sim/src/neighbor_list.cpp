@@ -118,25 +118,6 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
   }
 }
 
-void NeighborList::build_shell(const Particles& p, double shell) {
-  const std::size_t n = owners();
-  shell_offsets_.assign(n + 1, 0);
-  shell_.clear();
-  const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *rad = p.radius.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
-      const std::uint32_t j = partner_[k];
-      const double dx = x[i] - x[j], dy = y[i] - y[j], dz = z[i] - z[j];
-      const double cut = rad[i] + rad[j] + shell;
-      if (dx * dx + dy * dy + dz * dz < cut * cut)
-        shell_.push_back(k);
-      else
-        xi_[k] = Vec3{};  // not touching: no history
-    }
-    shell_offsets_[i + 1] = static_cast<std::uint32_t>(shell_.size());
-  }
-}
-
 void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
   const std::size_t n = owners();
   if (new_of_old.size() != n) return;  // never built for these grains: nothing to carry

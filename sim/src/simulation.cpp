@@ -53,8 +53,7 @@ Simulation::Simulation(const SimSpec& spec, Particles grains)
       threads_(resolve_threads(spec.run.threads)),
       quasi2d_(spec.geometry.dim == 2),
       reinsert_(spec.run.reinsert),
-      z_exit_(-spec.run.exit_depth_d * spec.particles.diameter),
-      shell_(0.25 * spec.run.skin_d * spec.particles.diameter) {
+      z_exit_(-spec.run.exit_depth_d * spec.particles.diameter) {
   walls_.kind = spec.geometry.kind;
   walls_.dim = spec.geometry.dim;
   walls_.H = spec.silo_radius();
@@ -76,13 +75,7 @@ Simulation::Simulation(const SimSpec& spec, Particles grains)
   cross_mass_.assign(threads_, 0.0);
   list_.build(p_);
   refresh_near_wall();
-  refresh_shell();
   compute_forces(/*zeroed=*/false, /*kick=*/false);
-}
-
-void Simulation::refresh_shell() {
-  list_.build_shell(p_, shell_);
-  shell_travel_ = 0.0;
 }
 
 void Simulation::sort_grains() {
@@ -108,7 +101,6 @@ void Simulation::reorder(const std::vector<std::uint32_t>& old_of_new) {
   for (std::size_t k = 0; k < near.size(); ++k) near[k] = near_wall_[old_of_new[k]];
   near_wall_.swap(near);
   refresh_inverses();
-  refresh_shell();  // its entries were indices into the list before the permutation
 }
 
 void Simulation::refresh_near_wall() {
@@ -186,7 +178,6 @@ void Simulation::step() {
   const bool built = list_.builds() > 0 && list_.x0().size() == n;
   const double *x0 = list_.x0().data(), *y0 = list_.y0().data(), *z0 = list_.z0().data();
   bool moved = !built, below = false;
-  double v2_max = 0.0;  // largest speed of the drift: bounds how far any grain moved
   std::fill(cross_count_.begin(), cross_count_.end(), 0);
   std::fill(cross_mass_.begin(), cross_mass_.end(), 0.0);
 #pragma omp parallel num_threads(threads_)
@@ -198,10 +189,9 @@ void Simulation::step() {
 #endif
     std::int64_t crossed = 0;
     double crossed_mass = 0.0;
-#pragma omp for schedule(static) reduction(|| : moved, below) reduction(max : v2_max)
+#pragma omp for schedule(static) reduction(|| : moved, below)
     for (std::size_t i = 0; i < n; ++i) {
       half_kick(i, h, g, q2);
-      v2_max = std::max(v2_max, p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i] + p_.vz[i] * p_.vz[i]);
       if (!q2) p_.y[i] += dt * p_.vy[i];
       // the old forces are spent: zero them for this step's accumulation
       p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
@@ -231,7 +221,6 @@ void Simulation::step() {
   }
   time_ += dt_;
   ++step_;
-  shell_travel_ += dt * std::sqrt(v2_max);
 
   if (walls_.kind == GeometryKind::silo && below) exit_and_reinsert();
   // a drained grain's removal keeps the list valid (compact); its move may still ask for a build
@@ -242,9 +231,6 @@ void Simulation::step() {
     if (spec_.run.sort_every > 0 && list_.builds() % spec_.run.sort_every == 0)
       reorder(morton_order(p_, spec_.particles.diameter, spec_.geometry.dim));
     refresh_near_wall();
-    refresh_shell();
-  } else if (2.0 * shell_travel_ >= shell_) {  // two grains may have closed in by the shell
-    refresh_shell();
   }
   compute_forces(/*zeroed=*/true, /*kick=*/true);
 }
@@ -308,7 +294,6 @@ void Simulation::exit_and_reinsert() {
     fresh_.resize(w);
     refresh_inverses();
     refresh_near_wall();
-    refresh_shell();
     return;
   }
   // One pass over the grains. Only grains near or above the top can touch a new grain
@@ -445,7 +430,6 @@ void Simulation::restore(State s) {
   any_fresh_ = false;
   refresh_inverses();
   refresh_near_wall();
-  refresh_shell();
 }
 
 }  // namespace siloflow::sim

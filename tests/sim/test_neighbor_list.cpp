@@ -112,26 +112,6 @@ TEST_P(NeighborListVsBruteForce, FindsExactlyTheBruteForcePairsAfterEveryRebuild
     const auto listed = listed_pairs(list, p.size());
     const auto brute = brute_force_pairs(p, c.skin_d * d);
     ASSERT_EQ(listed, brute) << c.name << ", round " << round << ": " << describe_difference(listed, brute);
-    // the shell: exactly the pairs closer than r_i + r_j + shell, rows in list order;
-    // the listed pairs outside it lose their (here made-up) history
-    for (std::uint32_t k = 0; k < list.entries(); ++k) list.history(k) = Vec3{1, 2, 3};
-    const double shell = 0.25 * c.skin_d * d;
-    list.build_shell(p, shell);
-    std::vector<Pair> in_shell;
-    for (std::uint32_t i = 0; i < list.owners(); ++i)
-      for (std::uint32_t q = list.shell_begin(i); q < list.shell_end(i); ++q) {
-        const std::uint32_t k = list.shell_entry(q);
-        ASSERT_TRUE(k >= list.begin(i) && k < list.end(i)) << "a shell entry outside its owner's row";
-        if (q > list.shell_begin(i)) ASSERT_LT(list.shell_entry(q - 1), k) << "shell row not in list order";
-        in_shell.emplace_back(i, list.partner(k));
-        EXPECT_EQ(list.history(k).y, 2.0) << "history of a pair in the shell must be kept";
-      }
-    const auto brute_shell = brute_force_pairs(p, shell);
-    ASSERT_EQ(in_shell, brute_shell) << c.name << ", round " << round << ": "
-                                     << describe_difference(in_shell, brute_shell);
-    std::size_t cleared = 0;
-    for (std::uint32_t k = 0; k < list.entries(); ++k) cleared += list.history(k).y == 0.0;
-    EXPECT_EQ(cleared, list.entries() - list.shell_entries()) << "every pair outside the shell loses its history";
     // move every grain at random; now and then one jumps far away (the grid
     // must not grow with it) or two grains land on the same spot
     for (std::size_t i = 0; i < p.size(); ++i) {

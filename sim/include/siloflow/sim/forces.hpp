@@ -70,8 +70,7 @@ struct RangeSink {
   }
 };
 
-// The pair loop over owners [lo, hi), each row the entries of the list's shell (the
-// pairs that may touch before the shell is rebuilt). `done(i)` runs right after owner i's row: on
+// The pair loop over owners [lo, hi). `done(i)` runs right after owner i's row: on
 // one thread grain i's pair force is then complete (pairs (k, i), k < i, came in
 // earlier rows, pairs (i, j) in this one), so the per-grain work that needs it (walls,
 // the closing half kick) runs while the grain is in cache.
@@ -85,10 +84,9 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
   const double *wx = p.wx.data(), *wy = p.wy.data(), *wz = p.wz.data();
   const double *rad = p.radius.data(), *mass = p.mass.data();
   for (std::size_t i = lo; i < hi; ++i) {
-    const std::uint32_t send = list.shell_end(i);
+    const std::uint32_t kend = list.end(i);
     const double xi_ = x[i], yi = y[i], zi = z[i], ri = rad[i];
-    for (std::uint32_t s = list.shell_begin(i); s < send; ++s) {
-      const std::uint32_t k = list.shell_entry(s);
+    for (std::uint32_t k = list.begin(i); k < kend; ++k) {
       const std::uint32_t j = list.partner(k);
       const double dx = xi_ - x[j], dy = yi - y[j], dz = zi - z[j];
       const double rsum = ri + rad[j];
@@ -149,7 +147,7 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 // calls finish(i) once for every grain whose pair force is complete: on one thread
 // right after its row of the list; on several, for the grains of each thread's range
 // once the forces other threads owe them are in (same parallel region, after a
-// barrier). Threads own contiguous ranges of grains with equal shares of shell entries;
+// barrier). Threads own contiguous ranges of grains with equal shares of list entries;
 // a thread writes its own grains directly and lists what it owes later ranges
 // (ForeignForce): with the grains in Morton order most partners lie in the owner's
 // range, so the lists are short and there is no per-thread copy of the force arrays to
@@ -173,14 +171,14 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
 #else
     const int t = 0;
 #endif
-    // static split of the owners with equal shares of shell entries; thread t handles [lo, hi)
+    // static split of the owners with equal shares of list entries; thread t handles [lo, hi)
     auto split = [&](int u) -> std::size_t {
       if (u == threads) return n;
-      const std::uint64_t target = static_cast<std::uint64_t>(list.shell_entries()) * u / threads;
-      std::size_t a = 0, b = n;  // first owner whose shell row begins at or after target
+      const std::uint64_t target = static_cast<std::uint64_t>(list.entries()) * u / threads;
+      std::size_t a = 0, b = n;  // first owner whose list begins at or after target
       while (a < b) {
         const std::size_t m = (a + b) / 2;
-        (list.shell_begin(m) < target ? a : b) = m + (list.shell_begin(m) < target ? 1 : 0);
+        (list.begin(m) < target ? a : b) = m + (list.begin(m) < target ? 1 : 0);
       }
       return a;
     };

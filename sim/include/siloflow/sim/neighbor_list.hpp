@@ -36,21 +36,6 @@ class NeighborList {
   // history of every remaining pair; the list stays valid without a rebuild.
   void compact(const std::vector<std::uint8_t>& keep);
 
-  // The shell: the entries of the list whose pair is closer than r_i + r_j + shell
-  // (a second, thinner Verlet list inside the first, as indices k into it, rows in the
-  // same order), so the pair loop visits only those. Built from the list; a pair left
-  // out has its history cleared (it does not touch). It stays valid while no two grains
-  // have closed in by `shell`: the caller rebuilds it when twice the largest distance a
-  // grain may have travelled since reaches the shell, and after every build(), permute()
-  // or compact(). Visiting a subset of each row in the same order leaves every force
-  // sum as it was, bit for bit (the entries skipped add nothing).
-  void build_shell(const Particles& p, double shell);
-  std::uint32_t shell_begin(std::size_t i) const { return shell_offsets_[i]; }
-  std::uint32_t shell_end(std::size_t i) const { return shell_offsets_[i + 1]; }
-  std::uint32_t shell_entry(std::uint32_t s) const { return shell_[s]; }
-  std::size_t shell_entries() const { return shell_.size(); }
-  bool has_shell() const { return shell_offsets_.size() == offsets_.size() && !offsets_.empty(); }
-
   std::size_t owners() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
   std::uint32_t begin(std::size_t i) const { return offsets_[i]; }
   std::uint32_t end(std::size_t i) const { return offsets_[i + 1]; }
@@ -82,7 +67,6 @@ class NeighborList {
   std::vector<Vec3> xi_;
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
   std::int64_t builds_ = 0;
-  std::vector<std::uint32_t> shell_offsets_, shell_;  // the shell (build_shell)
   // scratch reused between builds
   std::vector<std::uint32_t> cell_of_, cell_start_, sorted_;
 };

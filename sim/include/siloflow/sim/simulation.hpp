@@ -115,8 +115,6 @@ class Simulation {
   // After a list build (or a restore): which grains may touch a wall before the next
   // build (Walls::near, margin = skin); the others' wall-history slots are cleared.
   void refresh_near_wall();
-  // The list's shell (NeighborList::build_shell) afresh; the travel bound restarts.
-  void refresh_shell();
 
   // v += h (F/m - g e_z), w += h T/I (h = dt/2): the kick of both halves of the step
   void half_kick(std::size_t i, double h, double g, bool q2);
@@ -134,8 +132,6 @@ class Simulation {
   std::vector<double> inv_mass_, inv_inertia_;  // 1/m, 1/I, derived from p_
   std::vector<std::uint8_t> fresh_;
   std::vector<std::uint8_t> near_wall_;  // per grain: may touch a wall before the next build
-  double shell_;                         // the shell's width [m]: a quarter of the skin
-  double shell_travel_ = 0.0;            // bound on any grain's travel since the shell was built [m]
   bool any_fresh_ = false;
   std::mt19937_64 rng_;
   double dt_;
