@@ -27,6 +27,7 @@ bool NeighborList::needs_rebuild(const Particles& p, int threads) const {
 void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh) {
   const std::size_t n = p.size();
   ++builds_;
+  work_.clear();
   // keep the old list to carry the history over
   std::vector<std::uint32_t> old_offsets = std::move(offsets_);
   std::vector<std::uint32_t> old_partner = std::move(partner_);
@@ -120,6 +121,7 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
 
 void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
   const std::size_t n = owners();
+  work_.clear();
   if (new_of_old.size() != n) return;  // never built for these grains: nothing to carry
   std::vector<std::uint32_t> offsets(n + 1, 0);
   for (std::size_t i = 0; i < n; ++i)
@@ -154,6 +156,7 @@ void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
 
 void NeighborList::compact(const std::vector<std::uint8_t>& keep) {
   const std::size_t n = owners();
+  work_.clear();
   std::vector<std::uint32_t> new_index(n);
   std::uint32_t w = 0;
   for (std::size_t i = 0; i < n; ++i) new_index[i] = keep[i] ? w++ : 0;
@@ -183,7 +186,26 @@ void NeighborList::compact(const std::vector<std::uint8_t>& keep) {
 
 NeighborList::State NeighborList::state() const { return State{offsets_, partner_, xi_, x0_, y0_, z0_, builds_}; }
 
+const std::vector<std::uint64_t>& NeighborList::work(const Particles& p) {
+  const std::size_t n = owners();
+  if (work_.size() == n + 1) return work_;
+  work_.assign(n + 1, 0);
+  const double* r = p.radius.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t w = 0;
+    for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
+      const std::uint32_t j = partner_[k];
+      const double dx = x0_[i] - x0_[j], dy = y0_[i] - y0_[j], dz = z0_[i] - z0_[j];
+      const double c = r[i] + r[j];
+      w += 1 + (dx * dx + dy * dy + dz * dz < c * c ? kTouchCost : 0);
+    }
+    work_[i + 1] = work_[i] + w;
+  }
+  return work_;
+}
+
 void NeighborList::restore(State s) {
+  work_.clear();
   offsets_ = std::move(s.offsets);
   partner_ = std::move(s.partner);
   xi_ = std::move(s.xi);

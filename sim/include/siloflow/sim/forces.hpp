@@ -147,7 +147,7 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 // calls finish(i) once for every grain whose pair force is complete: on one thread
 // right after its row of the list; on several, for the grains of each thread's range
 // once the forces other threads owe them are in (same parallel region, after a
-// barrier). Threads own contiguous ranges of grains with equal shares of list entries;
+// barrier). Threads own contiguous ranges of grains with equal shares of work;
 // a thread writes its own grains directly and lists what it owes later ranges
 // (ForeignForce): with the grains in Morton order most partners lie in the owner's
 // range, so the lists are short and there is no per-thread copy of the force arrays to
@@ -164,6 +164,7 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     return;
   }
   if (buffers.foreign.size() != static_cast<std::size_t>(threads)) buffers.foreign.assign(threads, {});
+  const std::vector<std::uint64_t>& work = list.work(p);
 #pragma omp parallel num_threads(threads)
   {
 #ifdef _OPENMP
@@ -171,14 +172,15 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
 #else
     const int t = 0;
 #endif
-    // static split of the owners with equal shares of list entries; thread t handles [lo, hi)
+    // static split of the owners with equal shares of work (NeighborList::work: list
+    // entries, touching ones weighted by the law's cost); thread t handles [lo, hi)
     auto split = [&](int u) -> std::size_t {
       if (u == threads) return n;
-      const std::uint64_t target = static_cast<std::uint64_t>(list.entries()) * u / threads;
-      std::size_t a = 0, b = n;  // first owner whose list begins at or after target
+      const std::uint64_t target = work[n] * static_cast<std::uint64_t>(u) / threads;
+      std::size_t a = 0, b = n;  // first owner whose work begins at or after target
       while (a < b) {
         const std::size_t m = (a + b) / 2;
-        (list.begin(m) < target ? a : b) = m + (list.begin(m) < target ? 1 : 0);
+        (work[m] < target ? a : b) = m + (work[m] < target ? 1 : 0);
       }
       return a;
     };

@@ -43,6 +43,14 @@ class NeighborList {
   Vec3& history(std::uint32_t k) { return xi_[k]; }
   const Vec3& history(std::uint32_t k) const { return xi_[k]; }
   std::size_t entries() const { return partner_.size(); }
+  // The work of the rows, for splitting them over threads: work[i] = the summed cost of
+  // rows 0 .. i-1, a listed pair costing 1 and a touching one (at the build positions)
+  // kTouchCost more: the law costs several times a distance test. A function of the
+  // build positions and radii only (both in checkpoints), so the split, and with it the
+  // order of the force sums, is the same after a restart. Computed when first asked
+  // after a build, permute, compact or restore.
+  static constexpr std::uint64_t kTouchCost = 5;
+  const std::vector<std::uint64_t>& work(const Particles& p);
   // Positions at the last build (empty before the first), for callers that test the
   // displacement inside a loop of their own (as needs_rebuild does).
   const std::vector<double>& x0() const { return x0_; }
@@ -66,6 +74,7 @@ class NeighborList {
   std::vector<std::uint32_t> partner_;
   std::vector<Vec3> xi_;
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
+  std::vector<std::uint64_t> work_;   // work(): empty until asked after a change
   std::int64_t builds_ = 0;
   // scratch reused between builds
   std::vector<std::uint32_t> cell_of_, cell_start_, sorted_;
