@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <numbers>
 
+#include "siloflow/sim/morton.hpp"
+
 namespace siloflow::sim {
 
 std::size_t Particles::add(std::int64_t pid, Vec3 pos, Vec3 vel, Vec3 om, double r, double rho) {
@@ -59,18 +61,10 @@ void Particles::compact(const std::vector<std::uint8_t>& keep) {
     compact_array(*a, keep);
 }
 
-namespace {
-template <class T> void permute_array(std::vector<T>& v, const std::vector<std::uint32_t>& old_of_new) {
-  std::vector<T> out(v.size());
-  for (std::size_t k = 0; k < v.size(); ++k) out[k] = v[old_of_new[k]];
-  v.swap(out);
-}
-}  // namespace
-
 void Particles::permute(const std::vector<std::uint32_t>& old_of_new) {
-  permute_array(id, old_of_new);
+  apply_order(id, old_of_new);
   for (auto* a : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &radius, &mass, &inertia})
-    permute_array(*a, old_of_new);
+    apply_order(*a, old_of_new);
 }
 
 }  // namespace siloflow::sim

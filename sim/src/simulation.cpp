@@ -81,7 +81,6 @@ Simulation::Simulation(const SimSpec& spec, Particles grains)
 void Simulation::sort_grains() {
   if (p_.size() < 2) return;
   reorder(morton_order(p_, spec_.particles.diameter, spec_.geometry.dim));
-  refresh_near_wall();
 }
 
 void Simulation::reorder(const std::vector<std::uint32_t>& old_of_new) {
@@ -90,16 +89,9 @@ void Simulation::reorder(const std::vector<std::uint32_t>& old_of_new) {
   const auto new_of_old = inverse_permutation(old_of_new);
   p_.permute(old_of_new);
   list_.permute(new_of_old);
-  std::vector<Vec3> xi(wall_xi_.size());
-  for (std::size_t k = 0; k < n; ++k)
-    for (int s = 0; s < Walls::kSlots; ++s) xi[Walls::kSlots * k + s] = wall_xi_[Walls::kSlots * old_of_new[k] + s];
-  wall_xi_.swap(xi);
-  std::vector<std::uint8_t> fresh(n);
-  for (std::size_t k = 0; k < n; ++k) fresh[k] = fresh_[old_of_new[k]];
-  fresh_.swap(fresh);
-  std::vector<std::uint8_t> near(near_wall_.size() == n ? n : 0);
-  for (std::size_t k = 0; k < near.size(); ++k) near[k] = near_wall_[old_of_new[k]];
-  near_wall_.swap(near);
+  apply_order(wall_xi_, old_of_new, Walls::kSlots);
+  apply_order(fresh_, old_of_new);
+  apply_order(near_wall_, old_of_new);  // the flags move with their grains: still valid
   refresh_inverses();
 }
 
@@ -224,12 +216,11 @@ void Simulation::step() {
 
   if (walls_.kind == GeometryKind::silo && below) exit_and_reinsert();
   // a drained grain's removal keeps the list valid (compact); its move may still ask for a build
-  if (any_fresh_ || moved || list_.x0().size() != p_.size()) {
+  if (any_fresh_ || moved) {
     list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>());
     if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
     any_fresh_ = false;
-    if (spec_.run.sort_every > 0 && list_.builds() % spec_.run.sort_every == 0)
-      reorder(morton_order(p_, spec_.particles.diameter, spec_.geometry.dim));
+    if (spec_.run.sort_every > 0 && list_.builds() % spec_.run.sort_every == 0) sort_grains();
     refresh_near_wall();
   }
   compute_forces(/*zeroed=*/true, /*kick=*/true);
