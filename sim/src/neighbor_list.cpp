@@ -37,6 +37,7 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
   offsets_.assign(n + 1, 0);
   partner_.clear();
   xi_.clear();
+  held_.clear();
   x0_ = p.x;
   y0_ = p.y;
   z0_ = p.z;
@@ -117,6 +118,13 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
     }
     offsets_[i + 1] = static_cast<std::uint32_t>(partner_.size());
   }
+  mark_held();
+}
+
+void NeighborList::mark_held() {
+  held_.resize(xi_.size());
+  for (std::size_t k = 0; k < xi_.size(); ++k)
+    held_[k] = (xi_[k].x != 0.0 || xi_[k].y != 0.0 || xi_[k].z != 0.0) ? Held::maybe : Held::no;
 }
 
 void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
@@ -147,6 +155,7 @@ void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
   offsets_ = std::move(offsets);
   partner_ = std::move(partner);
   xi_ = std::move(xi);
+  mark_held();
   for (auto* v : {&x0_, &y0_, &z0_}) {
     std::vector<double> out(v->size());
     for (std::size_t i = 0; i < v->size(); ++i) out[new_of_old[i]] = (*v)[i];
@@ -178,6 +187,7 @@ void NeighborList::compact(const std::vector<std::uint8_t>& keep) {
   }
   partner_.resize(e);
   xi_.resize(e);
+  mark_held();
   x0_.resize(w);
   y0_.resize(w);
   z0_.resize(w);
@@ -209,6 +219,7 @@ void NeighborList::restore(State s) {
   offsets_ = std::move(s.offsets);
   partner_ = std::move(s.partner);
   xi_ = std::move(s.xi);
+  mark_held();
   x0_ = std::move(s.x0);
   y0_ = std::move(s.y0);
   z0_ = std::move(s.z0);

@@ -16,7 +16,9 @@
 #include <utility>
 #include <vector>
 
+#include "siloflow/sim/contact/hertz_mindlin.hpp"
 #include "siloflow/sim/contact/material.hpp"
+#include "siloflow/sim/forces.hpp"
 #include "siloflow/sim/neighbor_list.hpp"
 #include "siloflow/sim/particles.hpp"
 #include "siloflow/sim/simulation.hpp"
@@ -294,6 +296,73 @@ TEST(NeighborListHistory, SlidingContactIsUnchangedByRebuildsDuringIt) {
   EXPECT_EQ(alone.neighbor_list().builds(), 1) << "the two grains alone should need a single build";
   // it slid: the tangential velocity of grain 0 changed
   EXPECT_NE(alone.particles().vz[0], v * std::sin(th));
+}
+
+// A pair that stops touching loses its history at the next force pass, however the
+// history got there: set through the list, carried by a rebuild, a re-order or a
+// compaction, or read back from a checkpoint (the pass skips the histories of
+// entries marked as holding none, so every path must mark them).
+TEST(NeighborListHistory, IsClearedOnceThePairStopsTouchingWhateverPathItCameBy) {
+  const double d = 1e-3, r = 0.5 * d, rho = 2500.0, skin = 0.2 * d;
+  const contact::HertzMindlin law({5e7, 2e7, 0.1, 0.1, 0.5});
+  const Vec3 tag{1e-6, -2e-6, 3e-6};
+  // grains 0 and 2 overlap; 1 is far away (a compaction drops it)
+  auto make = [&](double gap) {
+    Particles p;
+    p.add(0, {0, 0, 0}, {}, {}, r, rho);
+    p.add(1, {50 * d, 0, 0}, {}, {}, r, rho);
+    p.add(2, {d + gap, 0, 0}, {}, {}, r, rho);
+    return p;
+  };
+  auto history_of_pair = [](const NeighborList& list) {
+    for (std::uint32_t i = 0; i < list.owners(); ++i)
+      for (std::uint32_t k = list.begin(i); k < list.end(i); ++k) return list.history(k);
+    ADD_FAILURE() << "the pair is not listed";
+    return Vec3{};
+  };
+  auto forces = [&](Particles& p, NeighborList& list) {
+    siloflow::sim::ForceBuffers buffers;
+    for (auto* f : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz}) std::fill(f->begin(), f->end(), 0.0);
+    siloflow::sim::add_pair_forces(law, p, list, 1e-7, buffers, 1, [](std::size_t) {});
+  };
+  for (const std::string path : {"set", "rebuild", "permute", "compact", "restore"}) {
+    SCOPED_TRACE(path);
+    Particles p = make(-1e-3 * d);  // touching
+    NeighborList list(skin);
+    list.build(p);
+    ASSERT_EQ(list.entries(), 1u);
+    list.history(list.begin(0)) = tag;
+    if (path == "rebuild") {
+      list.build(p);
+    } else if (path == "permute") {
+      list.permute({2, 0, 1});  // 0 -> 2, 1 -> 0, 2 -> 1: the pair (1, 2), seen from its other grain
+      Particles q;
+      q.add(1, {50 * d, 0, 0}, {}, {}, r, rho);
+      q.add(0, {0, 0, 0}, {}, {}, r, rho);
+      q.add(2, {d - 1e-3 * d, 0, 0}, {}, {}, r, rho);
+      p = q;
+    } else if (path == "compact") {
+      list.compact({1, 0, 1});
+      Particles q;
+      q.add(0, {0, 0, 0}, {}, {}, r, rho);
+      q.add(2, {d - 1e-3 * d, 0, 0}, {}, {}, r, rho);
+      p = q;
+    } else if (path == "restore") {
+      NeighborList::State st = list.state();
+      list.release(list.begin(0));  // cleared and marked as holding none
+      list.restore(st);             // the checkpoint's history must be marked again
+    }
+    ASSERT_EQ(std::fabs(history_of_pair(std::as_const(list)).x), tag.x) << "the history was not carried";
+    // apart by a tenth of the skin: still listed, no longer touching
+    const std::size_t last = p.size() - 1;
+    p.x[last] = d + 0.1 * skin;
+    forces(p, list);
+    const Vec3 after = history_of_pair(std::as_const(list));
+    EXPECT_EQ(after.x, 0.0);
+    EXPECT_EQ(after.y, 0.0);
+    EXPECT_EQ(after.z, 0.0);
+    EXPECT_EQ(p.fx[0], 0.0) << "apart grains feel no force";
+  }
 }
 
 }  // namespace

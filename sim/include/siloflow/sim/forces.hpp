@@ -91,11 +91,11 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
       const double dx = xi_ - x[j], dy = yi - y[j], dz = zi - z[j];
       const double rsum = ri + rad[j];
       const double d2 = dx * dx + dy * dy + dz * dz;
-      Vec3& xi = list.history(k);
       if (d2 >= rsum * rsum) {
-        if (xi.x != 0.0 || xi.y != 0.0 || xi.z != 0.0) xi = Vec3{};
+        list.release(k);
         continue;
       }
+      Vec3& xi = list.history(k);
       const double dist = std::sqrt(d2);
       const double delta = rsum - dist;
       const double inv = 1.0 / dist;

@@ -40,8 +40,21 @@ class NeighborList {
   std::uint32_t begin(std::size_t i) const { return offsets_[i]; }
   std::uint32_t end(std::size_t i) const { return offsets_[i + 1]; }
   std::uint32_t partner(std::uint32_t k) const { return partner_[k]; }
-  Vec3& history(std::uint32_t k) { return xi_[k]; }
+  // The history of entry k. The mutable form marks it held (it may become nonzero).
+  Vec3& history(std::uint32_t k) {
+    held_[k] = Held::maybe;
+    return xi_[k];
+  }
   const Vec3& history(std::uint32_t k) const { return xi_[k]; }
+  // The pair loop's test for an entry that does not touch: clears its history, if it may
+  // hold one. A flag per entry (1 byte, where the history is 24) says whether it may, so
+  // the loop reads the histories of touching pairs only.
+  void release(std::uint32_t k) {
+    if (held_[k] == Held::maybe) {
+      held_[k] = Held::no;
+      xi_[k] = Vec3{};
+    }
+  }
   std::size_t entries() const { return partner_.size(); }
   // The work of the rows, for splitting them over threads: work[i] = the summed cost of
   // rows 0 .. i-1, a listed pair costing 1 and a touching one (at the build positions)
@@ -73,6 +86,11 @@ class NeighborList {
   std::vector<std::uint32_t> offsets_;
   std::vector<std::uint32_t> partner_;
   std::vector<Vec3> xi_;
+  // held_[k]: xi_[k] may be nonzero (an enum, not a char type, so its stores do not
+  // alias the doubles of the pair loop)
+  enum class Held : std::uint8_t { no, maybe };
+  std::vector<Held> held_;
+  void mark_held();                   // held_ from xi_, after the histories were moved or replaced
   std::vector<double> x0_, y0_, z0_;  // positions at the last build
   std::vector<std::uint64_t> work_;   // work(): empty until asked after a change
   std::int64_t builds_ = 0;
