@@ -1,4 +1,5 @@
 #include <spdlog/logger.h>
+#include <sys/resource.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +11,16 @@
 #include "siloflow/sim/bench.hpp"
 
 namespace siloflow::app {
+namespace {
+
+// The process's peak resident memory so far [bytes] (getrusage; Linux counts it in KiB).
+double peak_rss_bytes() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return 1024.0 * static_cast<double>(u.ru_maxrss);
+}
+
+}  // namespace
 
 Command add_bench(CLI::App& app) {
   auto b = std::make_shared<sim::BenchSpec>();
@@ -88,7 +99,9 @@ Command add_bench(CLI::App& app) {
       so.endpoint = *stream_to;
       sink = std::make_unique<proto::StreamSink>(env.zmq, so, log);
     }
+    const double rss0 = peak_rss_bytes();  // the program and its libraries, before any grain
     const auto r = sim::run_bench(*b, log, sink.get());
+    const double rss = peak_rss_bytes();
     nlohmann::json j{{"particle_steps_per_second", r.particle_steps_per_second},
                      {"particles", b->particles},
                      {"steps", b->steps},
@@ -107,7 +120,11 @@ Command add_bench(CLI::App& app) {
                      {"snapshots", r.snapshots},
                      {"sort_every", b->sort_every},
                      {"shuffled", b->shuffle},
-                     {"snapshot_every", b->snapshot_every}};
+                     {"snapshot_every", b->snapshot_every},
+                     // peak memory of the whole run (preparation included), and per grain
+                     // over what the process held before the grains were made
+                     {"peak_rss_mb", rss / 1048576.0},
+                     {"peak_bytes_per_grain", (rss - rss0) / static_cast<double>(b->particles)}};
     std::printf("%s\n", j.dump().c_str());
     return 0;
   };
