@@ -1,12 +1,15 @@
 #include "siloflow/sim/spec.hpp"
 
 #include <toml++/toml.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 #include <type_traits>
 
 #include "siloflow/common/key_table.hpp"
@@ -77,6 +80,7 @@ const std::vector<SimKey>& key_rows() {
       key("wall.restitution", "-", "particle-wall restitution in (0, 1] (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_restitution; }),
       key("wall.friction", "-", "particle-wall friction >= 0 (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_friction; }),
       key("run.dt", "s", "time step; 0 = the safe step derived from the material", [](SimSpec& s) -> auto& { return s.run.dt; }),
+      key("run.force_dt", "-", "accept a run.dt above twice the Rayleigh time of the material (refused otherwise: too few steps per collision to be stable)", [](SimSpec& s) -> auto& { return s.run.force_dt; }),
       key("run.gravity", "m/s^2", "g, along -z", [](SimSpec& s) -> auto& { return s.run.gravity; }),
       key("run.settle_time", "s", "longest settling after the fill, aperture closed", [](SimSpec& s) -> auto& { return s.run.settle_time; }),
       key("run.settle_speed", "m/s", "settling ends when the largest grain speed is below this", [](SimSpec& s) -> auto& { return s.run.settle_speed; }),
@@ -191,6 +195,11 @@ void validate(const SimSpec& s) {
   need(r.discharge_time >= 0.0, "run.discharge_time", fmt(r.discharge_time), "must be >= 0");
   need(r.exit_depth_d > 0.5, "run.exit_depth_d", fmt(r.exit_depth_d), "must be > 0.5");
   need(r.threads >= 0, "run.threads", std::to_string(r.threads), "must be >= 0 (0 = all cores)");
+  need(r.threads <= max_threads(), "run.threads", std::to_string(r.threads),
+       "must be at most " + std::to_string(max_threads()) + " on this machine (4 x its " +
+           std::to_string(std::max(1u, std::thread::hardware_concurrency())) + " cores)");
+  need(p.count <= max_grains(), "particles.count", std::to_string(p.count),
+       "must be at most " + std::to_string(max_grains()) + " on this machine (its memory at ~1 kB per grain)");
   need(r.skin_d > 0.0 && r.skin_d <= 2.0, "run.skin_d", fmt(r.skin_d), "must be in (0, 2]");
   need(r.sort_every >= 0 && r.sort_every <= 1000000, "run.sort_every", std::to_string(r.sort_every),
        "must be in [0, 1000000] (0 = never)");
@@ -212,6 +221,21 @@ void validate(const SimSpec& s) {
   need(st.connect_timeout > 0.0, "stream.connect_timeout", fmt(st.connect_timeout), "must be > 0");
   need(st.wait_limit > 0.0, "stream.wait_limit", fmt(st.wait_limit), "must be > 0");
   need(st.heartbeat_seconds >= 0.0, "stream.heartbeat_seconds", fmt(st.heartbeat_seconds), "must be >= 0");
+  // last: the Rayleigh time needs the material checked above. The limit is twice it: the
+  // paper's own step is one Rayleigh time (5e-7 s at 7.2e10 Pa), and at two a Hertz
+  // collision at 1 m/s lasts only ~3 steps, near where velocity Verlet stops being stable
+  need(r.dt <= 2.0 * rayleigh_time(s) || r.force_dt, "run.dt", fmt(r.dt),
+       "must be at most twice the Rayleigh time of this material, " + fmt(2.0 * rayleigh_time(s)) +
+           " s (a collision would take too few steps to be stable; the safe step is " + fmt(safe_time_step(s)) +
+           " s); set run.force_dt = true to run it anyway");
+}
+
+int max_threads() { return 4 * static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
+
+std::int64_t max_grains() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  if (pages <= 0 || page <= 0) return std::numeric_limits<std::int64_t>::max();
+  return static_cast<std::int64_t>(static_cast<double>(pages) * static_cast<double>(page) / kBytesPerGrain);
 }
 
 std::int64_t snapshot_steps(const SimSpec& s) {

@@ -109,7 +109,7 @@ TEST(Reorder, PermutedListHoldsTheSamePairsAndHistoriesUnderTheNewIndices) {
     for (std::uint32_t k = list.begin(i); k < list.end(i); ++k) {
       const std::uint32_t j = list.partner(k);
       ASSERT_GT(j, i) << "a pair stored under its higher index";
-      if (k > list.begin(i)) ASSERT_LT(list.partner(k - 1), j) << "row " << i << " not ascending";
+      if (k > list.begin(i)) { ASSERT_LT(list.partner(k - 1), j) << "row " << i << " not ascending"; }
       const std::int64_t a = q.id[i], b = q.id[j];
       const auto it = before.find({std::min(a, b), std::max(a, b)});
       ASSERT_NE(it, before.end()) << "pair (" << a << ", " << b << ") was not listed before";

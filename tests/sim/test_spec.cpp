@@ -171,3 +171,61 @@ TEST(Spec, ToTomlRoundTrips) {
   apply_toml(t, to_toml(s), "round-trip");
   EXPECT_EQ(to_toml(t), to_toml(s));
 }
+
+// Every float key, from a file or --set, refuses inf, -inf and nan (TOML spells them
+// so) and 1e999, naming the key: no "> 0" range check may let an
+// infinity through (an infinite density or silo ran with exit status 0).
+TEST(Spec, EveryFloatKeyRefusesNonFiniteValuesNamingTheKey) {
+  int floats = 0;
+  for (const auto& key : config_keys()) {
+    if (key.type != "float") continue;
+    const std::string& k = key.name;
+    ++floats;
+    for (const char* bad : {"inf", "-inf", "nan", "1e999"}) {
+      SimSpec s;
+      const auto e = error_of([&] { apply_override(s, k + "=" + bad); });
+      EXPECT_EQ(e.rfind(k + " = ", 0), 0u) << k << "=" << bad << ": " << e;
+      if (std::string(bad) != "1e999")  // (TOML refuses that literal itself: "expected a float")
+        EXPECT_NE(e.find("must be a finite number"), std::string::npos) << k << "=" << bad << ": " << e;
+    }
+  }
+  EXPECT_GT(floats, 20) << "the float keys were not found";
+}
+
+// Resources are checked against the machine before any work: a grain count beyond its
+// memory (an OOM kill that endangers other jobs) and a thread count far beyond its cores
+// (libgomp crashed) are refused naming the key and the limit.
+TEST(Spec, GrainAndThreadCountsBeyondTheMachineAreRefused) {
+  SimSpec s = spec_from_preset("quick-2d");
+  s.particles.count = max_grains() + 1;
+  auto e = error_of([&] { validate(s); });
+  EXPECT_NE(e.find("particles.count = " + std::to_string(max_grains() + 1)), std::string::npos) << e;
+  EXPECT_NE(e.find("memory"), std::string::npos) << e;
+  s.particles.count = 1000;
+  EXPECT_NO_THROW(validate(s));
+  s.run.threads = max_threads() + 1;
+  e = error_of([&] { validate(s); });
+  EXPECT_NE(e.find("run.threads = " + std::to_string(max_threads() + 1)), std::string::npos) << e;
+  EXPECT_NE(e.find("cores"), std::string::npos) << e;
+  s.run.threads = max_threads();
+  EXPECT_NO_THROW(validate(s));
+  EXPECT_GE(max_threads(), 4);
+  EXPECT_GT(max_grains(), 100000) << "a machine that can run this test holds 1e5 grains";
+}
+
+// A time step the integration cannot survive is refused, not warned: above twice the
+// Rayleigh time (the paper's own step is one) unless run.force_dt says so.
+TEST(Spec, TimeStepBeyondTwiceTheRayleighTimeIsRefusedUnlessForced) {
+  SimSpec s = spec_from_preset("quick-2d");
+  const double tr = rayleigh_time(s);
+  s.run.dt = 1.9 * tr;
+  EXPECT_NO_THROW(validate(s));
+  s.run.dt = 2.1 * tr;
+  const auto e = error_of([&] { validate(s); });
+  EXPECT_EQ(e.rfind("run.dt = ", 0), 0u) << e;
+  EXPECT_NE(e.find("run.force_dt = true"), std::string::npos) << e;
+  apply_override(s, "run.force_dt=true");
+  EXPECT_NO_THROW(validate(s));
+  // the paper's step at the paper's stiffness passes
+  EXPECT_NO_THROW(validate(spec_from_preset("paper-3d")));
+}

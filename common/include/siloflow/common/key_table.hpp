@@ -9,6 +9,7 @@
 #include <toml++/toml.h>
 
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <limits>
@@ -30,10 +31,22 @@ template <class Spec> struct ConfigKey {
 
 namespace key_detail {
 [[noreturn]] inline void fail(const std::string& m) { throw std::invalid_argument(m); }
+// Every float key takes finite numbers only: TOML's inf and nan (and overflowing
+// literals such as 1e999) are refused here, naming the key, so no range check below
+// ("> 0") can let an infinity through.
 inline double as_float(const toml::node& n, const std::string& k) {
-  if (auto v = n.as_floating_point()) return v->get();
-  if (auto v = n.as_integer()) return static_cast<double>(v->get());
-  fail(k + ": expected a number");
+  double x = 0.0;
+  if (auto v = n.as_floating_point())
+    x = v->get();
+  else if (auto v = n.as_integer())
+    x = static_cast<double>(v->get());
+  else
+    fail(k + ": expected a number");
+  if (!std::isfinite(x)) {
+    const std::string what = std::isnan(x) ? "nan" : (x > 0 ? "inf" : "-inf");
+    fail(k + " = " + what + ": must be a finite number");
+  }
+  return x;
 }
 inline std::int64_t as_int(const toml::node& n, const std::string& k) {
   if (auto v = n.as_integer()) return v->get();

@@ -47,6 +47,7 @@ struct ContactSpec {
 
 struct RunSpec {
   double dt = 0.0;              // [s]; 0 = derived from the material (safe_time_step)
+  bool force_dt = false;        // accept a dt above twice the Rayleigh time (validate refuses it otherwise)
   double gravity = 9.81;        // g [m/s^2], along -z
   double settle_time = 0.5;     // longest settling after the fill [s]
   double settle_speed = 0.02;   // settled when the largest speed is below this [m/s]
@@ -121,6 +122,13 @@ SimSpec spec_from_preset(std::string_view name);
 // Rayleigh time of a grain, pi r sqrt(rho/G) / (0.1631 nu + 0.8766) [s], and
 // the safe time step 0.2 t_R used when run.dt = 0 and as the warning threshold.
 double rayleigh_time(const SimSpec& spec);
+// What this machine allows validate() to accept: threads up to 4x its cores (a run may be
+// repeated with a bigger machine's thread count, for its bit-for-bit results), and grains
+// up to its physical memory at kBytesPerGrain (the measured peak is ~1.1 kB per grain in
+// 3D, `siloflow bench`'s peak_bytes_per_grain, preparation and HDF5 buffers included).
+inline constexpr double kBytesPerGrain = 1024.0;
+int max_threads();
+std::int64_t max_grains();
 double safe_time_step(const SimSpec& spec);
 double time_step(const SimSpec& spec);  // run.dt, or the safe one if dt = 0
 
