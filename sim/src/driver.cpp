@@ -125,6 +125,7 @@ class Run {
 
   RunSummary execute() {
     warn_time_step();
+    check_outputs();
     start();
     open_stream();
     t0_ = last_progress_ = last_heartbeat_ = Clock::now();
@@ -145,6 +146,31 @@ class Run {
           "run.dt = {:.3g} s exceeds the safe step {:.3g} s (20% of the Rayleigh time {:.3g} s of this "
           "material); contacts may be under-resolved",
           spec_.run.dt, dt_safe, rayleigh_time(spec_));
+  }
+
+  // Every output path can be written, checked before any work (a run used to find a
+  // missing directory only when it wrote its state at the end): its directory exists
+  // and is writable, and the path is not a directory itself.
+  void check_outputs() const {
+    auto check = [](const char* key, const std::string& path, bool is_dir) {
+      if (path.empty()) return;
+      namespace fs = std::filesystem;
+      const fs::path p(path);
+      std::error_code ec;
+      if (!is_dir && fs::is_directory(p, ec))
+        throw std::invalid_argument(std::string(key) + " = \"" + path + "\": is a directory, not a file");
+      const fs::path dir = is_dir ? p : (p.has_parent_path() ? p.parent_path() : fs::path("."));
+      if (is_dir && !fs::exists(dir, ec)) return;  // made by the run (create_directories)
+      if (!fs::is_directory(dir, ec))
+        throw std::invalid_argument(std::string(key) + " = \"" + path + "\": the directory " + dir.string() +
+                                    " does not exist");
+      if (::access(dir.c_str(), W_OK) != 0)
+        throw std::invalid_argument(std::string(key) + " = \"" + path + "\": the directory " + dir.string() +
+                                    " is not writable");
+    };
+    check("io.state_file", spec_.io.state_file, false);
+    check("io.checkpoint_file", spec_.io.checkpoint_file, false);
+    check("io.vtk_dir", spec_.io.vtk_dir, true);
   }
 
   // steps since the aperture opened (or since the phase began)

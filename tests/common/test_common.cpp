@@ -15,6 +15,7 @@
 
 #include "siloflow/common/atomic_file.hpp"
 #include "siloflow/common/key_table.hpp"
+#include "siloflow/common/text_file.hpp"
 
 namespace siloflow::common {
 namespace {
@@ -154,3 +155,16 @@ TEST(AtomicFile, ReplacesWholeOrLeavesThePreviousFile) {
 
 }  // namespace
 }  // namespace siloflow::common
+
+// A configuration path that names a directory is refused (a directory opens as an empty
+// stream on Linux, so it read as "no settings" and the run went on with the defaults).
+TEST(TextFile, ADirectoryIsRefusedNamingTheOption) {
+  try {
+    (void)siloflow::common::read_text_file(std::filesystem::temp_directory_path().string(), "--config");
+    ADD_FAILURE() << "a directory was read as a configuration";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("--config"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW((void)siloflow::common::read_text_file("/no/such/file.toml"), std::runtime_error);
+}

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <bit>
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
@@ -743,6 +744,50 @@ TEST(RestartChain, StateFileOfOneRunStartsTheNext) {
          {&Particles::x, &Particles::y, &Particles::z, &Particles::vx, &Particles::vy, &Particles::vz, &Particles::wx,
           &Particles::wy, &Particles::wz, &Particles::radius, &Particles::mass, &Particles::inertia})
       expect_same(p->*member, end.*member, "a grain array");
+  }
+}
+
+// Output paths are checked before any work: a missing or unwritable directory, or a
+// directory given as a file, fails at once naming the key, and nothing is computed (a
+// run used to find the missing directory at its end, after the whole discharge).
+TEST(OutputPaths, AreCheckedBeforeAnyStepNamingTheKey) {
+  TempDir dir;
+  spdlog::logger log("test");
+  struct Case {
+    const char* key;
+    std::function<void(SimSpec&)> set;
+    const char* says;
+  };
+  const std::string missing = dir.file("no/such/dir/out.h5");
+  const std::vector<Case> cases{
+      {"io.state_file", [&](SimSpec& s) { s.io.state_file = missing; }, "does not exist"},
+      {"io.checkpoint_file", [&](SimSpec& s) { s.io.checkpoint_file = missing; }, "does not exist"},
+      {"io.state_file", [&](SimSpec& s) { s.io.state_file = dir.file(""); }, "is a directory"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.key);
+    SimSpec s = small_silo(1);
+    s.run.settle_time = 1.0;  // would take a while if it ran
+    c.set(s);
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      run(s, log);
+      ADD_FAILURE() << "ran with a bad output path";
+    } catch (const std::invalid_argument& e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.rfind(std::string(c.key) + " = ", 0), 0u) << m;
+      EXPECT_NE(m.find(c.says), std::string::npos) << m;
+    }
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 5.0)
+        << "the check came after the work";
+  }
+  if (::geteuid() != 0) {  // root may write anywhere
+    fs::create_directories(dir.file("ro"));
+    fs::permissions(dir.file("ro"), fs::perms::owner_read | fs::perms::owner_exec);
+    SimSpec s = small_silo(1);
+    s.io.state_file = dir.file("ro/out.h5");
+    EXPECT_THROW(run(s, log), std::invalid_argument);
+    fs::permissions(dir.file("ro"), fs::perms::owner_all);
   }
 }
 
