@@ -72,16 +72,9 @@ min_snapshots = 200
 TOML
 }
 
-selected=("$@")
-todo=()
-while read -r name H N E dt p; do
-  [ -z "$name" ] && continue
-  if ((${#selected[@]})) && [[ ! " ${selected[*]} " == *" $name "* ]]; then continue; fi
-  write_study "$name" "$H" "$N" "$E" "$dt" "$p" >"$out/$name.toml"
-  todo+=("$name")
-done <<<"$variants"
-
 source "$here/studies.sh"
+write_variants "$out" "$variants" "$@"
+
 # two at a time, in the table's order (longest first)
 run_studies 2d-checks 2 "$bin" "$out" "${todo[@]}"
 /usr/bin/python3 "$here/table.py" "$out"/*/report.json

@@ -64,15 +64,8 @@ min_batch_time = 0.1
 TOML
 }
 
-selected=("$@")
-todo=()
-while read -r name E dt; do
-  [ -z "$name" ] && continue
-  if ((${#selected[@]})) && [[ ! " ${selected[*]} " == *" $name "* ]]; then continue; fi
-  write_study "$name" "$E" "$dt" >"$out/$name.toml"
-  todo+=("$name")
-done <<<"$variants"
-((${#todo[@]})) || { echo "3d-softening: no variant named ${selected[*]} (known: soft3d-E8 soft3d-E9 soft3d-E10)" >&2; exit 2; }
-
 source "$here/studies.sh"
+write_variants "$out" "$variants" "$@"
+((${#todo[@]})) || { echo "3d-softening: no variant named $* (known: soft3d-E8 soft3d-E9 soft3d-E10)" >&2; exit 2; }
+
 run_studies 3d-softening "$PARALLEL" "$bin" "$out" "${todo[@]}"

@@ -56,15 +56,8 @@ restitution = $4
 TOML
 }
 
-selected=("$@")
-todo=()
-while read -r name mu wmu e N seed; do
-  [ -z "$name" ] && continue
-  if ((${#selected[@]})) && [[ ! " ${selected[*]} " == *" $name "* ]]; then continue; fi
-  write_study "$name" "$mu" "$wmu" "$e" "$N" "$seed" >"$out/$name.toml"
-  todo+=("$name")
-done <<<"$variants"
-
 source "$here/studies.sh"
+write_variants "$out" "$variants" "$@"
+
 run_studies k2-sensitivity "$PARALLEL" "$bin" "$out" "${todo[@]}"
 /usr/bin/python3 "$here/k2-table.py" "$out"

@@ -1,5 +1,26 @@
 # Sourced by the validation scripts that run one-run studies (2d-checks.sh,
-# 3d-softening.sh): run_studies TAG PARALLEL BIN OUT NAME... runs
+# 3d-softening.sh, k2-sensitivity.sh).
+#
+# write_variants OUT VARIANTS [NAME...] writes OUT/NAME.toml for each line of the
+# table VARIANTS (whitespace-separated columns, the first the name; blank lines
+# skipped) whose name is among the NAMEs (all when none are given), by calling the
+# script's own `write_study` with the line's columns, and sets the array `todo` to
+# the names written, in the table's order.
+write_variants() {
+  local out=$1 variants=$2
+  shift 2
+  local selected=("$@") fields
+  todo=()
+  while read -ra fields; do
+    ((${#fields[@]})) || continue
+    local name=${fields[0]}
+    if ((${#selected[@]})) && [[ ! " ${selected[*]} " == *" $name "* ]]; then continue; fi
+    write_study "${fields[@]}" >"$out/$name.toml"
+    todo+=("$name")
+  done <<<"$variants"
+}
+
+# run_studies TAG PARALLEL BIN OUT NAME... runs
 # `BIN study --config OUT/NAME.toml --out OUT/NAME` for each NAME, PARALLEL at once,
 # in the order given, each logged to OUT/NAME.log; a failed one is reported and the
 # others go on. A finished study is kept by `siloflow study` itself (it resumes).

@@ -31,9 +31,9 @@ template <class Spec> struct ConfigKey {
 
 namespace key_detail {
 [[noreturn]] inline void fail(const std::string& m) { throw std::invalid_argument(m); }
-// Every float key takes finite numbers only: TOML's inf and nan (and overflowing
-// literals such as 1e999) are refused here, naming the key, so no range check below
-// ("> 0") can let an infinity through.
+// Every float key takes finite numbers only: TOML's inf and nan are refused here,
+// naming the key, so no range check below ("> 0") can let an infinity through
+// (overflowing literals such as 1e999 the TOML parser refuses itself).
 inline double as_float(const toml::node& n, const std::string& k) {
   double x = 0.0;
   if (auto v = n.as_floating_point())
