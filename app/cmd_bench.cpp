@@ -40,6 +40,14 @@ Command add_bench(CLI::App& app) {
       ->capture_default_str();
   app.add_flag("--shuffle", b->shuffle,
                "put the grains in random order before timing (as a long run's re-insertions leave them)");
+  app.add_option("--state", b->state_file,
+                 "time these grains (a state file, .csv or .h5, e.g. LIGGGHTS's steady state through "
+                 "bench/liggghts/dump2state.py) in the silo --particles names, instead of a prepared state")
+      ->check(CLI::ExistingFile);
+  app.add_option("--state-warmup-steps", b->state_warmup_steps,
+                 "with --state: untimed steps before timing (they build the contact histories)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   const char* home = std::getenv("HOME");
   b->cache_dir = std::string(home ? home : ".") + "/.cache/siloflow/bench";
   app.add_option("--cache", b->cache_dir, "directory for prepared steady states ('' = none)")->capture_default_str();
@@ -103,7 +111,8 @@ Command add_bench(CLI::App& app) {
     const auto r = sim::run_bench(*b, log, sink.get());
     const double rss = peak_rss_bytes();
     nlohmann::json j{{"particle_steps_per_second", r.particle_steps_per_second},
-                     {"particles", b->particles},
+                     {"particles", r.grains},
+                     {"state_file", b->state_file},
                      {"steps", b->steps},
                      {"threads", b->threads},
                      {"dim", b->dim},

@@ -4,8 +4,12 @@
     /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE] [--siloflow BINARY]
 
 The reference silo (3D, H = 10 d, R = 3 d, ~20,000 grains, paper material, dt = 5e-7 s,
-steadily discharging), both codes from their own cached steady state (siloflow:
-`siloflow bench`'s cache; LIGGGHTS: bench/liggghts/cache, made by bench/liggghts/run.sh).
+steadily discharging), both codes from the same grains: LIGGGHTS's cached steady state
+(bench/liggghts/cache/flowing.restart, made by bench/liggghts/run.sh), which siloflow reads
+as `bench --state` after in.state and dump2state.py have written it out at full
+precision (made here once). With --own-state siloflow times its own prepared state
+instead (`siloflow bench`'s cache), as the figures before 2026-12-17 evening did: that
+state has fewer contacts (1.76 per grain against LIGGGHTS's 2.58), so less work per step.
 Each pair runs, back to back, siloflow (`bench --threads T`), LIGGGHTS's bare loop
 (`in.bare`: pair, cylinder, STL plate, nve/sphere; no insertion, no diagnostics) and
 LIGGGHTS with re-insertion (`in.bench`), on T threads / MPI ranks, the same number of
@@ -31,9 +35,27 @@ LIG = ROOT / "bench" / "liggghts"
 SILOFLOW = str(ROOT / "build" / "siloflow")
 
 
-def siloflow(threads, steps):
-    r = subprocess.run([SILOFLOW, "bench", "--dim", "3", "--particles", "20000", "--steps",
-                        str(steps), "--threads", str(threads)], capture_output=True, text=True)
+STATE = LIG / "cache" / "flowing_state.csv"
+
+
+def shared_state():
+    """LIGGGHTS's steady state as a siloflow state file (once)."""
+    if STATE.exists() and STATE.stat().st_mtime >= (LIG / "cache" / "flowing.restart").stat().st_mtime:
+        return
+    r = subprocess.run(["liggghts", "-in", "in.state", "-log", "none", "-var", "in", "cache/flowing.restart",
+                        "-var", "out", "cache/flowing.dump"], cwd=LIG, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit("pairs.py: LIGGGHTS in.state failed: " + (r.stdout + r.stderr).strip()[-300:])
+    print(next((l for l in r.stdout.splitlines() if l.startswith("STATE")), ""), file=sys.stderr)
+    subprocess.run([sys.executable, str(LIG / "dump2state.py"), str(LIG / "cache" / "flowing.dump"), str(STATE)],
+                   check=True)
+
+
+def siloflow(threads, steps, own_state=False):
+    cmd = [SILOFLOW, "bench", "--dim", "3", "--particles", "20000", "--steps", str(steps), "--threads", str(threads)]
+    if not own_state:
+        cmd += ["--state", str(STATE)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit("pairs.py: siloflow bench failed: " + r.stderr.strip()[-300:])
     return json.loads(r.stdout.strip().splitlines()[-1])["particle_steps_per_second"]
@@ -60,14 +82,18 @@ def main():
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--json", help="write every run here")
     ap.add_argument("--siloflow", default=SILOFLOW, help="the siloflow binary (default: build/siloflow)")
+    ap.add_argument("--own-state", action="store_true",
+                    help="siloflow times its own prepared state, not LIGGGHTS's grains")
     a = ap.parse_args()
     globals()["SILOFLOW"] = a.siloflow
     if not (LIG / "cache" / "flowing.restart").exists():
         sys.exit("pairs.py: no LIGGGHTS state: run `STEPS=0 REPS=0 NP_LIST= bash bench/liggghts/run.sh` first")
+    if not a.own_state:
+        shared_state()
     runs = []
     for t in a.threads:
         for k in range(a.pairs):
-            jobs = [("siloflow", lambda: siloflow(t, a.steps)),
+            jobs = [("siloflow", lambda: siloflow(t, a.steps, a.own_state)),
                     ("liggghts-bare", lambda: liggghts("in.bare", t, a.steps)),
                     ("liggghts-reinsert", lambda: liggghts("in.bench", t, a.steps))]
             jobs = jobs[k % 3:] + jobs[:k % 3]

@@ -103,11 +103,17 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   if (!b.cache_dir.empty()) {
     cache = std::filesystem::path(b.cache_dir) /
             ("silo_d" + std::to_string(b.dim) + "_n" + std::to_string(b.particles) + "_s" + std::to_string(b.seed) +
-             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p2.h5");
+             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p3.h5");
   }
   std::unique_ptr<Simulation> sim;
   const SimSpec stiff = bench_spec(b, E);
-  if (!cache.empty() && std::filesystem::exists(cache)) {
+  if (!b.state_file.empty()) {
+    Particles grains = io::read_state(b.state_file, stiff.material.particle.density);
+    log.info("bench: {} grains from {}; {} untimed steps at full stiffness build the contact histories", grains.size(),
+             b.state_file, b.state_warmup_steps);
+    sim = std::make_unique<Simulation>(stiff, std::move(grains), /*aperture_open=*/true);
+    sim->run_steps(b.state_warmup_steps);
+  } else if (!cache.empty() && std::filesystem::exists(cache)) {
     log.info("bench: steady state from cache {}", cache.string());
     sim = continue_with(stiff, io::read_checkpoint(cache.string()).sim);
   } else {
@@ -119,24 +125,33 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     sim = std::make_unique<Simulation>(soft, fill_silo(soft, rng));
     log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): settling at E/1e4, dt = {:.3g} s",
              b.dim, b.particles, soft.geometry.silo_radius_d, soft.geometry.aperture_radius_d, sim->dt());
-    // settled when the largest speed is below 0.02 m/s (at most 0.3 s)
+    // settled when the largest speed is below 0.02 m/s; the cap grows with the fill's
+    // height (a 1e5-grain 3D fill, ~150 d of lattice, was still falling at the old 0.3 s)
+    double top = 0.0;
+    for (double z : sim->particles().z) top = std::max(top, z);
+    const double cap = 0.1 + 2.5 * std::sqrt(2.0 * top / soft.run.gravity);
     int checks = 0;
-    advance(*sim, 0.3, "1/5 settling at E/1e4 (ends when the grains are at rest)", log,
+    advance(*sim, cap, "1/4 settling at E/1e4 (ends when the grains are at rest)", log,
             [&] { return ++checks % 2 == 0 && sim->time() > 0.02 && sim->max_speed() < 0.02; });
+    log.info("bench: settled at t = {:.3f} s (cap {:.3f} s), largest speed {:.3g} m/s", sim->time(), cap,
+             sim->max_speed());
     sim = continue_with(bench_spec(b, E / 1000.0), sim->state());
     sim->set_aperture_open(true);
-    advance(*sim, sim->time() + 0.05, "2/5 discharging at E/1000", log);
-    log.info("bench: settled and opened soft at t = {:.3f} s ({} grains through); raising E by decades", sim->time(),
+    advance(*sim, sim->time() + 0.05, "2/4 discharging at E/1000", log);
+    log.info("bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades", sim->time(),
              sim->counters().crossed);
-    int stage = 3;
-    for (double f : {100.0, 10.0, 1.0}) {
-      SimSpec s = bench_spec(b, E / f);
-      sim = continue_with(s, sim->state());
-      const double span = f > 1.0 ? 0.003 : b.warmup_time;
-      advance(*sim, sim->time() + span, fmt::format("{}/5 discharging at E/{:g}", stage++, f), log);
-      log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, flowing, largest speed {:.3g} m/s", E / f, sim->dt(),
-               sim->max_speed());
+    // E x 10^(1/4) per sub-stage, 0.75 ms each (about a sound crossing of the packing at
+    // E/100): the packing follows each small rise instead of springing up. Decade jumps
+    // (0.003 s each) left the 20,000-grain state dilated: 1.76 contacts per grain against
+    // the 2.6-3.0 of LIGGGHTS's slow ramp, so fewer contacts to compute per step.
+    for (int k = 11; k >= 1; --k) {
+      sim = continue_with(bench_spec(b, E / std::pow(10.0, k / 4.0)), sim->state());
+      advance(*sim, sim->time() + 0.00075, fmt::format("3/4 discharging at E/10^{:g}", k / 4.0), log);
     }
+    sim = continue_with(stiff, sim->state());
+    advance(*sim, sim->time() + b.warmup_time, "4/4 discharging at full stiffness", log);
+    log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, largest speed {:.3g} m/s, {:.2f} contacts per grain", E, sim->dt(),
+             sim->max_speed(), contacts_per_grain(*sim));
     log.info("bench: prepared in {:.0f} s ({} grains through)",
              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), sim->counters().crossed);
     if (!cache.empty()) {
@@ -194,6 +209,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
 
   BenchResult r;
   r.seconds = secs;
+  r.grains = static_cast<std::int64_t>(sim->particles().size());
   r.particle_steps_per_second = secs > 0 ? static_cast<double>(b.steps) * sim->particles().size() / secs : 0.0;
   r.grains_in_silo = sim->grains_above_aperture();
   r.flow_rate_grains = (sim->counters().crossed - crossed0) / (b.steps * sim->dt());

@@ -193,10 +193,11 @@ class Run {
       return;
     }
     if (!spec_.io.init_file.empty()) {
-      sim_ = std::make_unique<Simulation>(spec_, io::read_state(spec_.io.init_file, spec_.material.particle.density));
-      // a loaded packing is taken as settled
+      // a loaded packing is taken as settled, so its first forces are those of the open
+      // aperture (it may be a discharging state, grains in the aperture's plane)
+      sim_ = std::make_unique<Simulation>(spec_, io::read_state(spec_.io.init_file, spec_.material.particle.density),
+                                          spec_.geometry.kind == GeometryKind::silo && spec_.run.open_aperture);
       ds_.phase = Phase::discharge;
-      if (spec_.geometry.kind == GeometryKind::silo) sim_->set_aperture_open(spec_.run.open_aperture);
       log_.info("loaded {} grains from {}", sim_->particles().size(), spec_.io.init_file);
       mark_opening();
       return;

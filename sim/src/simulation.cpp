@@ -41,7 +41,7 @@ contact::Law wall_law(const SimSpec& s) {
   return make_law(s, s.material.wall, s.material.wall_restitution, s.material.wall_friction);
 }
 
-Simulation::Simulation(const SimSpec& spec, Particles grains)
+Simulation::Simulation(const SimSpec& spec, Particles grains, bool aperture_open)
     : spec_(spec),
       p_(std::move(grains)),
       pair_law_(pair_law(spec)),
@@ -58,7 +58,7 @@ Simulation::Simulation(const SimSpec& spec, Particles grains)
   walls_.dim = spec.geometry.dim;
   walls_.H = spec.silo_radius();
   walls_.R = spec.aperture_radius();
-  walls_.aperture_open = false;
+  walls_.aperture_open = aperture_open;
   if (p_.size() > std::numeric_limits<std::uint32_t>::max() / 2)
     throw std::invalid_argument("particles.count: too many grains for 32-bit neighbour indices");
   if (quasi2d_) {

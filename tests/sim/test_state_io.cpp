@@ -747,6 +747,35 @@ TEST(RestartChain, StateFileOfOneRunStartsTheNext) {
   }
 }
 
+// A state taken mid-discharge (io.init_file) continues as that discharge: a grain in
+// the aperture's plane, falling, keeps falling freely, v_z(t) = v0 - g t and
+// z(t) = v0 t - g t^2 / 2 (velocity Verlet is exact for constant gravity). The sim used to
+// evaluate its first forces with the aperture still closed: the plate it overlapped by d/2
+// threw the grain up at ~1e4 m/s (found loading LIGGGHTS's steady state for the bench).
+TEST(InitState, AGrainInTheApertureKeepsFallingFreely) {
+  TempDir dir;
+  spdlog::logger log("test");
+  SimSpec spec = small_silo(1);
+  const double d = spec.particles.diameter, v0 = -0.3;
+  {
+    std::ofstream f(dir.file("falling.csv"));
+    f << "x,y,z,vx,vy,vz,wx,wy,wz,d\n0,0,0,0,0," << v0 << ",0,0,0," << d << "\n";
+  }
+  spec.io.init_file = dir.file("falling.csv");
+  spec.io.state_file = dir.file("end.csv");
+  const double dt = time_step(spec);
+  spec.run.discharge_time = 40 * dt;  // 40 steps: ~0.35 d of fall, still in the plate's reach
+  validate(spec);
+  const RunSummary summary = run(spec, log);
+  ASSERT_GT(summary.steps, 0);
+  const Particles end = io::read_state(spec.io.state_file, spec.material.particle.density);
+  ASSERT_EQ(end.size(), 1u);
+  const double t = summary.steps * dt, g = spec.run.gravity;
+  EXPECT_NEAR(end.vz[0], v0 - g * t, 1e-9);
+  EXPECT_NEAR(end.z[0], v0 * t - 0.5 * g * t * t, 1e-12);
+  EXPECT_EQ(end.vx[0], 0.0);
+}
+
 // Output paths are checked before any work: a missing or unwritable directory, or a
 // directory given as a file, fails at once naming the key, and nothing is computed (a
 // run used to find the missing directory at its end, after the whole discharge).

@@ -6,17 +6,17 @@
 // Geometry, for N grains of d = 1 mm:
 //   3D: H = 10 d s, R = 3 d, s = (N / 20000)^(1/3)   (N = 20000: the reference silo)
 //   2D: H = 50 d s, R = 5 d, s = (N / 10000)^(1/2)
-// Preparation (cached, keyed by dim, N, seed and warm-up, so a rerun only times):
-// fill on a lattice and settle with a soft modulus (E / 1e4), open the
-// aperture at E / 1000 and let the discharge (with re-insertion) develop for 0.05 s, raise
-// E by decades while it flows (0.003 s at E/100 and E/10: a packing
-// stiffened in one jump dilates and then runs unrealistically fast), then
-// discharge for `warmup_time` (0.005 s) at full stiffness. Only then are `steps`
-// steps timed, from that dense, relaxed, steadily discharging state. Softer stages
-// use their own safe step when it is larger than the benchmark's, so nearly all of
-// the flow develops where a step is cheap: the full-stiffness warm-up was 0.03 s
-// (60,000 steps, most of a 20,000-grain preparation) and is 0.005 s. Every stage
-// logs its progress every few seconds.
+// Preparation (cached, keyed by dim, N, seed and warm-up, so a rerun only times; or
+// `state_file`, below): fill on a lattice and settle with a soft modulus (E / 1e4; until
+// every grain is slower than 0.02 m/s, at most 0.1 s + 2.5 free-fall times of the fill's
+// top), open the aperture at E / 1000 and let the discharge (with re-insertion) develop for
+// 0.05 s, raise E by quarter decades while it flows (0.75 ms each: the packing follows;
+// decade jumps left it dilated, 1.76 contacts per grain against LIGGGHTS's 2.6-3.0 on
+// its slowly ramped state, and a dilated packing runs faster), then discharge for
+// `warmup_time` (0.005 s) at full stiffness. Only then are `steps` steps timed, from that
+// dense, relaxed, steadily discharging state. Softer stages use their own safe step when
+// it is larger than the benchmark's, so nearly all of the flow develops where a step is
+// cheap. Every stage logs its progress every few seconds.
 //
 // The timed run starts with the grains in Morton order (Simulation::sort_grains,
 // as LIGGGHTS sorts its atoms) and re-sorts every `sort_every` list builds. With
@@ -47,10 +47,17 @@ struct BenchSpec {
   std::uint64_t seed = 1;
   std::string cache_dir;            // empty: no cache
   std::int64_t snapshot_every = 0;  // with a sink: a snapshot every this many timed steps
+  // A given state instead of the prepared one (io::read_state: CSV or HDF5, e.g. another
+  // code's steady state converted by bench/liggghts/dump2state.py), so two codes time the
+  // same grains: the silo is the one `particles` names, the grains are the file's; then
+  // `state_warmup_steps` untimed steps at full stiffness build the contact histories.
+  std::string state_file;
+  std::int64_t state_warmup_steps = 200;
 };
 
 struct BenchResult {
   double seconds = 0.0;
+  std::int64_t grains = 0;  // timed grains
   double particle_steps_per_second = 0.0;
   std::int64_t grains_in_silo = 0;   // centres above z = 0 at the end
   double flow_rate_grains = 0.0;     // grains/s through the aperture in the timed window

@@ -52,7 +52,10 @@ struct FlowCounters {
 
 class Simulation {
  public:
-  Simulation(const SimSpec& spec, Particles grains);
+  // `aperture_open`: the plate's state for the first force evaluation, here. A state
+  // taken mid-discharge has grains in the aperture's plane; built closed and opened after,
+  // they would take the closed plate's push (overlaps up to d/2) as their first kick.
+  Simulation(const SimSpec& spec, Particles grains, bool aperture_open = false);
 
   void step();
   void run_steps(std::int64_t n) {
@@ -63,6 +66,8 @@ class Simulation {
   Particles& particles() { return p_; }
   const Particles& particles() const { return p_; }
   const Walls& walls() const { return walls_; }
+  // From the next force evaluation on (the forces of this step stay the closed or open
+  // plate's); to start from a discharging state, construct it open.
   void set_aperture_open(bool open) { walls_.aperture_open = open; }
   void set_reinsertion(bool on) { reinsert_ = on; }
 
