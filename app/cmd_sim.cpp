@@ -102,12 +102,14 @@ Command add_sim(CLI::App& app) {
           if (c.find("\"stop\"") != std::string::npos) return true;
         return false;
       };
+      if (spec.stream.required) hooks.stream_lost = [&stream] { return !stream->active(); };
     }
     const auto summary = sim::run(spec, log, hooks);
     if (stream && stream->active())
       log.info("streamed {} snapshots ({} messages, {:.3g} MB){}{}", summary.snapshots, stream->messages(),
                stream->bytes() / 1e6, stream->resent() ? fmt::format(", {} sent again", stream->resent()) : "",
                stream->waits() ? fmt::format(", waited for the collector {} times", stream->waits()) : "");
+    if (summary.end_reason == "stream_lost") return 3;
     return summary.end_reason == "interrupted" ? 130 : 0;
   };
 }

@@ -118,8 +118,7 @@ void StreamSink::pump(std::chrono::milliseconds wait) {
 }
 
 void StreamSink::give_up(const std::string& why) {
-  log_.error("stream: {}; streaming stops, {} unacknowledged messages are not delivered (the run goes on)", why,
-             pending_.size());
+  log_.error("stream: {}; streaming stops, {} unacknowledged messages are not delivered", why, pending_.size());
   active_ = false;
   pending_.clear();
   sock_.close();
@@ -143,7 +142,7 @@ bool StreamSink::wait_for(std::size_t max_pending, double limit_s, bool first) {
     }
     if (first && !acknowledged_once_ && seconds_since(t0) > opt_.connect_timeout) {
       log_.warn(
-          "stream: no collector answered at {} within {:g} s; running without streaming (start `siloflow "
+          "stream: no collector answered at {} within {:g} s; streaming stops (start `siloflow "
           "collect` first, or set stream.enabled = false)",
           opt_.endpoint, opt_.connect_timeout);
       active_ = false;

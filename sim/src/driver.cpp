@@ -333,6 +333,15 @@ class Run {
       log_.warn("interrupted at step {} (t = {:.4f} s): writing the final outputs", sim_->steps(), sim_->time());
       return true;
     }
+    if (hooks_.stream_lost && sim_->steps() % 100 == 0 && hooks_.stream_lost()) {
+      end_reason_ = "stream_lost";
+      log_.error(
+          "stream.required: the stream to the collector stopped; the run stops at step {} (t = {:.4f} s) and writes "
+          "its outputs (continue it with io.restart_file once a collector listens, or set stream.required = false "
+          "to run unstreamed)",
+          sim_->steps(), sim_->time());
+      return true;
+    }
     if (hooks_.stop_requested && sim_->steps() % 100 == 0 && hooks_.stop_requested()) {
       end_reason_ = "stopped";
       log_.info("stop requested at step {} (t = {:.4f} s): the run's estimates have converged", sim_->steps(),

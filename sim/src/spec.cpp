@@ -110,8 +110,9 @@ const std::vector<SimKey>& key_rows() {
       key("stream.snapshot_interval", "s", "simulated time between snapshots; 0 = the paper's (0.05 s in 3D, 0.01 s in 2D)", [](SimSpec& s) -> auto& { return s.stream.snapshot_interval; }),
       key("stream.run_id", "-", "the run's id in the collector; empty = made from dim, R, seed, date and process id", [](SimSpec& s) -> auto& { return s.stream.run_id; }),
       key("stream.window", "-", "unacknowledged snapshots in flight before the sim waits for the collector", [](SimSpec& s) -> auto& { return s.stream.window; }),
-      key("stream.connect_timeout", "s", "wait this long for a collector at the start, then run without streaming", [](SimSpec& s) -> auto& { return s.stream.connect_timeout; }),
-      key("stream.wait_limit", "s", "wait this long for a collector that went away, then stop streaming (the run goes on)", [](SimSpec& s) -> auto& { return s.stream.wait_limit; }),
+      key("stream.connect_timeout", "s", "wait this long for a collector at the start, then stop streaming (see stream.required)", [](SimSpec& s) -> auto& { return s.stream.connect_timeout; }),
+      key("stream.wait_limit", "s", "wait this long for a collector that went away, then stop streaming", [](SimSpec& s) -> auto& { return s.stream.wait_limit; }),
+      key("stream.required", "-", "when the stream stops (no collector within connect_timeout, refused, gone past wait_limit) the run stops too, writes its checkpoint and exits with status 3; false: it runs on unstreamed. Giving stream.endpoint sets it true (set it after the endpoint to change that)", [](SimSpec& s) -> auto& { return s.stream.required; }),
       key("stream.heartbeat_seconds", "s", "wall-clock seconds between heartbeats to the collector; 0 = none", [](SimSpec& s) -> auto& { return s.stream.heartbeat_seconds; }),
   };
   // clang-format on
@@ -136,6 +137,9 @@ void apply_toml(SimSpec& spec, std::string_view text, std::string_view origin) {
     spec.material.wall_restitution = spec.material.restitution;
   if (mat && !(wall && wall->contains("friction")) && mat->contains("friction"))
     spec.material.wall_friction = spec.material.friction;
+  // an endpoint given is streaming asked for: a run that cannot stream stops
+  const auto* stream = t["stream"].as_table();
+  if (stream && stream->contains("endpoint") && !stream->contains("required")) spec.stream.required = true;
 }
 
 void apply_override(SimSpec& spec, std::string_view assignment) {
@@ -146,6 +150,7 @@ void apply_override(SimSpec& spec, std::string_view assignment) {
   if (key == "material.poisson") spec.material.wall.poisson = spec.material.particle.poisson;
   if (key == "material.restitution") spec.material.wall_restitution = spec.material.restitution;
   if (key == "material.friction") spec.material.wall_friction = spec.material.friction;
+  if (key == "stream.endpoint") spec.stream.required = true;
 }
 
 void validate(const SimSpec& s) {

@@ -285,7 +285,7 @@ for t in 0 1; do
   if ((rc == 0)); then ok "task $t (R = $((t + 3)) d): finished"; else bad "task $t: status $rc"; show "$T/a-task$t.log"; show "$A/logs/tiny-R$((t + 3)).log"; fi
 done
 finish "$rogue" 60
-if ((rc == 3)) && [[ -e $A/runs/rogue-R3.failed ]] && grep -q 'running without streaming' "$A/logs/rogue-R3.log"; then
+if ((rc == 3)) && [[ -e $A/runs/rogue-R3.failed ]] && grep -q 'streaming stops' "$A/logs/rogue-R3.log"; then
   ok "a sim whose key is not listed is refused; its task stops it and fails (status 3)"
 else
   bad "the refused client's task: status $rc"

@@ -405,12 +405,12 @@ TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   args.insert(args.end(), {"--set", "stream.server_key=" + p.path("k.pub")});
   Process sim(args, p.path("sim.log"));
   ASSERT_EQ(sim.wait(120), 0) << sim.output();
-  // without the key the handshake fails: the sim runs on without streaming
+  // without the key the handshake fails: the sim stops (stream.required) with status 3
   auto plain = sim_args(remote, "run-plain", 200, 4, 100, 0.01);
   plain.insert(plain.end(), {"--set", "stream.connect_timeout=1"});
   Process sim2(plain, p.path("sim2.log"));
-  ASSERT_EQ(sim2.wait(120), 0) << sim2.output();
-  EXPECT_NE(sim2.output().find("running without streaming"), std::string::npos) << sim2.output();
+  ASSERT_EQ(sim2.wait(120), 3) << sim2.output();
+  EXPECT_NE(sim2.output().find("streaming stops"), std::string::npos) << sim2.output();
   col.signal(SIGTERM);
   ASSERT_EQ(col.wait(30), 0) << col.output();
   {
@@ -445,8 +445,8 @@ TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   stranger.insert(stranger.end(), {"--set", "stream.server_key=" + p.path("k.pub"), "--set",
                                    "stream.client_key=" + p.path("stranger.key"), "--set", "stream.connect_timeout=1"});
   Process s1(stranger, p.path("s1.log"));
-  ASSERT_EQ(s1.wait(120), 0) << s1.output();
-  EXPECT_NE(s1.output().find("running without streaming"), std::string::npos) << s1.output();
+  ASSERT_EQ(s1.wait(120), 3) << s1.output();
+  EXPECT_NE(s1.output().find("streaming stops"), std::string::npos) << s1.output();
   col2.signal(SIGTERM);
   ASSERT_EQ(col2.wait(30), 0) << col2.output();
   EXPECT_NE(col2.output().find("refused"), std::string::npos) << col2.output();

@@ -64,19 +64,43 @@ TEST(Cli, TooLargeTimeStepIsWarnedWithTheSafeValue) {
 TEST(Cli, SmallRunWritesItsEndState) {
   const std::string out = ::testing::TempDir() + "cli_end.csv";
   std::remove(out.c_str());
-  const auto r = run(
-      "sim --preset quick-2d --set particles.count=100 --set run.settle_time=0.01 "
-      "--set run.discharge_time=0.005 --set io.progress_seconds=0 --set io.state_file=" +
-      out + " --set stream.endpoint=ipc://" + ::testing::TempDir() + "nobody-listens --set stream.connect_timeout=0.3");
+  const auto r =
+      run("sim --preset quick-2d --set particles.count=100 --set run.settle_time=0.01 "
+          "--set run.discharge_time=0.005 --set io.progress_seconds=0 --set io.state_file=" +
+          out + " --set stream.endpoint=ipc://" + ::testing::TempDir() +
+          "nobody-listens --set stream.connect_timeout=0.3 --set stream.required=false");
   EXPECT_EQ(r.status, 0) << r.output;
-  // nowhere to send: the sim says so once and runs as without streaming
-  EXPECT_NE(r.output.find("running without streaming"), std::string::npos) << r.output;
+  // nowhere to send, and the stream not required: the sim says so once and runs unstreamed
+  EXPECT_NE(r.output.find("streaming stops"), std::string::npos) << r.output;
   FILE* f = std::fopen(out.c_str(), "r");
   ASSERT_NE(f, nullptr) << r.output;
   int lines = 0;
   for (int c; (c = std::fgetc(f)) != EOF;) lines += c == '\n';
   std::fclose(f);
   EXPECT_EQ(lines, 101);  // header + 100 grains
+  std::remove(out.c_str());
+}
+
+// Streaming asked for (an endpoint given sets stream.required) and no collector: the run
+// stops at once instead of computing for nothing, says why and what to do, writes its end
+// state and exits with status 3 (it used to run the whole discharge unstreamed and exit 0).
+TEST(Cli, NoCollectorStopsARunThatRequiresItsStream) {
+  const std::string out = ::testing::TempDir() + "cli_lost.csv";
+  std::remove(out.c_str());
+  const auto r = run(
+      "sim --preset quick-2d --set particles.count=100 --set run.settle_time=0.01 "
+      "--set run.discharge_time=10 --set io.progress_seconds=0 --set io.state_file=" +
+      out + " --set stream.endpoint=ipc://" + ::testing::TempDir() + "nobody-listens --set stream.connect_timeout=0.3");
+  EXPECT_EQ(r.status, 3) << r.output;
+  EXPECT_NE(r.output.find("stream.required"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("io.restart_file"), std::string::npos) << r.output;
+  FILE* f = std::fopen(out.c_str(), "r");
+  ASSERT_NE(f, nullptr) << "the end state is written: " << r.output;
+  std::fclose(f);
+  // stopped at its first check, not after the 10 s of discharge asked for (~3.5e6 steps)
+  const auto at = r.output.find("done: ");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  EXPECT_LE(std::stol(r.output.substr(at + 6)), 100) << r.output;
   std::remove(out.c_str());
 }
 
@@ -116,7 +140,7 @@ TEST(Cli, ListKeysShowsTheValuesTheCommandLineRuns) {
   const auto listed = values(bare.output), resolved = printed(config.output);
   ASSERT_GT(listed.size(), 40u) << bare.output;
   for (const auto& [k, v] : resolved)
-    if (v.find(' ') == std::string::npos) EXPECT_EQ(listed.count(k) ? listed.at(k) : "(missing)", v) << k;
+    if (v.find(' ') == std::string::npos) { EXPECT_EQ(listed.count(k) ? listed.at(k) : "(missing)", v) << k; }
   EXPECT_EQ(listed.at("geometry.dim"), "2");
   EXPECT_EQ(std::stod(listed.at("material.youngs_modulus")), 7.2e7);
   const auto builtin = run("sim --list-keys --config /dev/null --set particles.count=123");

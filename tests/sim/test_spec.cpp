@@ -229,3 +229,25 @@ TEST(Spec, TimeStepBeyondTwiceTheRayleighTimeIsRefusedUnlessForced) {
   // the paper's step at the paper's stiffness passes
   EXPECT_NO_THROW(validate(spec_from_preset("paper-3d")));
 }
+
+// An endpoint given is streaming asked for (stream.required): a run that cannot stream
+// stops. A bare sim (the built-in endpoint) runs unstreamed as before; an explicit
+// stream.required, in the same file or set after the endpoint, wins.
+TEST(Spec, GivingAnEndpointMakesTheStreamRequired) {
+  SimSpec bare;
+  EXPECT_FALSE(bare.stream.required);
+  SimSpec set;
+  apply_override(set, "stream.endpoint=ipc:///tmp/x");
+  EXPECT_TRUE(set.stream.required);
+  apply_override(set, "stream.required=false");
+  EXPECT_FALSE(set.stream.required);
+  SimSpec file;
+  apply_toml(file, "[stream]\nendpoint = \"ipc:///tmp/x\"\n", "t.toml");
+  EXPECT_TRUE(file.stream.required);
+  SimSpec off;
+  apply_toml(off, "[stream]\nendpoint = \"ipc:///tmp/x\"\nrequired = false\n", "t.toml");
+  EXPECT_FALSE(off.stream.required);
+  SimSpec other;
+  apply_toml(other, "[stream]\nwindow = 4\n", "t.toml");
+  EXPECT_FALSE(other.stream.required);
+}

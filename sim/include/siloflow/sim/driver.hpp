@@ -53,6 +53,9 @@ struct RunHooks {
   // polled every few steps; returns true when the run should stop (a control
   // message from the analyzer: the run converged); run_end says "stopped"
   std::function<bool()> stop_requested;
+  // polled with stop_requested; returns true once the lossless stream has stopped and
+  // the run must not go on without it (stream.required): run_end says "stream_lost"
+  std::function<bool()> stream_lost;
 };
 
 // Builds the initial grains: from io.restart_file, io.init_file, or the fill.

@@ -86,7 +86,10 @@ struct StreamSpec {
   std::int64_t window = 8;                        // unacknowledged snapshots before the sim waits for the collector
   double connect_timeout = 2.0;                   // [s] to wait for a collector at the start
   double wait_limit = 600.0;                      // [s] to wait for a vanished collector before streaming stops
-  double heartbeat_seconds = 5.0;                 // wall-clock seconds between heartbeats; 0 = none
+  // the stream stopped (no collector, refused, gone): the run stops, exit 3. Giving
+  // stream.endpoint (file or --set) sets it true: streaming was asked for
+  bool required = false;
+  double heartbeat_seconds = 5.0;  // wall-clock seconds between heartbeats; 0 = none
 };
 
 struct SimSpec {
