@@ -44,6 +44,12 @@ Command add_monitor(CLI::App& app) {
     if (o->http != "off") {
       http = std::make_unique<study::HttpMonitor>(o->dir, o->http);
       std::printf("monitor: serving %s\n", http->url().c_str());
+      if (!http->local())
+        std::fprintf(stderr,
+                     "monitor: warning: --http %s listens beyond this machine: anyone who can reach it reads the "
+                     "study (no password, no encryption); use 127.0.0.1 and an ssh tunnel unless that is what "
+                     "you want\n",
+                     o->http.c_str());
       std::fflush(stdout);
     }
     study::TerminalView view(::isatty(1));

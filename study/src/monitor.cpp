@@ -156,13 +156,20 @@ struct HttpMonitor::Impl {
 
 namespace {
 
-// Sends a file of `dir`, or a 404 with a JSON reason.
-void send_file(const fs::path& p, const char* type, httplib::Response& res) {
-  std::ifstream in(p, std::ios::binary);
+// Sends the file NAME of `dir`, or a 404 with a JSON reason. Only a regular file that is
+// itself in `dir` is served: a symbolic link (which could point anywhere: /etc/passwd) or
+// anything else is refused as if absent.
+void send_file(const fs::path& dir, const std::string& name, const char* type, httplib::Response& res) {
   res.set_header("Cache-Control", "no-store");
-  if (!in) {
+  const fs::path p = dir / name;
+  std::error_code ec;
+  const bool regular = fs::symlink_status(p, ec).type() == fs::file_type::regular &&
+                       fs::equivalent(p.parent_path(), dir, ec) && p.filename() == name;
+  std::ifstream in;
+  if (regular) in.open(p, std::ios::binary);
+  if (!regular || !in) {
     res.status = 404;
-    res.set_content(json{{"error", p.filename().string() + " is not there yet"}}.dump(), "application/json");
+    res.set_content(json{{"error", name + " is not there yet"}}.dump(), "application/json");
     return;
   }
   std::stringstream ss;
@@ -182,18 +189,28 @@ HttpMonitor::HttpMonitor(fs::path dir, const std::string& address) : impl_(std::
     throw std::invalid_argument(
         fmt::format("--http {}: give HOST:PORT, e.g. 127.0.0.1:8470 (PORT 0: any free port)", address));
   const std::string host = address.substr(0, colon);
+  local_ = host == "localhost" || host.starts_with("127.") || host == "::1" || host == "[::1]";
   auto& srv = impl_->server;
+  // Idle or slow clients must not starve the others: each connection holds a worker
+  // only while it reads (1 s per read, 2 s idle between requests of one connection),
+  // and 64 workers serve at once (the default is 8: eight clients holding half-sent
+  // headers blocked every page for as long as they kept sending).
+  srv.new_task_queue = [] { return new httplib::ThreadPool(kHttpWorkers); };
+  srv.set_read_timeout(1, 0);
+  srv.set_write_timeout(5, 0);
+  srv.set_keep_alive_timeout(2);
+  srv.set_payload_max_length(1 << 16);
   srv.Get("/", [](const httplib::Request&, httplib::Response& res) {
     res.set_header("Cache-Control", "no-store");
     res.set_content(monitor_page(), "text/html; charset=utf-8");
   });
   for (const char* name : {"report.json", "fields.json", "status.json"})
     srv.Get(std::string("/") + name, [dir, name](const httplib::Request&, httplib::Response& res) {
-      send_file(dir / name, "application/json; charset=utf-8",
+      send_file(dir, name, "application/json; charset=utf-8",
                 res);  // (exactly application/json: httplib brotli-compresses it, slowly)
     });
   srv.Get(R"(/plots/([A-Za-z0-9_.-]+\.png))", [dir](const httplib::Request& req, httplib::Response& res) {
-    send_file(dir / req.matches[1].str(), "image/png", res);
+    send_file(dir, req.matches[1].str(), "image/png", res);
   });
   if (port == 0)
     port = srv.bind_to_any_port(host);

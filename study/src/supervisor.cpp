@@ -118,15 +118,21 @@ std::set<std::string> finished_runs(const fs::path& recording) {
 // the same host; if that fails too, the first error.
 std::unique_ptr<HttpMonitor> open_http(const fs::path& out, const std::string& address, spdlog::logger& log) {
   if (address == "off") return nullptr;
+  std::unique_ptr<HttpMonitor> h;
   try {
-    return std::make_unique<HttpMonitor>(out, address);
+    h = std::make_unique<HttpMonitor>(out, address);
   } catch (const std::runtime_error& e) {
     try {
-      auto h = std::make_unique<HttpMonitor>(out, address.substr(0, address.rfind(':')) + ":0");
+      h = std::make_unique<HttpMonitor>(out, address.substr(0, address.rfind(':')) + ":0");
       log.warn("study: --http {} is taken; serving on a free port instead", address);
-      return h;
     } catch (const std::runtime_error&) { throw e; }
   }
+  if (!h->local())
+    log.warn(
+        "study: --http {} listens beyond this machine: anyone who can reach it reads the study (no password, "
+        "no encryption); use 127.0.0.1 and an ssh tunnel unless that is what you want",
+        address);
+  return h;
 }
 
 // One study, run once: the object behind run_study. Its steps in order: the runs'

@@ -185,8 +185,9 @@ TEST(Spec, EveryFloatKeyRefusesNonFiniteValuesNamingTheKey) {
       SimSpec s;
       const auto e = error_of([&] { apply_override(s, k + "=" + bad); });
       EXPECT_EQ(e.rfind(k + " = ", 0), 0u) << k << "=" << bad << ": " << e;
-      if (std::string(bad) != "1e999")  // (TOML refuses that literal itself: "expected a float")
+      if (std::string(bad) != "1e999") {  // (TOML refuses that literal itself: "expected a float")
         EXPECT_NE(e.find("must be a finite number"), std::string::npos) << k << "=" << bad << ": " << e;
+      }
     }
   }
   EXPECT_GT(floats, 20) << "the float keys were not found";

@@ -48,8 +48,12 @@ class TerminalView {
 //   /             the monitor page
 //   /report.json  /fields.json  /status.json   the files (404 until they exist)
 //   /plots/NAME.png                            the figures
+// Only regular files in `dir` itself are served (a symbolic link is a 404). Up to
+// kHttpWorkers clients are served at once; one that sends nothing for 1 s is dropped.
 // Listens on its own thread from construction until destruction. Throws
 // std::runtime_error naming the address when it cannot listen.
+inline constexpr int kHttpWorkers = 64;
+
 class HttpMonitor {
  public:
   HttpMonitor(std::filesystem::path dir, const std::string& address);
@@ -57,11 +61,15 @@ class HttpMonitor {
   HttpMonitor(const HttpMonitor&) = delete;
   HttpMonitor& operator=(const HttpMonitor&) = delete;
   const std::string& url() const { return url_; }
+  // false when it listens beyond this machine (any address but loopback): every host
+  // that can reach it reads the study, so callers warn
+  bool local() const { return local_; }
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::string url_;
+  bool local_ = true;
 };
 
 // The page served at /.
