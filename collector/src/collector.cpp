@@ -3,6 +3,7 @@
 #include <spdlog/logger.h>
 
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -32,7 +33,8 @@ struct RunState {
   bool end_is_last = false;    // the last recorded message is the run_end (superseded if the run goes on)
   bool ended = false;
   std::int64_t since_update = 0;
-  std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls)
+  std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls): its owner
+  std::string token;                  // its run_start's token (empty: not known since a restart, or none sent)
   std::string end_reason;
   bool resend = false;                          // a message arrived out of order in this batch
   std::uint64_t asked_for = 0;                  // the message that made us ask for a resend
@@ -184,17 +186,48 @@ class Service {
     proto::send_to(ingest_, *msg.routing_id, proto::body_message(proto::Kind::ack, msg.message().run_id, body));
   }
 
+  static bool owns(const RunState& r, const zmq::message_t& peer) {
+    return r.sim && r.sim->size() == peer.size() && std::memcmp(r.sim->data(), peer.data(), peer.size()) == 0;
+  }
+
+  // A run_start for a run that another sim owns: refused, and that sim told (it stops streaming).
+  void refuse(const proto::Received& msg, const std::string& why) {
+    ++stats_.refused;
+    if (stats_.refused <= 10 || stats_.refused % 1000 == 0)
+      log_.warn("collector: refused run_start of run {} ({} so far): {}", msg.message().run_id, stats_.refused, why);
+    const std::string body = proto::ack_body({0, proto::kAckRefused, 0});
+    proto::send_to(ingest_, *msg.routing_id, proto::body_message(proto::Kind::ack, msg.message().run_id, body));
+  }
+
   // Returns the run whose state changed (to be acknowledged), or nullptr.
   // Long (~95 lines) on purpose: the ingest protocol as one switch over the message kinds
   // (docs/protocol.md), each case a few lines that share the run lookup and the sequence check.
   RunState* handle(const proto::Received& msg) {
     const proto::MessageView& m = msg.message();
+    if (!proto::valid_run_id(m.run_id))
+      throw std::invalid_argument("run id of " + std::to_string(m.run_id.size()) +
+                                  " bytes: must be 1 to 128 printable characters without spaces");
     auto it = runs_.find(m.run_id);
-    if (it != runs_.end()) it->second.last_heard = Clock::now();
+    // Only the sim that announced a run (its run_start, with the run's token) feeds it: a
+    // message for the run from any other client is not recorded, and that client is asked
+    // to announce the run first (a genuine sim that reconnected or restarted does so with
+    // the run's token; anyone else is then refused).
+    if (it != runs_.end() && m.kind != proto::Kind::run_start && !owns(it->second, *msg.routing_id)) {
+      ++stats_.foreign;
+      if (unknown_this_batch_.insert(m.run_id).second) unknown_run(msg);
+      return nullptr;
+    }
+    if (it != runs_.end() && m.kind != proto::Kind::run_start) it->second.last_heard = Clock::now();
     switch (m.kind) {
       case proto::Kind::run_start: {
         proto::RunInfo info = proto::parse_run_info(m.body);
         if (info.run_id != m.run_id) throw std::invalid_argument("run_start names run " + info.run_id);
+        const std::string token = std::move(info.token);
+        info.token.clear();  // never recorded nor published
+        if (it != runs_.end() && !it->second.token.empty() && token != it->second.token) {
+          refuse(msg, "another sim streams this run (its run_start carried another token)");
+          return nullptr;
+        }
         if (it == runs_.end()) {
           it = runs_.emplace(m.run_id, RunState(info, spec_.binning)).first;
           ++stats_.runs;
@@ -212,14 +245,19 @@ class Service {
           r.ended = false;  // it goes on
         }
         RunState& r = it->second;
-        if (!r.started && recorder_) recorder_->write(m);
+        if (!r.started && recorder_) {
+          const std::string clean = proto::run_info_json(info);  // the body without the token
+          proto::MessageView recorded = m;
+          recorded.body = clean;
+          recorder_->write(recorded);
+        }
         r.started = true;
+        if (r.token.empty()) r.token = token;  // a run resumed from the recording: its first announcer's
         r.sim.emplace(msg.routing_id->data(), msg.routing_id->size());
+        r.last_heard = Clock::now();
         return &r;
       }
-      case proto::Kind::heartbeat:
-        if (it != runs_.end()) it->second.sim.emplace(msg.routing_id->data(), msg.routing_id->size());
-        return nullptr;
+      case proto::Kind::heartbeat: return nullptr;
       case proto::Kind::snapshot:
       case proto::Kind::run_end: {
         if (it == runs_.end()) {
@@ -227,7 +265,6 @@ class Service {
           return nullptr;
         }
         RunState& r = it->second;
-        r.sim.emplace(msg.routing_id->data(), msg.routing_id->size());
         if (m.seq <= r.last_seq) {
           ++stats_.duplicates;
           return &r;  // acknowledged again: it is on disk already
@@ -339,6 +376,11 @@ class Service {
     if (stats_.bad_messages || stats_.out_of_order || stats_.gaps)
       log_.warn("collector: {} bad messages dropped, {} out of order (sent again), {} sequence numbers missing",
                 stats_.bad_messages, stats_.out_of_order, stats_.gaps);
+    if (stats_.refused || stats_.foreign)
+      log_.warn(
+          "collector: {} run_starts refused (a run of another sim), {} messages from clients that had not "
+          "announced their run (not recorded)",
+          stats_.refused, stats_.foreign);
   }
 
   CollectorSpec spec_;

@@ -1,8 +1,11 @@
 #include "siloflow/proto/messages.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <stdexcept>
 
 namespace siloflow::proto {
@@ -63,6 +66,22 @@ constexpr const char* kRealNames[6] = {"x", "y", "z", "vx", "vy", "vz"};
 
 }  // namespace
 
+std::string make_run_token() {
+  std::random_device rd;  // /dev/urandom on Linux
+  std::string t;
+  for (int i = 0; i < 4; ++i) {
+    char b[9];
+    std::snprintf(b, sizeof b, "%08x", static_cast<unsigned>(rd()));
+    t += b;
+  }
+  return t;
+}
+
+bool valid_run_id(std::string_view id) {
+  return !id.empty() && id.size() <= 128 &&
+         std::all_of(id.begin(), id.end(), [](char c) { return c > 0x20 && c < 0x7f; });
+}
+
 std::string run_info_json(const RunInfo& r) {
   json j = {{"run_id", r.run_id},
             {"source", r.source},
@@ -79,6 +98,7 @@ std::string run_info_json(const RunInfo& r) {
             {"seed", r.seed},
             {"particles", r.particles},
             {"config_toml", r.config_toml}};
+  if (!r.token.empty()) j["token"] = r.token;
   return j.dump();
 }
 
@@ -101,6 +121,8 @@ RunInfo parse_run_info(std::string_view text) {
   field(j, "seed", r.seed, w);
   field(j, "particles", r.particles, w);
   field(j, "config_toml", r.config_toml, w);
+  field(j, "token", r.token, w);
+  if (r.token.size() > 64) throw std::invalid_argument("run_start.token: at most 64 characters");
   if (r.dim != 2 && r.dim != 3)
     throw std::invalid_argument("run_start.dim = " + std::to_string(r.dim) + ": must be 2 or 3");
   if (!(r.d > 0 && r.d < 1)) throw std::invalid_argument("run_start.d: must be in (0, 1) m");

@@ -3,7 +3,10 @@
 namespace siloflow::proto {
 
 void RunStream::start(const RunInfo& info) {
-  const std::string body = run_info_json(info);
+  if (token_.empty()) token_ = info.token.empty() ? make_run_token() : info.token;
+  RunInfo signed_info = info;
+  signed_info.token = token_;
+  const std::string body = run_info_json(signed_info);
   MessageView m = body_message(Kind::run_start, run_id_, body);
   m.seq = 0;  // a restarted run announces itself again with the same number
   if (next_ == 0) next_ = 1;

@@ -94,6 +94,12 @@ void StreamSink::pump(std::chrono::milliseconds wait) {
       log_.warn("stream: bad ack ignored: {}", e.what());
       continue;
     }
+    if (a.status == kAckRefused) {
+      give_up("the collector at " + opt_.endpoint + " refused run " + m.run_id +
+              ": another sim is streaming a run of that id (give this sim its own stream.run_id, or continue that "
+              "run from its checkpoint with io.restart_file)");
+      return;
+    }
     acknowledged_once_ = true;
     last_ack_ = Clock::now();
     if (a.status == kAckUnknownRun) {

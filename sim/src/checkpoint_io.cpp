@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -96,6 +97,7 @@ void write_checkpoint_to(hid_t file, const Checkpoint& cp) {
     write_attribute(g.get(), "open_crossed_mass", cp.driver.open_crossed_mass);
     // the stream: the run keeps its id and its sequence numbers across restarts
     write_text(g.get(), "run_id", cp.driver.run_id);
+    if (!cp.driver.run_token.empty()) write_text(g.get(), "run_token", cp.driver.run_token);
     write_attribute(g.get(), "stream_seq", static_cast<std::int64_t>(cp.driver.stream_seq));
     write_attribute(g.get(), "snapshots", cp.driver.snapshots);
     write_attribute(g.get(), "snap_crossed", cp.driver.snap_crossed);
@@ -178,6 +180,7 @@ Checkpoint read_checkpoint_from(hid_t file) {
     cp.driver.open_crossed_mass = read_attribute<double>(g.get(), "open_crossed_mass");
     if (H5Aexists(g.get(), "stream_seq") > 0) {  // checkpoints from before streaming lack these
       cp.driver.run_id = read_text(g.get(), "run_id");
+      if (H5Lexists(g.get(), "run_token", H5P_DEFAULT) > 0) cp.driver.run_token = read_text(g.get(), "run_token");
       cp.driver.stream_seq = static_cast<std::uint64_t>(read_attribute<std::int64_t>(g.get(), "stream_seq"));
       cp.driver.snapshots = read_attribute<std::int64_t>(g.get(), "snapshots");
       cp.driver.snap_crossed = read_attribute<std::int64_t>(g.get(), "snap_crossed");
@@ -194,6 +197,8 @@ void write_checkpoint(const std::string& path, const Checkpoint& checkpoint) {
   common::replace_atomically(path, [&](const std::string& tmp) {
     naming(path, [&] {
       Hid file = create_file(tmp);
+      // private before anything is written: it holds the run's token (driver/run_token)
+      std::filesystem::permissions(tmp, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write);
       write_checkpoint_to(file.get(), checkpoint);
       close_file(file, tmp);
     });

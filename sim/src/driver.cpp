@@ -222,7 +222,11 @@ class Run {
     stream_ = std::make_unique<proto::RunStream>(*hooks_.sink, ds_.run_id, ds_.stream_seq);
     log_.info("run {}: a snapshot every {} steps ({:.4g} s) while discharging, to the collector", ds_.run_id,
               snap_every_, static_cast<double>(snap_every_) * dt_);
-    stream_->start(run_info(spec_, ds_.run_id, static_cast<std::int64_t>(sim_->particles().size()), dt_, spec_toml_));
+    if (ds_.run_token.empty()) ds_.run_token = proto::make_run_token();  // a restart keeps its run's
+    proto::RunInfo info =
+        run_info(spec_, ds_.run_id, static_cast<std::int64_t>(sim_->particles().size()), dt_, spec_toml_);
+    info.token = ds_.run_token;
+    stream_->start(info);
     ds_.stream_seq = stream_->next_seq();
   }
 

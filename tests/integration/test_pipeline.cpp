@@ -4,6 +4,7 @@
 // the collector answers once it is up), never by sleeping.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -320,6 +321,99 @@ TEST(Pipeline, BadMessagesAreCountedAndTheCollectorGoesOn) {
   EXPECT_NE(col.output().find("500 bad messages"), std::string::npos) << col.output();
   collector::RecordingReader rec(p.path("rec.h5"));
   EXPECT_TRUE(rec.run_end("run-ok").has_value());
+}
+
+// Waits (at most 90 s) until the collector's first run has recorded n snapshots.
+bool recorded_snapshots(zmq::context_t& ctx, const Place& p, std::int64_t n) {
+  return eventually(90, [&] {
+    const auto f = request_fields(ctx, p.requests, 0.5);
+    return f && !f->empty() && f->front().fields.snapshots_total >= n;
+  });
+}
+
+// One run id, one run: a second sim announcing a live run id (another token) is refused,
+// says so and exits 3; the first sim's run is recorded whole, with its own parameters.
+TEST(Pipeline, ASecondSimWithALiveRunIdIsRefusedAndTheRunStaysWhole) {
+  Place p("twin");
+  zmq::context_t ctx;
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process first(sim_args(p.listen, "run-x", 300, 4, 50, 0.1), p.path("first.log"));
+  ASSERT_TRUE(recorded_snapshots(ctx, p, 5));
+  Process second(sim_args(p.listen, "run-x", 300, 5, 50, 0.1), p.path("second.log"));
+  EXPECT_EQ(second.wait(120), 3) << second.output();
+  EXPECT_NE(second.output().find("refused run run-x"), std::string::npos) << second.output();
+  ASSERT_EQ(first.wait(120), 0) << first.output();
+  col.signal(SIGINT);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  EXPECT_NE(col.output().find("refused run_start of run run-x"), std::string::npos) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_TRUE(rec.run_end("run-x").has_value());
+  EXPECT_EQ(static_cast<std::int64_t>(rec.snapshots("run-x")), rec.run_end("run-x")->snapshots);
+  expect_contiguous(rec, "run-x");
+  EXPECT_DOUBLE_EQ(rec.run_info("run-x").aperture_radius / rec.run_info("run-x").d, 4.0);
+  // the token is the sim's secret: neither recorded nor published
+  EXPECT_EQ(rec.run_start_json("run-x").find("token"), std::string::npos) << rec.run_start_json("run-x");
+}
+
+// A hostile local client that knows a live run's id: its snapshot with a huge sequence
+// number, its run_end and its run_start are refused; the genuine run is recorded whole
+// (such a snapshot used to truncate it: every later genuine one counted as a duplicate).
+// An empty run id is a bad message, and the collector still stops cleanly.
+TEST(Pipeline, ForgedMessagesForALiveRunAreRefusedAndTheRunStaysWhole) {
+  Place p("forge");
+  zmq::context_t ctx;
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process sim(sim_args(p.listen, "run-g", 300, 4, 50, 0.1), p.path("sim.log"));
+  ASSERT_TRUE(recorded_snapshots(ctx, p, 5));
+  zmq::socket_t forger(ctx, zmq::socket_type::dealer);
+  forger.set(zmq::sockopt::linger, 0);
+  forger.connect(p.listen);
+  const std::vector<std::int64_t> id{1};
+  const std::vector<double> v{0.0};
+  proto::SnapshotHeader h;
+  h.count = 1;
+  std::string body;
+  proto::MessageView snap = proto::snapshot_message("run-g", h, {id, v, v, v, v, v, v, {}}, body);
+  snap.seq = 1000000000;
+  ASSERT_TRUE(proto::send(forger, snap));
+  snap.seq = 1000000001;
+  ASSERT_TRUE(proto::send(forger, snap));
+  proto::RunEnd e;
+  e.reason = "finished";
+  const std::string end_body = proto::run_end_json(e);
+  proto::MessageView end = proto::body_message(proto::Kind::run_end, "run-g", end_body);
+  end.seq = 1000000002;
+  ASSERT_TRUE(proto::send(forger, end));
+  proto::RunInfo info = collector::RecordingReader(p.path("rec.h5")).run_info("run-g");
+  info.token = proto::make_run_token();  // a guess
+  const std::string start_body = proto::run_info_json(info);
+  ASSERT_TRUE(proto::send(forger, proto::body_message(proto::Kind::run_start, "run-g", start_body)));
+  {  // an empty run id (the encoder itself refuses unprintable or longer ones)
+    const std::string hb = proto::heartbeat_body({});
+    ASSERT_TRUE(proto::send(forger, proto::body_message(proto::Kind::heartbeat, "", hb)));
+  }
+  // the forger hears "announce it first" for its snapshots and run_end, then "refused"
+  std::vector<std::uint32_t> statuses;
+  ASSERT_TRUE(eventually(20, [&] {
+    proto::Received r;
+    while (proto::receive(forger, r, false, true))
+      if (r.ok() && r.message().kind == proto::Kind::ack)
+        statuses.push_back(proto::parse_ack_body(r.message().body).status);
+    return std::find(statuses.begin(), statuses.end(), proto::kAckRefused) != statuses.end();
+  }));
+  EXPECT_NE(std::find(statuses.begin(), statuses.end(), proto::kAckUnknownRun), statuses.end());
+  ASSERT_EQ(sim.wait(120), 0) << sim.output();
+  col.signal(SIGINT);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  EXPECT_NE(col.output().find("1 bad messages"), std::string::npos) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_TRUE(rec.run_end("run-g").has_value());
+  EXPECT_EQ(static_cast<std::int64_t>(rec.snapshots("run-g")), rec.run_end("run-g")->snapshots);
+  EXPECT_GT(rec.run_end("run-g")->snapshots, 5);
+  expect_contiguous(rec, "run-g");
+  for (std::uint64_t i = 0; i < rec.snapshots("run-g"); ++i) ASSERT_LT(rec.snapshot("run-g", i).seq, 1000000000u);
 }
 
 // A LAMMPS dump with three frames: a grain falling through the aperture, one

@@ -122,6 +122,7 @@ void expect_same(const DriverState& a, const DriverState& b) {
   EXPECT_EQ(a.open_crossed, b.open_crossed);
   EXPECT_EQ(bits(a.open_crossed_mass), bits(b.open_crossed_mass));
   EXPECT_EQ(a.run_id, b.run_id);
+  EXPECT_EQ(a.run_token, b.run_token);
   EXPECT_EQ(a.stream_seq, b.stream_seq);
   EXPECT_EQ(a.snapshots, b.snapshots);
   EXPECT_EQ(a.snap_crossed, b.snap_crossed);
@@ -458,7 +459,9 @@ Simulation heap_on_floor() {
 
 TEST(CheckpointFile, RoundTripKeepsEveryField) {
   const Simulation sim = heap_on_floor();
-  Checkpoint cp{sim.state(), DriverState{Phase::discharge, 0.125, 0.25, 42, 1.5e-3, "run-7", 12, 11, 40, 1.25e-3},
+  Checkpoint cp{sim.state(),
+                DriverState{Phase::discharge, 0.125, 0.25, 42, 1.5e-3, "run-7", "00c0ffee00c0ffee00c0ffee00c0ffee", 12,
+                            11, 40, 1.25e-3},
                 to_toml(sim.spec())};
   ASSERT_GT(nonzero(cp.sim.list.xi), 10u) << "the heap should have pair contacts with history";
   ASSERT_GT(nonzero(cp.sim.wall_xi), 3u) << "the heap should touch the floor with history";

@@ -63,6 +63,8 @@ struct CollectorStats {
   std::int64_t duplicates = 0;
   std::int64_t out_of_order = 0;  // messages after a lost one: not recorded, the sim sends again from the loss
   std::int64_t gaps = 0;          // sequence numbers the sim no longer had: missing from the recording
+  std::int64_t refused = 0;       // run_starts for a run that belongs to another sim (its token differs)
+  std::int64_t foreign = 0;       // messages for a run from a client that has not announced it: not recorded
   std::int64_t runs = 0;
   std::int64_t runs_ended = 0;  // runs that ended while this collector ran
   std::int64_t field_updates = 0;

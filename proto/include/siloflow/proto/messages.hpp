@@ -30,7 +30,15 @@ struct RunInfo {
   std::uint64_t seed = 0;
   std::int64_t particles = 0;  // grains at the start
   std::string config_toml;     // the full run configuration, for the record
+  // The sim's secret for this run (32 hex digits, random, kept in its checkpoint): the
+  // collector binds the run to the first run_start's token and refuses a run_start of the
+  // same run with another (a second sim with the same run id, a forger). Never recorded
+  // nor published: the collector strips it. Empty from senders that predate it.
+  std::string token;
 };
+
+// A fresh run token: 128 random bits from the operating system, as 32 hex digits.
+std::string make_run_token();
 
 // snapshot body (56 bytes).
 struct SnapshotHeader {
@@ -74,7 +82,8 @@ struct RunEnd {
 // ack body (16 bytes): the collector recorded every message of the run up to
 // and including `seq`; status 0 = ok, 1 = unknown run (send run_start again),
 // 2 = a later message came first (one was lost on the way): send everything
-// after `seq` again (go-back-N).
+// after `seq` again (go-back-N), 3 = refused: the run belongs to another sim (its
+// run_start carried another token) or the message is not acceptable; stop streaming it.
 struct Ack {
   std::uint64_t seq = 0;
   std::uint32_t status = 0;
@@ -83,6 +92,10 @@ struct Ack {
 inline constexpr std::uint32_t kAckOk = 0;
 inline constexpr std::uint32_t kAckUnknownRun = 1;
 inline constexpr std::uint32_t kAckResend = 2;
+inline constexpr std::uint32_t kAckRefused = 3;
+
+// A run id the collector accepts: 1 to 128 printable ASCII characters, no spaces.
+bool valid_run_id(std::string_view id);
 
 std::string run_info_json(const RunInfo& r);
 RunInfo parse_run_info(std::string_view json);  // throws std::invalid_argument naming the field

@@ -18,6 +18,7 @@ class RunStream {
   RunStream(Sink& sink, std::string run_id, std::uint64_t next_seq = 0)
       : sink_(sink), run_id_(std::move(run_id)), next_(next_seq) {}
 
+  // run_start with info.token, or (empty) a fresh token made once per stream
   void start(const RunInfo& info);
   void snapshot(const SnapshotHeader& h, const SnapshotArrays& a);
   void heartbeat(const Heartbeat& h);
@@ -25,12 +26,14 @@ class RunStream {
 
   const std::string& run_id() const { return run_id_; }
   std::uint64_t next_seq() const { return next_; }
+  const std::string& token() const { return token_; }
   Sink& sink() { return sink_; }
 
  private:
   Sink& sink_;
   std::string run_id_;
   std::uint64_t next_;
+  std::string token_;
 };
 
 }  // namespace siloflow::proto

@@ -17,6 +17,7 @@ struct DriverState {
   double open_crossed_mass = 0.0;
   // the stream (kept in checkpoints so a restarted run continues its sequence)
   std::string run_id;
+  std::string run_token;          // the run's secret in the collector (proto::RunInfo::token)
   std::uint64_t stream_seq = 0;   // next sequence number
   std::int64_t snapshots = 0;     // snapshots sent
   std::int64_t snap_crossed = 0;  // counters at the last snapshot (crossings since it)
