@@ -5,6 +5,7 @@
 // `naming`).
 #include <hdf5.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -28,9 +29,26 @@ template <class Body> auto naming(const std::string& path, Body&& body) {
   } catch (const std::runtime_error& e) { throw std::runtime_error(path + ": " + e.what()); }
 }
 
+// Checksummed throughout, so that a damaged file is refused instead of read: the 1.10
+// file format (superblock, object headers with their attributes, chunk indexes carry
+// checksums) and every dataset with the Fletcher-32 filter (checked on every read).
 inline Hid create_file(const std::string& path) {
-  return own(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
+  const Hid fapl = own(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot make file access properties");
+  check(H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V110, H5F_LIBVER_LATEST), "cannot set the file format");
+  return own(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose,
              "cannot create the file " + path);
+}
+
+// Dataset creation properties: one chunk of the whole extent, Fletcher-32 checksum,
+// no timestamps (the same content gives the same bytes). Empty extents: none needed.
+inline Hid checksummed(const std::vector<hsize_t>& dims) {
+  Hid dcpl = own(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot make dataset properties");
+  check(H5Pset_obj_track_times(dcpl.get(), false), "cannot clear the timestamps");
+  if (!dims.empty() && std::find(dims.begin(), dims.end(), hsize_t{0}) == dims.end()) {
+    check(H5Pset_chunk(dcpl.get(), static_cast<int>(dims.size()), dims.data()), "cannot set the chunk");
+    check(H5Pset_fletcher32(dcpl.get()), "cannot set the checksum filter");
+  }
+  return dcpl;
 }
 
 inline void close_file(Hid& file, const std::string& path) {
@@ -52,8 +70,8 @@ inline void write_dataset(hid_t loc, const char* name, const std::vector<hsize_t
                           hid_t memory_type, const void* data) {
   const Hid space = own(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose,
                         "cannot make the dataspace of " + path_of(loc, name));
-  const Hid set = own(H5Dcreate2(loc, name, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose,
-                      "cannot create dataset " + path_of(loc, name));
+  const Hid set = own(H5Dcreate2(loc, name, file_type, space.get(), H5P_DEFAULT, checksummed(dims).get(), H5P_DEFAULT),
+                      H5Dclose, "cannot create dataset " + path_of(loc, name));
   const bool empty = std::find(dims.begin(), dims.end(), hsize_t{0}) != dims.end();
   if (!empty)
     check(H5Dwrite(set.get(), memory_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data),
@@ -152,12 +170,14 @@ template <class T> T read_attribute(hid_t loc, const char* name) {
 
 inline bool read_flag(hid_t loc, const char* name) { return read_attribute<std::uint8_t>(loc, name) != 0; }
 
-// A text as a scalar string dataset (no size limit, unlike attributes).
+// A text as a one-element string dataset (no size limit, unlike attributes).
 inline void write_text(hid_t loc, const char* name, const std::string& text) {
   const Hid type = string_type(text.size());
-  const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + path_of(loc, name));
-  const Hid set = own(H5Dcreate2(loc, name, type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose,
-                      "cannot create dataset " + path_of(loc, name));
+  const std::vector<hsize_t> one{1};  // one element, not scalar: a scalar cannot be chunked (checksummed)
+  const Hid space =
+      own(H5Screate_simple(1, one.data(), nullptr), H5Sclose, "cannot make the dataspace of " + path_of(loc, name));
+  const Hid set = own(H5Dcreate2(loc, name, type.get(), space.get(), H5P_DEFAULT, checksummed(one).get(), H5P_DEFAULT),
+                      H5Dclose, "cannot create dataset " + path_of(loc, name));
   std::vector<char> buf(std::max<std::size_t>(1, text.size()), '\0');
   std::copy(text.begin(), text.end(), buf.begin());
   check(H5Dwrite(set.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()),

@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <random>
 #include <sstream>
 #include <string>
@@ -477,6 +478,57 @@ TEST(CheckpointFile, RoundTripKeepsEveryField) {
   expect_same(cp.sim, back.sim);
   expect_same(cp.driver, back.driver);
   EXPECT_EQ(cp.spec_toml, back.spec_toml);
+}
+
+// A damaged checkpoint is refused, never read as other numbers: every byte of the file is
+// under a checksum (HDF5 1.10 metadata, Fletcher-32 on every dataset) or unused. Flipping
+// one byte at a time, at every offset of the first 4 kB (superblock, object headers) and
+// at 400 random ones, each read either throws (naming the file) or gives the checkpoint
+// exactly (bit flips used to change W silently).
+TEST(CheckpointFile, ADamagedCheckpointIsRefusedNotRead) {
+  const Simulation sim = heap_on_floor();
+  const Checkpoint cp{sim.state(),
+                      DriverState{Phase::discharge, 0.125, 0.25, 42, 1.5e-3, "run-7", "token", 12, 11, 40, 1.25e-3},
+                      to_toml(sim.spec())};
+  TempDir dir;
+  const std::string good = dir.file("good.h5"), bad = dir.file("bad.h5");
+  io::write_checkpoint(good, cp);
+  std::string bytes;
+  {
+    std::ifstream in(good, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  ASSERT_GT(bytes.size(), 8000u);
+  std::vector<std::size_t> offsets;
+  for (std::size_t i = 0; i < 4096; ++i) offsets.push_back(i);
+  std::mt19937_64 rng(3);
+  for (int k = 0; k < 400; ++k) offsets.push_back(4096 + rng() % (bytes.size() - 4096));
+  int refused = 0, same = 0;
+  for (const std::size_t at : offsets) {
+    std::string damaged = bytes;
+    damaged[at] = static_cast<char>(damaged[at] ^ 0x10);
+    {
+      std::ofstream out(bad, std::ios::binary | std::ios::trunc);
+      out << damaged;
+    }
+    Checkpoint back;
+    try {
+      back = io::read_checkpoint(bad);
+    } catch (const std::runtime_error& e) {
+      ++refused;
+      ASSERT_TRUE(contains(e.what(), bad)) << e.what();
+      continue;
+    }
+    ++same;
+    SCOPED_TRACE("a flipped byte at offset " + std::to_string(at) + " was read");
+    expect_same(cp.sim, back.sim);
+    expect_same(cp.driver, back.driver);
+    ASSERT_EQ(cp.spec_toml, back.spec_toml);
+    if (HasFailure()) break;
+  }
+  EXPECT_GT(refused, 1000) << same << " flips read back unchanged";
+  std::printf("damaged checkpoint: %d of %zu flips refused, %d read back unchanged (%zu bytes)\n", refused,
+              offsets.size(), same, bytes.size());
 }
 
 TEST(CheckpointFile, EmptyStateRoundTrips) {
