@@ -19,6 +19,7 @@ add_library(siloflow_sim
   src/fill.cpp
   src/driver.cpp
   src/state_io.cpp
+  src/init_check.cpp
   src/state_csv.cpp
   src/checkpoint_io.cpp
   src/vtk.cpp

@@ -16,6 +16,7 @@
 #include "siloflow/proto/run_stream.hpp"
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/forces.hpp"
+#include "siloflow/sim/init_check.hpp"
 #include "siloflow/sim/simulation.hpp"
 #include "siloflow/sim/state_io.hpp"
 
@@ -109,6 +110,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   const SimSpec stiff = bench_spec(b, E);
   if (!b.state_file.empty()) {
     Particles grains = io::read_state(b.state_file, stiff.material.particle.density);
+    check_initial_state(stiff, grains, "bench --state " + b.state_file, /*aperture_open=*/true);
     log.info("bench: {} grains from {}; {} untimed steps at full stiffness build the contact histories", grains.size(),
              b.state_file, b.state_warmup_steps);
     sim = std::make_unique<Simulation>(stiff, std::move(grains), /*aperture_open=*/true);

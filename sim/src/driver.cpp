@@ -15,6 +15,7 @@
 
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/run_stream.hpp"
+#include "siloflow/sim/init_check.hpp"
 #include "siloflow/sim/state_io.hpp"
 
 namespace siloflow::sim {
@@ -195,8 +196,10 @@ class Run {
     if (!spec_.io.init_file.empty()) {
       // a loaded packing is taken as settled, so its first forces are those of the open
       // aperture (it may be a discharging state, grains in the aperture's plane)
-      sim_ = std::make_unique<Simulation>(spec_, io::read_state(spec_.io.init_file, spec_.material.particle.density),
-                                          spec_.geometry.kind == GeometryKind::silo && spec_.run.open_aperture);
+      const bool open = spec_.geometry.kind == GeometryKind::silo && spec_.run.open_aperture;
+      Particles grains = io::read_state(spec_.io.init_file, spec_.material.particle.density);
+      check_initial_state(spec_, grains, "io.init_file " + spec_.io.init_file, open);
+      sim_ = std::make_unique<Simulation>(spec_, std::move(grains), open);
       ds_.phase = Phase::discharge;
       log_.info("loaded {} grains from {}", sim_->particles().size(), spec_.io.init_file);
       mark_opening();

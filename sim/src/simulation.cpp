@@ -54,11 +54,7 @@ Simulation::Simulation(const SimSpec& spec, Particles grains, bool aperture_open
       quasi2d_(spec.geometry.dim == 2),
       reinsert_(spec.run.reinsert),
       z_exit_(-spec.run.exit_depth_d * spec.particles.diameter) {
-  walls_.kind = spec.geometry.kind;
-  walls_.dim = spec.geometry.dim;
-  walls_.H = spec.silo_radius();
-  walls_.R = spec.aperture_radius();
-  walls_.aperture_open = aperture_open;
+  walls_ = Walls::of(spec, aperture_open);
   if (p_.size() > std::numeric_limits<std::uint32_t>::max() / 2)
     throw std::invalid_argument("particles.count: too many grains for 32-bit neighbour indices");
   if (quasi2d_) {

@@ -93,6 +93,7 @@ const std::vector<SimKey>& key_rows() {
       key("run.skin_d", "d", "Verlet-list skin; the list is rebuilt when a grain moved skin/2", [](SimSpec& s) -> auto& { return s.run.skin_d; }),
       key("run.sort_every", "builds", "re-order the grains along a Morton curve every this many list builds (speed only; 0 = never)", [](SimSpec& s) -> auto& { return s.run.sort_every; }),
       key("io.init_file", "-", "initial state, CSV or HDF5 (x y z vx vy vz wx wy wz d); skips fill and settle", [](SimSpec& s) -> auto& { return s.io.init_file; }),
+      key("io.init_max_overlap", "-", "refuse an io.init_file whose grains overlap a wall or each other by more than this fraction of a diameter (checked before any step)", [](SimSpec& s) -> auto& { return s.io.init_max_overlap; }),
       key("io.restart_file", "-", "HDF5 checkpoint to continue from (bit-identical continuation)", [](SimSpec& s) -> auto& { return s.io.restart_file; }),
       key("io.state_file", "-", "state written at the end, .csv or .h5 (same columns as io.init_file)", [](SimSpec& s) -> auto& { return s.io.state_file; }),
       key("io.state_every", "steps", "also write the state every this many steps (0 = only at the end)", [](SimSpec& s) -> auto& { return s.io.state_every; }),
@@ -209,6 +210,8 @@ void validate(const SimSpec& s) {
   need(r.sort_every >= 0 && r.sort_every <= 1000000, "run.sort_every", std::to_string(r.sort_every),
        "must be in [0, 1000000] (0 = never)");
   need(s.io.state_every >= 0, "io.state_every", std::to_string(s.io.state_every), "must be >= 0");
+  need(s.io.init_max_overlap >= 0.0 && s.io.init_max_overlap <= 1.0, "io.init_max_overlap", fmt(s.io.init_max_overlap),
+       "must be in [0, 1] (a fraction of a diameter)");
   need(s.io.checkpoint_every >= 0, "io.checkpoint_every", std::to_string(s.io.checkpoint_every), "must be >= 0");
   need(s.io.vtk_every >= 0, "io.vtk_every", std::to_string(s.io.vtk_every), "must be >= 0");
   need(s.io.vtk_dir.empty() || s.io.vtk_every > 0, "io.vtk_every", std::to_string(s.io.vtk_every),

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <map>
@@ -32,6 +33,24 @@ TEST(Cli, UnphysicalValueGivesOneLineErrorAndFails) {
   const auto r = run("sim --set material.restitution=1.3");
   EXPECT_NE(r.status, 0);
   EXPECT_EQ(r.output, "siloflow: error: material.restitution = 1.3: must be in (0, 1]\n");
+}
+
+// An initial state that cannot be this silo's is refused before any step, in one line
+// naming the file and the grain (it used to run: grains overlapping by half exploded).
+TEST(Cli, AnImpossibleInitStateIsRefusedBeforeAnyStep) {
+  const std::string f = ::testing::TempDir() + "cli_overlap.csv";
+  {
+    std::FILE* o = std::fopen(f.c_str(), "w");
+    ASSERT_NE(o, nullptr);
+    std::fputs("x,y,z,vx,vy,vz,wx,wy,wz,d\n0,0,0.005,0,0,0,0,0,0,0.001\n0.0005,0,0.005,0,0,0,0,0,0,0.001\n", o);
+    std::fclose(o);
+  }
+  const auto r = run("sim --preset quick-2d --set stream.enabled=false --set io.init_file=" + f);
+  EXPECT_NE(r.status, 0);
+  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+  EXPECT_NE(r.output.find("io.init_file " + f + ": grain id 0 (row 1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("overlap by 0.5 of the smaller diameter"), std::string::npos) << r.output;
+  std::remove(f.c_str());
 }
 
 TEST(Cli, UnknownKeyAndMissingConfigAreNamed) {

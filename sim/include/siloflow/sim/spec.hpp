@@ -62,9 +62,10 @@ struct RunSpec {
 };
 
 struct IoSpec {
-  std::string init_file;     // CSV or HDF5 initial state (skips the fill)
-  std::string restart_file;  // HDF5 checkpoint to continue from
-  std::string state_file;    // written at the end (and every state_every steps)
+  std::string init_file;           // CSV or HDF5 initial state (skips the fill)
+  double init_max_overlap = 0.05;  // refuse an init state whose grains overlap (walls, each other) by more [of d]
+  std::string restart_file;        // HDF5 checkpoint to continue from
+  std::string state_file;          // written at the end (and every state_every steps)
   std::int64_t state_every = 0;
   std::string checkpoint_file;  // HDF5 checkpoint written every checkpoint_every steps and at the end
   std::int64_t checkpoint_every = 0;

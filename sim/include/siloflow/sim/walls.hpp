@@ -32,6 +32,11 @@ struct Walls {
   double R = 0.0;  // aperture radius / half-width [m]
   bool aperture_open = false;
 
+  // The walls of a spec's geometry (silo radius H, aperture radius R in metres).
+  static Walls of(const SimSpec& spec, bool aperture_open) {
+    return {spec.geometry.kind, spec.geometry.dim, spec.silo_radius(), spec.aperture_radius(), aperture_open};
+  }
+
   // Calls f(slot, delta, n) for every wall the sphere (p, r) overlaps.
   template <class F> void for_each_contact(const Vec3& p, double r, F&& f) const {
     if (kind == GeometryKind::none) return;
