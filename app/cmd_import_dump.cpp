@@ -79,13 +79,14 @@ Command add_import_dump(CLI::App& app) {
     // the first frame is the reference for the crossings only: the crossings of a first snapshot
     // would cover an interval of unknown start, so it is not streamed
     (void)conv.convert(std::move(a));
-    if (has_b) {
+    std::string failure;  // a malformed frame after the run started: the run ends as failed
+    try {
       emit(b);
       collector::DumpFrame f;
       while (!env.stop.load() && next(f)) emit(f);
-    }
+    } catch (const std::runtime_error& e) { failure = e.what(); }
     proto::RunEnd end;
-    end.reason = env.stop.load() ? "interrupted" : "completed";
+    end.reason = !failure.empty() ? "failed" : env.stop.load() ? "interrupted" : "completed";
     end.snapshots = sent;
     end.steps = last.step;
     end.time = last.time;
@@ -94,6 +95,9 @@ Command add_import_dump(CLI::App& app) {
     end.crossed_mass = conv.crossed_mass();
     rs.end(end);
     sink.flush();
+    if (!failure.empty())
+      throw std::runtime_error(failure + " (the " + std::to_string(sent) + " frames before it are recorded; run " +
+                               o->run_id + " ends as failed)");
     env.log.info(
         "import-dump: {} frames from {} files streamed as run {} (the first is the reference for the "
         "crossings){}",

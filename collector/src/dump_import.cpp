@@ -63,6 +63,7 @@ bool DumpReader::next(DumpFrame& f) {
     if (!line(l)) fail(std::string("the file ends inside a frame (expected ") + what + ")");
   };
   expect_item("TIMESTEP");
+  f.where = path_ + ":" + std::to_string(line_no_);
   need_line("the timestep");
   {
     const auto w = words(l);
@@ -76,6 +77,7 @@ bool DumpReader::next(DumpFrame& f) {
     const auto w = words(l);
     if (w.size() != 1 || !parse_int(w[0], n) || n < 0) fail("number of atoms '" + l + "' is not a count");
     if (n > 1'000'000'000) fail("number of atoms " + std::to_string(n) + " is beyond what siloflow reads (1e9)");
+    if (n == 0) fail("a frame of 0 atoms (timestep " + std::to_string(f.timestep) + "): nothing to average; remove it");
   }
   need_line("ITEM: BOX BOUNDS");
   expect_item("BOX BOUNDS");
@@ -155,7 +157,8 @@ DumpConverter::DumpConverter(DumpImportOptions o) : o_(o) {
 
 proto::Snapshot DumpConverter::convert(DumpFrame f) {
   if (frames_ > 0 && f.timestep <= last_step_)
-    throw std::runtime_error("dump timestep " + std::to_string(f.timestep) + " after " + std::to_string(last_step_) +
+    throw std::runtime_error(f.where + ": dump timestep " + std::to_string(f.timestep) + " after " +
+                             std::to_string(last_step_) +
                              ": frames must come in increasing timestep order (give the files in order)");
   const std::size_t n = f.id.size();
   std::vector<std::size_t> order(n);
@@ -163,7 +166,7 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return f.id[a] < f.id[b]; });
   for (std::size_t k = 1; k < n; ++k)
     if (f.id[order[k]] == f.id[order[k - 1]])
-      throw std::runtime_error("dump timestep " + std::to_string(f.timestep) + ": atom id " +
+      throw std::runtime_error(f.where + ": dump timestep " + std::to_string(f.timestep) + ": atom id " +
                                std::to_string(f.id[order[k]]) + " appears twice");
   proto::Snapshot s;
   s.id.resize(n);

@@ -438,6 +438,38 @@ void write_dump(const std::string& path, bool malformed) {
   }
 }
 
+// A dump whose 4th frame has no atoms: refused naming the file and line; the frames before
+// it are recorded and the run ends as failed (it used to be left as a half run).
+TEST(Pipeline, AFailedImportEndsItsRunAsFailed) {
+  Place p("dumpfail");
+  zmq::context_t ctx;
+  const std::string dump = p.path("zero.txt");
+  {
+    std::ofstream o(dump);
+    for (int f = 0; f < 4; ++f) {
+      const int n = f == 3 ? 0 : 2;
+      o << "ITEM: TIMESTEP\n"
+        << 1000 * (f + 1) << "\nITEM: NUMBER OF ATOMS\n"
+        << n << "\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n-0.1 0.1\n-0.1 0.1\nITEM: ATOMS id x y z vx vy vz\n";
+      for (int i = 0; i < n; ++i) o << i + 1 << " " << 0.001 * i << " 0 " << 0.01 - 0.001 * f << " 0 0 -0.1\n";
+    }
+  }
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process imp({"import-dump", dump, "--dim", "3", "--R", "3e-3", "--H", "0.02", "--run-id", "zero", "--to", p.listen},
+              p.path("import.log"));
+  EXPECT_EQ(imp.wait(60), 1) << imp.output();
+  // frame 4 starts at line 34 (9 + 2 lines a frame); its atom count is on line 37
+  EXPECT_NE(imp.output().find("zero.txt:37: a frame of 0 atoms (timestep 4000)"), std::string::npos) << imp.output();
+  EXPECT_NE(imp.output().find("run zero ends as failed"), std::string::npos) << imp.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_TRUE(rec.run_end("zero").has_value());
+  EXPECT_EQ(rec.run_end("zero")->reason, "failed");
+  EXPECT_EQ(rec.snapshots("zero"), 2u);  // frames 2 and 3 (the first is the crossings' reference)
+}
+
 TEST(Pipeline, ImportDumpStreamsLikeASim) {
   Place p("dump");
   zmq::context_t ctx;

@@ -29,6 +29,7 @@
 namespace siloflow::collector {
 
 struct DumpFrame {
+  std::string where;  // "file:line" of its ITEM: TIMESTEP, for errors found after reading
   std::int64_t timestep = 0;
   std::vector<std::int64_t> id;
   std::vector<double> x, y, z, vx, vy, vz, radius;  // radius empty unless in the dump
