@@ -95,7 +95,8 @@ done
 
 echo "== total run.sh time: $(( $(date +%s) - t_start )) s" >&2
 
-# one JSON line per configuration (best of REPS by loop time)
+# one JSON line per configuration (best of REPS by loop time); none when nothing was timed
+[ -n "${NP_LIST// /}" ] && [ "$REPS" -gt 0 ] || exit 0
 $PY - "$C" "$STEPS" "$REPS" "$NP_LIST" "$W" <<'EOF'
 import json, re, sys
 C, steps, reps, nps, W = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4].split(), float(sys.argv[5])
