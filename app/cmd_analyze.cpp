@@ -34,6 +34,8 @@ Command add_analyze(CLI::App& app) {
   app.add_flag("--no-plots", o->no_plots, "write the report only");
   app.add_flag("--stop-converged", s.stop_converged,
                "tell each run's sim to stop once its estimates have converged (thresholds: analyze.*_err keys)");
+  app.add_option("--control-key", s.control_key,
+                 "the collector's control key file (RECORDING.control-key): the stops of --stop-converged carry it");
   app.add_option("--exit-after-runs", s.exit_after_runs, "exit once this many runs have ended (0: until Ctrl-C)")
       ->capture_default_str();
   app.add_option("--exit-when-idle", s.exit_when_idle, "exit after this many seconds without a field update (0: never)")

@@ -32,6 +32,9 @@ Command add_collect(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--record", s.recording, "HDF5 recording; appended to if it exists")->capture_default_str();
   app.add_flag("--no-record", o->no_record, "do not record (fields only)");
+  app.add_option("--control-key", s.control_key_file,
+                 "write the key that controls (an analyzer's stop) must carry to this file, 0600 (default: "
+                 "RECORDING.control-key)");
   app.add_option("--curve-key", s.curve_key, "CURVE key file (siloflow keygen), needed to bind beyond this machine");
   app.add_option("--curve-clients", s.curve_clients,
                  "with --curve-key: admit only clients whose public key (*.pub) is in this directory");

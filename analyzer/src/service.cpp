@@ -10,7 +10,9 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <zmq.hpp>
 
@@ -192,6 +194,21 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
   proto::connect_endpoint(req, spec.requests, server, client ? &*client : nullptr);
   log.info("analyzer: listening for fields at {} (requests to {}){}", spec.fields, spec.requests,
            spec.stop_converged ? "; converged runs are told to stop" : "");
+  // The stop control carries the collector's control key (docs/protocol.md), read when a
+  // stop is sent: the collector may have (re)started, and written a new key, since.
+  if (spec.stop_converged && spec.control_key.empty())
+    log.warn(
+        "analyzer: --stop-converged without --control-key: the collector refuses stops that do not carry its key "
+        "(give --control-key RECORDING.control-key)");
+  auto stop_body = [&] {
+    nlohmann::json j = {{"command", "stop"}, {"reason", "converged"}};
+    std::ifstream in(spec.control_key);
+    std::string key;
+    if (!spec.control_key.empty() && !(in >> key))
+      log.warn("analyzer: --control-key {}: no key there (yet); the stop goes without it", spec.control_key);
+    if (!key.empty()) j["key"] = key;
+    return j.dump();
+  };
 
   struct Entry {
     proto::FieldUpdate u;
@@ -253,9 +270,8 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
     if (spec.stop_converged)
       for (auto& [id, e] : runs)
         if (e.a && e.a->converged && !e.u.run_ended && !e.stop_sent) {
-          proto::send(req,
-                      proto::body_message(proto::Kind::control, id, R"({"command": "stop", "reason": "converged"})"),
-                      true);
+          const std::string body = stop_body();
+          proto::send(req, proto::body_message(proto::Kind::control, id, body), true);
           e.stop_sent = true;
           log.info("analyzer: run {} has converged; told its sim to stop", id);
         }

@@ -1,12 +1,17 @@
 #include "siloflow/collector/collector.hpp"
 
+#include <fcntl.h>
 #include <spdlog/logger.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <stdexcept>
@@ -65,11 +70,14 @@ class Service {
     ingest_.set(zmq::sockopt::router_mandatory, 0);
     pub_.set(zmq::sockopt::sndhwm, 100);
     if (!spec.recording.empty()) resume(spec.recording);
+    open_control_key();
     const auto in = proto::bind_endpoint(ingest_, spec.listen, keys ? &*keys : nullptr, "--listen");
     const auto fi = proto::bind_endpoint(pub_, spec.fields, keys ? &*keys : nullptr, "--fields");
     const auto rq = proto::bind_endpoint(req_, spec.requests, keys ? &*keys : nullptr, "--requests");
-    log_.info("collector: snapshots on {}, fields on {}, requests on {}{}", in, fi, rq,
-              spec.recording.empty() ? ", not recording" : ", recording to " + spec.recording);
+    log_.info("collector: snapshots on {}, fields on {}, requests on {}{}; {}", in, fi, rq,
+              spec.recording.empty() ? ", not recording" : ", recording to " + spec.recording,
+              control_path_.empty() ? "controls refused (no --control-key file)"
+                                    : "controls need the key in " + control_path_);
   }
 
   CollectorStats run(const std::atomic<bool>& stop) {
@@ -142,6 +150,50 @@ class Service {
     ro.compression = spec_.compression;
     ro.chunk = 0;  // a chunk per snapshot
     recorder_ = std::make_unique<Recorder>(path, ro);
+  }
+
+  // A fresh control key in a file only this user can read (written before the sockets bind).
+  void open_control_key() {
+    control_path_ = spec_.control_key_file;
+    if (control_path_.empty() && !spec_.recording.empty()) control_path_ = spec_.recording + ".control-key";
+    if (control_path_.empty()) return;
+    control_key_ = proto::make_run_token();
+    const int fd = ::open(control_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    const std::string text = control_key_ + "\n";
+    const bool ok = fd >= 0 && ::fchmod(fd, 0600) == 0 &&
+                    ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size()) && ::fsync(fd) == 0;
+    if (fd >= 0) ::close(fd);
+    if (!ok)
+      throw std::runtime_error("--control-key " + control_path_ + ": cannot write the control key there (" +
+                               std::strerror(errno) + ")");
+  }
+
+  // A control passed on to the run's sim only with this collector's key (which it strips).
+  void control(const proto::Received& msg) {
+    const proto::MessageView& m = msg.message();
+    auto it = runs_.find(m.run_id);
+    if (it == runs_.end() || !it->second.sim) {
+      log_.warn("collector: control for unknown run {} dropped", m.run_id);
+      return;
+    }
+    nlohmann::json body = nlohmann::json::parse(m.body, nullptr, false);
+    const bool keyed = !control_key_.empty() && body.is_object() && body.contains("key") && body["key"].is_string() &&
+                       body["key"].get<std::string>() == control_key_;
+    if (!keyed) {
+      ++stats_.controls_refused;
+      if (stats_.controls_refused <= 10 || stats_.controls_refused % 1000 == 0)
+        log_.warn("collector: control for run {} refused ({} so far): it does not carry this collector's control key{}",
+                  m.run_id, stats_.controls_refused,
+                  control_path_.empty() ? " (none: give collect --control-key FILE)"
+                                        : " (give the analyzer --control-key " + control_path_ + ")");
+      return;
+    }
+    body.erase("key");
+    const std::string forwarded = body.dump();
+    log_.info("collector: control for run {}: {}", m.run_id, forwarded);
+    proto::MessageView out = m;
+    out.body = forwarded;
+    proto::send_to(ingest_, *it->second.sim, out);
   }
 
   void bad(const std::string& why) {
@@ -351,13 +403,7 @@ class Service {
         }
         proto::send_to(req_, *msg.routing_id, proto::body_message(proto::Kind::field_request_end, "", ""));
       } else if (m.kind == proto::Kind::control) {
-        auto it = runs_.find(m.run_id);
-        if (it == runs_.end() || !it->second.sim) {
-          log_.warn("collector: control for unknown run {} dropped", m.run_id);
-          continue;
-        }
-        log_.info("collector: control for run {}: {}", m.run_id, m.body);
-        proto::send_to(ingest_, *it->second.sim, m);
+        control(msg);
       } else {
         bad("a " + std::string(proto::kind_name(m.kind)) + " message on the request socket");
       }
@@ -391,6 +437,7 @@ class Service {
   std::map<std::string, RunState> runs_;
   std::set<std::string> unknown_this_batch_;
   CollectorStats stats_;
+  std::string control_path_, control_key_;  // the control key's file and the key (empty: controls refused)
 };
 
 }  // namespace

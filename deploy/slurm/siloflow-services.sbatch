@@ -149,7 +149,7 @@ say "collector listening (sims connect to tcp://$CONNECT_HOST:$PORT); wrote $END
 abase=(analyze --fields "tcp://$ANALYZER_HOST:$((PORT + 1))" --requests "tcp://$ANALYZER_HOST:$((PORT + 2))"
   --server-key "$KEY_DIR/collector.pub" --out "$STUDY_DIR")
 [[ -n $ANALYZER_KEY ]] && abase+=(--client-key "$ANALYZER_KEY")
-[[ $STOP_CONVERGED == 1 ]] && abase+=(--stop-converged)
+[[ $STOP_CONVERGED == 1 ]] && abase+=(--stop-converged --control-key "$REC.control-key")
 for kv in "${ANALYZE_SET[@]}"; do abase+=(--set "$kv"); done
 aargs=("${abase[@]}" --exit-after-runs "$N")
 say "$BIN ${aargs[*]}"

@@ -166,7 +166,9 @@ class Supervisor {
     const int per_sim = spec_.threads_per_sim > 0 ? spec_.threads_per_sim : static_cast<int>(cores_);
     parallel_ = spec_.parallel > 0 ? spec_.parallel : std::max(1, static_cast<int>(cores_) / per_sim);
     for (const auto& s : spec_.collect_set) col_.args.insert(col_.args.end(), {"--set", s});
-    if (spec_.stop_converged) an_.args.push_back("--stop-converged");
+    if (spec_.stop_converged)
+      an_.args.insert(an_.args.end(),
+                      {"--stop-converged", "--control-key", (out_ / "recording.h5.control-key").string()});
     for (const auto& s : spec_.analyze_set) an_.args.insert(an_.args.end(), {"--set", s});
   }
 

@@ -205,6 +205,8 @@ TEST(AnalyzePipeline, ConvergedRunIsToldToStop) {
               "--out",
               "",
               "--stop-converged",
+              "--control-key",
+              p.path("rec.h5.control-key"),
               "--exit-after-runs",
               "1",
               "--set",

@@ -416,6 +416,43 @@ TEST(Pipeline, ForgedMessagesForALiveRunAreRefusedAndTheRunStaysWhole) {
   for (std::uint64_t i = 0; i < rec.snapshots("run-g"); ++i) ASSERT_LT(rec.snapshot("run-g", i).seq, 1000000000u);
 }
 
+// Controls: a stop reaches the sim only with the collector's control key (in
+// RECORDING.control-key, 0600); without it, or with a wrong one, the collector refuses it
+// and the run goes on (any local client could stop a run before).
+TEST(Pipeline, AStopWithoutTheControlKeyIsRefused) {
+  Place p("control");
+  zmq::context_t ctx;
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  const std::string key_file = p.path("rec.h5.control-key");
+  ASSERT_TRUE(fs::exists(key_file));
+  EXPECT_EQ(fs::status(key_file).permissions() & fs::perms::all, fs::perms::owner_read | fs::perms::owner_write);
+  std::string key;
+  std::ifstream(key_file) >> key;
+  ASSERT_EQ(key.size(), 32u);
+  Process sim(sim_args(p.listen, "run-k", 300, 4, 50, 20.0), p.path("sim.log"));
+  ASSERT_TRUE(recorded_snapshots(ctx, p, 3));
+  zmq::socket_t req(ctx, zmq::socket_type::dealer);
+  req.set(zmq::sockopt::linger, 1000);
+  req.connect(p.requests);
+  for (const std::string body : {std::string(R"({"command": "stop"})"),
+                                 std::string(R"({"command": "stop", "key": "0123"})"), std::string("not json")})
+    ASSERT_TRUE(proto::send(req, proto::body_message(proto::Kind::control, "run-k", body)));
+  ASSERT_TRUE(eventually(20, [&] { return col.output().find("refused (3 so far)") != std::string::npos; }))
+      << col.output();
+  EXPECT_TRUE(sim.running()) << "a refused stop does not stop the run";
+  const std::string keyed = R"({"command": "stop", "reason": "test", "key": ")" + key + R"("})";
+  ASSERT_TRUE(proto::send(req, proto::body_message(proto::Kind::control, "run-k", keyed)));
+  ASSERT_EQ(sim.wait(120), 0) << sim.output();
+  col.signal(SIGINT);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  EXPECT_EQ(col.output().find(key), std::string::npos) << "the key is not logged (nor passed on)";
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_TRUE(rec.run_end("run-k").has_value());
+  EXPECT_EQ(rec.run_end("run-k")->reason, "stopped");
+  EXPECT_LT(rec.run_end("run-k")->discharge_time, 10.0);
+}
+
 // A LAMMPS dump with three frames: a grain falling through the aperture, one
 // re-inserted at the top, one that left, the rest at rest.
 void write_dump(const std::string& path, bool malformed) {

@@ -47,6 +47,7 @@ struct AnalyzerSpec {
   std::string python = "";           // interpreter for the plots; "" = /usr/bin/python3, else python3
   double update_seconds = 2.0;       // re-analysis at most this often [s]
   bool stop_converged = false;       // tell converged runs' sims to stop
+  std::string control_key;           // the collector's control key file (its stops carry the key)
   std::int64_t exit_after_runs = 0;  // exit once this many runs have ended (0: until stopped)
   double exit_when_idle = 0;         // exit after this long without an update [s] (0: never)
   std::string code_version;

@@ -48,6 +48,10 @@ struct CollectorSpec {
   int compression = 1;                              // deflate level of the recorded grain arrays (0: none, fastest)
   std::string curve_key;                            // key file (siloflow keygen) for endpoints beyond this machine
   std::string curve_clients;  // directory of allowed client public keys (*.pub); empty: any client with the server key
+  // The file (0600) where the collector writes the key that every control (a `stop`)
+  // must carry: only who can read it may stop a run. Empty: RECORDING.control-key; with no
+  // recording either, controls are refused.
+  std::string control_key_file;
   BinningSpec binning;
   int batch = 64;                    // messages taken between flushes and acks
   std::int64_t exit_after_runs = 0;  // exit once this many runs have ended (0: run until stopped)
@@ -61,10 +65,11 @@ struct CollectorStats {
   std::int64_t snapshots = 0;
   std::int64_t bad_messages = 0;  // failed decoding or validation; counted and dropped
   std::int64_t duplicates = 0;
-  std::int64_t out_of_order = 0;  // messages after a lost one: not recorded, the sim sends again from the loss
-  std::int64_t gaps = 0;          // sequence numbers the sim no longer had: missing from the recording
-  std::int64_t refused = 0;       // run_starts for a run that belongs to another sim (its token differs)
-  std::int64_t foreign = 0;       // messages for a run from a client that has not announced it: not recorded
+  std::int64_t out_of_order = 0;      // messages after a lost one: not recorded, the sim sends again from the loss
+  std::int64_t gaps = 0;              // sequence numbers the sim no longer had: missing from the recording
+  std::int64_t refused = 0;           // run_starts for a run that belongs to another sim (its token differs)
+  std::int64_t foreign = 0;           // messages for a run from a client that has not announced it: not recorded
+  std::int64_t controls_refused = 0;  // controls without this collector's control key: not passed on
   std::int64_t runs = 0;
   std::int64_t runs_ended = 0;  // runs that ended while this collector ran
   std::int64_t field_updates = 0;
