@@ -10,9 +10,11 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 
+#include "siloflow/common/atomic_file.hpp"
 #include "siloflow/proto/messages.hpp"
 #include "siloflow/proto/run_stream.hpp"
 #include "siloflow/sim/init_check.hpp"
@@ -292,6 +294,35 @@ class Run {
     }
   }
 
+  // io.progress_file: what the progress line says, for the study's views. The phase's
+  // share done is by simulated time (settle: of run.settle_time, which it may end early).
+  void write_progress(double rate, double eta, std::int64_t left_steps) {
+    if (spec_.io.progress_file.empty()) return;
+    const char* phase = ds_.phase == Phase::settle ? "settle" : ds_.phase == Phase::discharge ? "discharge" : "done";
+    const double in_phase = sim_->time() - ds_.phase_start;
+    const double length = ds_.phase == Phase::settle      ? static_cast<double>(settle_steps_) * dt_
+                          : ds_.phase == Phase::discharge ? static_cast<double>(discharge_steps_) * dt_
+                                                          : 0.0;
+    nlohmann::json j = {
+        {"phase", phase},
+        {"step", sim_->steps()},
+        {"time", sim_->time()},
+        {"phase_time", in_phase},
+        {"phase_length", length},
+        {"fraction", length > 0 ? std::min(1.0, in_phase / length) : 1.0},
+        {"steps_left", left_steps},
+        {"eta_s", std::isfinite(eta) ? nlohmann::json(eta) : nlohmann::json(nullptr)},
+        {"particle_steps_per_s", rate},
+        {"particles", sim_->particles().size()},
+        {"updated_unix", std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count()}};
+    try {
+      common::write_text_atomically(spec_.io.progress_file, j.dump());
+    } catch (const std::exception& e) {  // only the views need it: say so once and go on
+      if (!progress_warned_) log_.warn("io.progress_file: {} (the run goes on)", e.what());
+      progress_warned_ = true;
+    }
+  }
+
   void progress(bool force) {
     if (spec_.io.progress_seconds <= 0.0) return;
     const auto now = Clock::now();
@@ -308,6 +339,7 @@ class Run {
     else if (ds_.phase == Phase::discharge)
       left_steps = discharge_steps_ - steps_since(ds_.open_time);
     const double eta = rate > 0 ? static_cast<double>(left_steps) * n / rate : NAN;
+    write_progress(rate, eta, left_steps);
     log_.info(
         "{:<9} step {:>9}  t = {:8.4f} s  in silo {:>7}  W = {:8.4g} kg/s ({:7.1f} grains/s)  "
         "{:.3g} particle-steps/s  ETA {}",
@@ -420,6 +452,7 @@ class Run {
   std::string end_reason_ = "completed";
   Clock::time_point t0_, last_progress_, last_heartbeat_;
   std::int64_t step0_ = 0;
+  bool progress_warned_ = false;
 };
 
 }  // namespace

@@ -94,6 +94,7 @@ const std::vector<SimKey>& key_rows() {
       key("run.sort_every", "builds", "re-order the grains along a Morton curve every this many list builds (speed only; 0 = never)", [](SimSpec& s) -> auto& { return s.run.sort_every; }),
       key("io.init_file", "-", "initial state, CSV or HDF5 (x y z vx vy vz wx wy wz d); skips fill and settle", [](SimSpec& s) -> auto& { return s.io.init_file; }),
       key("io.init_max_overlap", "-", "refuse an io.init_file whose grains overlap a wall or each other by more than this fraction of a diameter (checked before any step)", [](SimSpec& s) -> auto& { return s.io.init_max_overlap; }),
+      key("io.progress_file", "-", "also write the progress (phase, simulated time, ETA) as JSON to this file, replaced atomically at each progress line and at the end (study views read it)", [](SimSpec& s) -> auto& { return s.io.progress_file; }),
       key("io.restart_file", "-", "HDF5 checkpoint to continue from (bit-identical continuation)", [](SimSpec& s) -> auto& { return s.io.restart_file; }),
       key("io.state_file", "-", "state written at the end, .csv or .h5 (same columns as io.init_file)", [](SimSpec& s) -> auto& { return s.io.state_file; }),
       key("io.state_every", "steps", "also write the state every this many steps (0 = only at the end)", [](SimSpec& s) -> auto& { return s.io.state_every; }),

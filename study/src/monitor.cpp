@@ -58,6 +58,21 @@ namespace {
 std::string study_view_of(const fs::path& dir);
 }
 
+std::string activity_text(const fs::path& progress_file) {
+  const auto p = read_json_file(progress_file);
+  if (!p || !p->is_object()) return "";
+  try {
+    const std::string phase = p->value("phase", "");
+    const json eta = p->value("eta_s", json(nullptr));
+    const std::string left = eta.is_number() ? ", ETA " + duration_text(eta.get<double>()) : "";
+    if (phase == "settle") return fmt::format("settle {:.0f} %{}", 100 * p->value("fraction", 0.0), left);
+    if (phase == "discharge")
+      return fmt::format("discharge {:.3g} of {:g} s{}", p->value("phase_time", 0.0), p->value("phase_length", 0.0),
+                         left);
+    return phase;
+  } catch (const json::exception&) { return ""; }
+}
+
 std::string study_view(const fs::path& dir) {
   try {
     return study_view_of(dir);
@@ -72,8 +87,10 @@ std::string study_view_of(const fs::path& dir) {
   const auto report = read_json_file(dir / "report.json");
   std::string out;
   if (status)
-    out += fmt::format("study {}: {}, {}; collector {} (restarts: {})\n", status->value("study", "?"),
-                       status->value("state", "?"), duration_text(status->value("elapsed_s", -1.0)),
+    out += fmt::format("study {}: {}{}, {}; collector {} (restarts: {})\n", status->value("study", "?"),
+                       status->value("state", "?"),
+                       status->value("activity", "").empty() ? "" : " (" + status->value("activity", "") + ")",
+                       duration_text(status->value("elapsed_s", -1.0)),
                        status->value("/collector/running"_json_pointer, false) ? "up" : "down",
                        status->value("/collector/restarts"_json_pointer, 0));
   else
@@ -98,6 +115,8 @@ std::string study_view_of(const fs::path& dir) {
     std::string conv = "-";
     if (r.contains("converged"))
       conv = r.value("converged", false) ? "yes" : "no: " + r.value("convergence", std::string());
+    else if (!s.value("activity", "").empty())
+      conv = s.value("activity", "");  // no snapshot analysed yet: what the sim is doing (settle, ETA)
     if (conv.size() > 48) conv = conv.substr(0, 45) + "...";
     const std::string Rd = s.contains("R_d") ? number(s, "R_d", "{:g}") : number(r, "R_over_d", "{:.3g}");
     out += fmt::format("  {:<18} {:>5} {:<12} {:>7} {:>6}  {:<22} {:<22} {}\n", id, Rd, s.value("state", "-"),

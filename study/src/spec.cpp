@@ -269,6 +269,7 @@ std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, 
                        "run.threads=" + std::to_string(s.threads_per_sim), "stream.endpoint=" + l.endpoint,
                        "stream.run_id=" + run.id, "stream.connect_timeout=30", "io.checkpoint_file=" + l.checkpoint,
                        "io.checkpoint_every=" + std::to_string(s.checkpoint_snapshots * sim::snapshot_steps(spec))});
+  if (!l.progress.empty()) kv.push_back("io.progress_file=" + l.progress);
   if (l.restart)
     kv.push_back("io.restart_file=" + l.checkpoint);
   else if (!l.init_file.empty())
@@ -276,12 +277,14 @@ std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, 
   return sim_command(s, kv);
 }
 
-std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads) {
+std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads,
+                                        const std::string& progress_file) {
   std::vector<std::string> kv = s.sim_set;
   // the aperture stays closed, so the radius does not matter; the first run's keeps the spec valid
   kv.insert(kv.end(), {"geometry.aperture_radius_d=" + num(s.radii_d.front()), "run.open_aperture=false",
                        "run.discharge_time=0", "run.threads=" + std::to_string(threads), "stream.enabled=false",
                        "io.state_file=" + state_file, "io.progress_seconds=10"});
+  if (!progress_file.empty()) kv.push_back("io.progress_file=" + progress_file);
   return sim_command(s, kv);
 }
 

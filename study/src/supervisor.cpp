@@ -177,6 +177,7 @@ class Supervisor {
     const auto http = open_http(out_, http_address, log_);
     fs::create_directories(out_ / "logs");
     fs::create_directories(out_ / "checkpoints");
+    fs::create_directories(out_ / "progress");
     if (!resuming_) common::write_text_atomically(out_ / "study.toml", to_toml(spec_));
     plan_runs();
     if (http) log_.info("study: live page at {} (report at {}report.json)", http->url(), http->url());
@@ -218,13 +219,25 @@ class Supervisor {
     const std::string log = (out_ / "logs/fill.log").string();
     log_.info("study {}: filling and settling the shared packing ({} threads; progress in {})", spec_.name, cores_,
               log);
-    common::write_text_atomically(out_ / "status.json",
-                                  json{{"study", spec_.name}, {"state", "filling"}, {"out", out_.string()}}.dump(1));
-    ChildProcess fill(fill_arguments(spec_, part.string(), static_cast<int>(cores_)), log);
+    const fs::path progress = out_ / "progress" / "fill.json";
+    fs::remove(progress);
+    auto status = [&] {
+      const std::string doing = activity_text(progress);
+      common::write_text_atomically(out_ / "status.json", json{{"study", spec_.name},
+                                                               {"state", "filling"},
+                                                               {"activity", doing.empty() ? "fill" : "fill: " + doing},
+                                                               {"elapsed_s", since(t0_)},
+                                                               {"out", out_.string()}}
+                                                              .dump(1));
+    };
+    status();
+    ChildProcess fill(fill_arguments(spec_, part.string(), static_cast<int>(cores_), progress.string()), log);
     bool asked = false;
+    auto last = Clock::now();
     while (fill.running()) {
       if (stop_ && !asked) fill.signal(SIGINT), asked = true;
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      if (since(last) >= 2) status(), last = Clock::now();
     }
     if (asked) return 130;
     if (fill.status() != 0 || !fs::exists(part)) {
@@ -264,6 +277,7 @@ class Supervisor {
                     {"state", r.state},
                     {"exit_status", r.exit_status >= 0 ? json(r.exit_status) : json(nullptr)},
                     {"resumed_from_checkpoint", r.restart && r.state != "queued" && r.state != "done-before"},
+                    {"activity", r.state == "running" ? activity_text(progress_of(r.run.id)) : std::string()},
                     {"log", (out_ / "logs" / (r.run.id + ".log")).string()}});
     j["runs"] = rs;
     try {
@@ -273,6 +287,8 @@ class Supervisor {
       status_warned_ = true;
     }
   }
+
+  fs::path progress_of(const std::string& run_id) const { return out_ / "progress" / (run_id + ".json"); }
 
   // a log line breaks the in-place view: the next one starts below it
   void note(spdlog::level::level_enum lvl, const std::string& m) {
@@ -284,8 +300,11 @@ class Supervisor {
     const fs::path cp = out_ / "checkpoints" / (s.run.id + ".h5");
     s.restart = fs::exists(cp);
     const std::string init = spec_.shared_fill ? (out_ / "packing.h5").string() : std::string();
-    s.p = std::make_unique<ChildProcess>(sim_arguments(spec_, s.run, {listen_, cp.string(), s.restart, init}),
-                                         (out_ / "logs" / (s.run.id + ".log")).string());
+    std::error_code ec;
+    fs::remove(progress_of(s.run.id), ec);  // an earlier attempt's
+    s.p = std::make_unique<ChildProcess>(
+        sim_arguments(spec_, s.run, {listen_, cp.string(), s.restart, init, progress_of(s.run.id).string()}),
+        (out_ / "logs" / (s.run.id + ".log")).string());
     s.state = "running";
     note(spdlog::level::info, fmt::format("study: started run {} (R = {} d){}", s.run.id, s.run.R_d,
                                           s.restart ? ", continuing from its checkpoint" : ""));

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "siloflow/collector/recording.hpp"
+#include "siloflow/study/monitor.hpp"
 #include "support/pipeline.hpp"
 #include "support/process.hpp"
 #include "support/report.hpp"
@@ -98,6 +99,13 @@ TEST(Study, TinyStudyEndToEndAndItsRecordingGivesTheSameReport) {
                         "checkpoints/tiny-R3.h5", "logs/tiny-R3.log", "logs/collect.log"})
     EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
   EXPECT_EQ(read_json(out + "/status.json")["state"], "finished");
+  // each sim's progress (io.progress_file), which the views show while nothing is analysed yet
+  for (const char* id : {"tiny-R3", "tiny-R4"}) {
+    const json pr = read_json(out + "/progress/" + id + ".json");
+    EXPECT_EQ(pr["phase"], "done") << pr.dump();
+    EXPECT_GT(pr["step"].get<long>(), 0) << pr.dump();
+    EXPECT_EQ(study::activity_text(out + "/progress/" + id + ".json"), "done");
+  }
   expect_complete_recording(out + "/recording.h5", 2);
   EXPECT_TRUE(pids_with_argument(out).empty()) << "a stage outlived the study";
 
@@ -203,6 +211,7 @@ TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
   ASSERT_EQ(st.wait(300), 0) << st.output();
   EXPECT_NE(st.output().find("filling and settling the shared packing"), std::string::npos) << st.output();
   ASSERT_TRUE(fs::exists(out + "/packing.h5"));
+  EXPECT_EQ(read_json(out + "/progress/fill.json")["phase"], "done");
   EXPECT_FALSE(fs::exists(out + "/packing.part.h5"));
   // each run loaded that packing instead of filling its own
   for (const char* id : {"tiny-R3", "tiny-R4"}) {
@@ -218,6 +227,19 @@ TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
     EXPECT_TRUE(run["ended"].get<bool>()) << run.dump();
   }
   expect_complete_recording(out + "/recording.h5", 2);
+}
+
+// What the views say a sim is doing, from its progress file: the phase, how far, the ETA.
+TEST(Study, ActivityTextSaysThePhaseAndTheEta) {
+  Place p("activity");
+  const std::string f = p.path("progress.json");
+  EXPECT_EQ(study::activity_text(f), "") << "no file yet";
+  std::ofstream(f) << R"({"phase": "settle", "fraction": 0.4, "eta_s": 190.0})";
+  EXPECT_EQ(study::activity_text(f), "settle 40 %, ETA 3 min 10 s");
+  std::ofstream(f) << R"({"phase": "discharge", "phase_time": 0.3125, "phase_length": 1.0, "eta_s": null})";
+  EXPECT_EQ(study::activity_text(f), "discharge 0.312 of 1 s");
+  std::ofstream(f) << R"({"phase": "settle", "fraction": "x"})";
+  EXPECT_EQ(study::activity_text(f), "");
 }
 
 TEST(Study, SharedFillWithAnInitFileIsRefusedBeforeAnythingStarts) {

@@ -72,6 +72,7 @@ struct IoSpec {
   std::string vtk_dir;  // VTK particle files, every vtk_every steps
   std::int64_t vtk_every = 0;
   double progress_seconds = 2.0;  // wall-clock seconds between progress lines; 0 = none
+  std::string progress_file;      // the progress also as JSON here (phase, time, ETA), rewritten atomically
 };
 
 // Streaming snapshots to a collector (proto/stream_sink.hpp says how the two paths behave).

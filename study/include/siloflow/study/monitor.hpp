@@ -24,6 +24,10 @@ std::optional<nlohmann::json> read_json_file(const std::filesystem::path& p);
 // "v +- e" of j[key] and j[key_err]; "n/a" when the value is null or missing.
 std::string plus_minus(const nlohmann::json& j, const char* key, const char* fmt = "{:.4g}");
 
+// What a sim is doing, from its io.progress_file: "settle 40 %, ETA 3 min 10 s",
+// "discharge 0.312 of 1 s, ETA 12 min 05 s"; "" when the file is missing or not valid.
+std::string activity_text(const std::filesystem::path& progress_file);
+
 // The text of the terminal view of `dir`: one line per run (state, simulated
 // time, snapshots, v_z(0,0) and W with errors, converged) and the study's
 // g lambda and k2 with errors.

@@ -70,11 +70,13 @@ struct SimLaunch {
   std::string checkpoint;  // io.checkpoint_file
   bool restart = false;    // continue from that checkpoint (io.restart_file)
   std::string init_file;   // start from this packing (io.init_file; study.shared_fill)
+  std::string progress;    // io.progress_file (the views show its phase and ETA)
 };
 std::vector<std::string> sim_arguments(const StudySpec& s, const StudyRun& run, const SimLaunch& l);
 // The arguments of the `siloflow sim` that fills and settles the shared packing
 // (study.shared_fill): the study's sim settings, aperture closed, no streaming,
 // the settled state written to `state_file`.
-std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads);
+std::vector<std::string> fill_arguments(const StudySpec& s, const std::string& state_file, int threads,
+                                        const std::string& progress_file = "");
 
 }  // namespace siloflow::study
