@@ -27,6 +27,9 @@ namespace siloflow::collector {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+// The n-th occurrence of a warned-about event is logged: the first 10, then every 1000th.
+bool worth_logging(std::int64_t n) { return n <= 10 || n % 1000 == 0; }
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 struct RunState {
@@ -181,7 +184,7 @@ class Service {
                        body["key"].get<std::string>() == control_key_;
     if (!keyed) {
       ++stats_.controls_refused;
-      if (stats_.controls_refused <= 10 || stats_.controls_refused % 1000 == 0)
+      if (worth_logging(stats_.controls_refused))
         log_.warn("collector: control for run {} refused ({} so far): it does not carry this collector's control key{}",
                   m.run_id, stats_.controls_refused,
                   control_path_.empty() ? " (none: give collect --control-key FILE)"
@@ -198,7 +201,7 @@ class Service {
 
   void bad(const std::string& why) {
     ++stats_.bad_messages;
-    if (stats_.bad_messages <= 10 || stats_.bad_messages % 1000 == 0)
+    if (worth_logging(stats_.bad_messages))
       log_.warn("collector: dropped a bad message ({} so far): {}", stats_.bad_messages, why);
   }
 
@@ -245,7 +248,7 @@ class Service {
   // A run_start for a run that another sim owns: refused, and that sim told (it stops streaming).
   void refuse(const proto::Received& msg, const std::string& why) {
     ++stats_.refused;
-    if (stats_.refused <= 10 || stats_.refused % 1000 == 0)
+    if (worth_logging(stats_.refused))
       log_.warn("collector: refused run_start of run {} ({} so far): {}", msg.message().run_id, stats_.refused, why);
     const std::string body = proto::ack_body({0, proto::kAckRefused, 0});
     proto::send_to(ingest_, *msg.routing_id, proto::body_message(proto::Kind::ack, msg.message().run_id, body));
@@ -333,7 +336,7 @@ class Service {
           if (resendable) {
             r.asked_for = m.seq;
             ++stats_.out_of_order;
-            if (stats_.out_of_order <= 10 || stats_.out_of_order % 1000 == 0)
+            if (worth_logging(stats_.out_of_order))
               log_.warn("collector: run {}: sequence number {} came after {}; asking the sim to send again from {}",
                         m.run_id, m.seq, r.last_seq, r.last_seq + 1);
             r.resend = true;

@@ -13,6 +13,7 @@
 #include <type_traits>
 
 #include "siloflow/common/key_table.hpp"
+#include "siloflow/proto/messages.hpp"
 #include "siloflow/sim/contact/damping.hpp"
 #include "siloflow/sim/contact/laws.hpp"
 #include "siloflow_presets.hpp"  // generated: kPresets {name, text}
@@ -223,9 +224,8 @@ void validate(const SimSpec& s) {
   need(st.snapshot_every >= 0, "stream.snapshot_every", std::to_string(st.snapshot_every), "must be >= 0");
   need(st.snapshot_interval >= 0.0 && std::isfinite(st.snapshot_interval), "stream.snapshot_interval",
        fmt(st.snapshot_interval), "must be >= 0 (0 = the paper's)");
-  need(st.run_id.size() <= 128 &&
-           std::all_of(st.run_id.begin(), st.run_id.end(), [](char c) { return c > 0x20 && c < 0x7f; }),
-       "stream.run_id", "\"" + st.run_id + "\"", "must be at most 128 printable characters without spaces");
+  need(st.run_id.empty() || proto::valid_run_id(st.run_id), "stream.run_id", "\"" + st.run_id + "\"",
+       "must be at most 128 printable characters without spaces");
   need(st.window >= 1 && st.window <= 1024, "stream.window", std::to_string(st.window), "must be in [1, 1024]");
   need(st.connect_timeout > 0.0, "stream.connect_timeout", fmt(st.connect_timeout), "must be > 0");
   need(st.wait_limit > 0.0, "stream.wait_limit", fmt(st.wait_limit), "must be > 0");
