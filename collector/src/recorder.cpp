@@ -218,6 +218,7 @@ struct Recorder::Impl {
   std::vector<std::unique_ptr<RunState>> runs;
   std::string failed;  // the message of the failure that stopped the recording
   bool closed = false;
+  int grain_rank = kGrainRank;  // of new per-grain datasets: 1 in a version 1 file taken over
 
   std::string prefix() const { return "recording " + path + ": "; }
 
@@ -279,10 +280,11 @@ struct Recorder::Impl {
     g.memory_type = !g.real ? H5T_NATIVE_INT64 : g.elem == 4 ? H5T_NATIVE_FLOAT : H5T_NATIVE_DOUBLE;
     // the file's own chunk size and filters (it may have been made with other options)
     const Hid dcpl = own(H5Dget_create_plist(g.set.get()), H5Pclose, std::string("cannot read the layout of ") + name);
-    hsize_t chunk = 0;
-    if (H5Pget_chunk(dcpl.get(), 1, &chunk) != 1 || chunk == 0)
+    std::array<hsize_t, 2> chunk{0, 0};
+    const int rank = H5Pget_chunk(dcpl.get(), 2, chunk.data());
+    if ((rank != 1 && rank != 2) || chunk[0] == 0)
       throw std::runtime_error(std::string("dataset ") + name + " of run " + r.run_id + " is not chunked");
-    g.chunk_rows = chunk;
+    g.chunk_rows = chunk[0];
     const int filters = H5Pget_nfilters(dcpl.get());
     g.skip_filters = filters > 0 ? (1u << std::min(filters, 31)) - 1 : 0u;
     g.chunk.assign(g.chunk_rows * g.elem, std::byte{0});
@@ -290,9 +292,9 @@ struct Recorder::Impl {
     g.filled = static_cast<std::size_t>(r.rows - g.base);
     g.dirty = false;
     if (g.filled == 0) return;
-    const hsize_t first = g.base, n = g.filled;
+    const hsize_t n = g.filled;
     const Hid file_space = own(H5Dget_space(g.set.get()), H5Sclose, std::string("cannot read the shape of ") + name);
-    check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &first, nullptr, &n, nullptr),
+    check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, at(g.base).data(), nullptr, rows(n).data(), nullptr),
           std::string("cannot select in ") + name);
     const Hid memory_space = own(H5Screate_simple(1, &n, nullptr), H5Sclose, "cannot make a dataspace");
     check(H5Dread(g.set.get(), g.memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, g.chunk.data()),
@@ -339,10 +341,11 @@ struct Recorder::Impl {
       g.dirty = true;
       n -= take;
       if (g.filled == g.chunk_rows) {  // full: written once, through the filters
-        const hsize_t first = g.base, count = g.chunk_rows, size = g.base + g.chunk_rows;
-        check(H5Dset_extent(g.set.get(), &size), "cannot extend dataset " + what);
+        const hsize_t count = g.chunk_rows;
+        check(H5Dset_extent(g.set.get(), rows(g.base + count).data()), "cannot extend dataset " + what);
         const Hid file_space = own(H5Dget_space(g.set.get()), H5Sclose, "cannot read the shape of " + what);
-        check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &first, nullptr, &count, nullptr),
+        check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, at(g.base).data(), nullptr, rows(count).data(),
+                                  nullptr),
               "cannot select in " + what);
         const Hid memory_space = own(H5Screate_simple(1, &count, nullptr), H5Sclose, "cannot make a dataspace");
         check(H5Dwrite(g.set.get(), g.memory_type, memory_space.get(), file_space.get(), H5P_DEFAULT, g.chunk.data()),
@@ -359,9 +362,8 @@ struct Recorder::Impl {
   void store_partial(const RunState& r, GrainState& g) {
     if (!g.dirty || g.filled == 0) return;
     const std::string what = r.link + "/" + g.name;
-    const hsize_t size = g.base + g.filled, offset = g.base;
-    check(H5Dset_extent(g.set.get(), &size), "cannot extend dataset " + what);
-    check(H5Dwrite_chunk(g.set.get(), H5P_DEFAULT, g.skip_filters, &offset, g.chunk.size(), g.chunk.data()),
+    check(H5Dset_extent(g.set.get(), rows(g.base + g.filled).data()), "cannot extend dataset " + what);
+    check(H5Dwrite_chunk(g.set.get(), H5P_DEFAULT, g.skip_filters, at(g.base).data(), g.chunk.size(), g.chunk.data()),
           "cannot write dataset " + what);
     // HDF5 1.10 remembers the chunk with the wrong filter mask in the open
     // dataset: reads through it (a RecordingReader in this process shares it)
@@ -371,13 +373,16 @@ struct Recorder::Impl {
     g.dirty = false;
   }
 
-  // An unlinked, extendible, chunked dataset of `length` elements.
+  // An unlinked, extendible, chunked dataset of `length` elements: 1-D (the per-snapshot
+  // columns), or `length` x 1 with both dimensions unlimited (the per-grain datasets,
+  // see kGrainRank).
   Hid create_extendible(hid_t f, hid_t file_type, hsize_t length, hsize_t chunk, bool filtered, const void* fill_double,
-                        const std::uint64_t* fill_u64, const std::string& what) const {
-    const hsize_t unlimited = H5S_UNLIMITED;
-    const Hid space = own(H5Screate_simple(1, &length, &unlimited), H5Sclose, "cannot make the dataspace of " + what);
+                        const std::uint64_t* fill_u64, const std::string& what, int rank = 1) const {
+    const std::array<hsize_t, 2> unlimited{H5S_UNLIMITED, H5S_UNLIMITED};
+    const Hid space = own(H5Screate_simple(rank, rows(length).data(), unlimited.data()), H5Sclose,
+                          "cannot make the dataspace of " + what);
     const Hid dcpl = own(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot make a dataset creation property list");
-    check(H5Pset_chunk(dcpl.get(), 1, &chunk), "cannot set the chunk size of " + what);
+    check(H5Pset_chunk(dcpl.get(), rank, rows(chunk).data()), "cannot set the chunk size of " + what);
     if (filtered && opt.compression > 0) {
       if (opt.shuffle) check(H5Pset_shuffle(dcpl.get()), "cannot set the shuffle filter of " + what);
       check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(std::min(opt.compression, 9))),
@@ -539,6 +544,7 @@ struct Recorder::Impl {
     try {
       const RecordingReader reader(path);
       recorded = reader.runs();
+      if (reader.version() < 2) grain_rank = 1;
     } catch (const std::runtime_error& e) { throw Named(e.what()); }
     // A killed writer may leave the file shorter than its end of allocation,
     // which a (non-SWMR) open for writing refuses: extend it with zeros.
@@ -572,9 +578,12 @@ struct Recorder::Impl {
         const auto cut = [&](const char* name, hsize_t length) {
           const Hid set = own(H5Dopen2(g.get(), name, H5P_DEFAULT), H5Dclose, std::string("cannot open ") + name);
           const Hid space = own(H5Dget_space(set.get()), H5Sclose, "cannot read a shape");
-          hsize_t n = 0;
-          H5Sget_simple_extent_dims(space.get(), &n, nullptr);
-          if (n != length) check(H5Dset_extent(set.get(), &length), std::string("cannot cut dataset ") + name);
+          std::array<hsize_t, 2> n{0, 1};  // rows (x 1 for per-grain datasets of version 2)
+          if (H5Sget_simple_extent_ndims(space.get()) > 2)
+            throw std::runtime_error(std::string("dataset ") + name + " has more than 2 dimensions");
+          H5Sget_simple_extent_dims(space.get(), n.data(), nullptr);
+          if (n[0] != length)
+            check(H5Dset_extent(set.get(), rows(length).data()), std::string("cannot cut dataset ") + name);
         };
         for (const auto& c : kColumnSpecs) cut(c.name, r->committed);
         for (const auto& s : kGrainSpecs) cut(s.name, r->rows);
@@ -644,13 +653,14 @@ struct Recorder::Impl {
       for (std::size_t k = 0; k < kGrains; ++k) {
         const auto& s = kGrainSpecs[k];
         Hid set = create_extendible(f, k == kId ? H5T_STD_I64LE : grain_type, 0, chunk, true, nullptr, nullptr,
-                                    "dataset " + r.link + "/" + s.name);
+                                    "dataset " + r.link + "/" + s.name, grain_rank);
         describe(set.get(), s.units, s.description);
         made.emplace_back(s.name, std::move(set));
       }
     }
     if (radius_type >= 0) {
-      Hid set = create_extendible(f, radius_type, r.rows, chunk, true, &nan, nullptr, "dataset " + r.link + "/radius");
+      Hid set = create_extendible(f, radius_type, r.rows, chunk, true, &nan, nullptr, "dataset " + r.link + "/radius",
+                                  grain_rank);
       describe(set.get(), kRadiusSpec.units, kRadiusSpec.description);
       made.emplace_back(kRadiusSpec.name, std::move(set));
     }

@@ -88,6 +88,21 @@ inline const std::array<ColumnSpec, kColumns> kColumnSpecs = {{
     {"offset", H5Type<std::uint64_t>::file, "1", "row of the snapshot's first grain in the per-grain datasets"},
 }};
 
+// The per-grain datasets are (rows x 1), both dimensions unlimited (version 2; 1-D in
+// version 1 files, which are still read and appended to). Why: with one unlimited
+// dimension HDF5 indexes a dataset's chunks with an extensible array, whose data blocks
+// outgrow a 4 kB page past ~4,000 chunks (one chunk per snapshot in `siloflow collect`);
+// the kernel copies a write() into the page cache a page at a time, so a SIGKILL inside
+// one can leave such a block half new, half old, and its checksum then fails for ever.
+// With two unlimited dimensions the index is a v2 B-tree of 2 kB nodes, which in the
+// file's paged space never straddle a page (Recording.GrainChunksAreIndexedByBTree).
+inline constexpr int kGrainRank = 2;
+
+// Offsets and counts of (rows x 1) selections and extents. A 1-D dataset reads only the
+// first element, so the same arrays serve both ranks.
+inline std::array<hsize_t, 2> rows(hsize_t n) { return {n, 1}; }
+inline std::array<hsize_t, 2> at(hsize_t first) { return {first, 0}; }
+
 enum Grain { kId, kX, kY, kZ, kVx, kVy, kVz, kGrains };
 struct GrainSpec {
   const char* name;

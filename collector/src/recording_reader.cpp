@@ -46,13 +46,16 @@ std::vector<hsize_t> dims_of(hid_t set, const std::string& what) {
   return dims;
 }
 
-// Elements [first, first + n) of a 1-D dataset (all of it without `n`), as T.
+// A column of the recording: 1-D, or rows x 1 (the per-grain datasets of version 2).
+bool is_column(const std::vector<hsize_t>& dims) { return dims.size() == 1 || (dims.size() == 2 && dims[1] == 1); }
+
+// Elements [first, first + n) of a column (1-D or rows x 1) (all of it without `n`), as T.
 template <class T>
 std::vector<T> read_1d(hid_t loc, const std::string& name, hsize_t first = 0, std::optional<hsize_t> n = std::nullopt) {
   const std::string what = "dataset " + path_of(loc, name);
   const Hid set = open_dataset(loc, name);
   const auto dims = dims_of(set.get(), what);
-  if (dims.size() != 1) throw std::runtime_error(what + " is not 1-D");
+  if (!is_column(dims)) throw std::runtime_error(what + " is neither 1-D nor rows x 1");
   const hsize_t count = n ? *n : dims[0] - std::min(first, dims[0]);
   if (first + count > dims[0])
     throw std::runtime_error(what + " has " + std::to_string(dims[0]) + " elements, needed " +
@@ -60,7 +63,7 @@ std::vector<T> read_1d(hid_t loc, const std::string& name, hsize_t first = 0, st
   std::vector<T> v(count);
   if (count == 0) return v;
   const Hid file_space = own(H5Dget_space(set.get()), H5Sclose, "cannot read the shape of " + what);
-  check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, &first, nullptr, &count, nullptr),
+  check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, at(first).data(), nullptr, rows(count).data(), nullptr),
         "cannot select in " + what);
   const Hid memory_space = own(H5Screate_simple(1, &count, nullptr), H5Sclose, "cannot make a dataspace");
   check(H5Dread(set.get(), H5Type<T>::memory(), memory_space.get(), file_space.get(), H5P_DEFAULT, v.data()),
@@ -72,7 +75,7 @@ hsize_t length_of(hid_t loc, const std::string& name) {
   const std::string what = "dataset " + path_of(loc, name);
   const Hid set = open_dataset(loc, name);
   const auto dims = dims_of(set.get(), what);
-  if (dims.size() != 1) throw std::runtime_error(what + " is not 1-D");
+  if (!is_column(dims)) throw std::runtime_error(what + " is neither 1-D nor rows x 1");
   return dims[0];
 }
 
@@ -291,6 +294,7 @@ template <class Body> decltype(auto) naming(const std::string& path, Body&& body
 struct RecordingReader::Impl {
   std::string path;
   Hid file;
+  std::int64_t file_version = 0;
   std::vector<RunIndex> runs;
 
   void open() {
@@ -310,9 +314,10 @@ struct RecordingReader::Impl {
     }
     const auto version = read_attribute<std::int64_t>(file.get(), "siloflow_recording_version");
     if (!version) throw std::runtime_error("not a siloflow recording (no attribute siloflow_recording_version of /)");
-    if (*version != kRecordingVersion)
-      throw std::runtime_error("recording version " + std::to_string(*version) + "; this siloflow reads version " +
-                               std::to_string(kRecordingVersion));
+    if (*version < 1 || *version > kRecordingVersion)
+      throw std::runtime_error("recording version " + std::to_string(*version) +
+                               "; this siloflow reads versions 1 to " + std::to_string(kRecordingVersion));
+    file_version = *version;
     if (!has_link(file.get(), "runs")) return;
     const Hid g = open_group(file.get(), "runs");
     for (const auto& link : links_of(g.get())) runs.push_back(index_run(g.get(), link));
@@ -349,6 +354,8 @@ RecordingReader::RecordingReader(RecordingReader&&) noexcept = default;
 RecordingReader& RecordingReader::operator=(RecordingReader&&) noexcept = default;
 
 const std::string& RecordingReader::path() const { return impl_->path; }
+
+std::int64_t RecordingReader::version() const { return impl_->file_version; }
 
 std::vector<std::string> RecordingReader::run_ids() const {
   std::vector<std::string> ids;

@@ -19,6 +19,7 @@
 #include <limits>
 #include <map>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -601,6 +602,30 @@ std::pair<std::uint64_t, std::int64_t> check_killed_file(const std::string& path
   return {a, b};
 }
 
+// Runs `child(report_fd)` (which reports uint64 counts and never returns) in a forked
+// child, SIGKILLs it once it has reported `at_least`, plus `delay_us`; returns the last
+// count it reported. Fails the test if the child ended on its own.
+template <class Child> std::uint64_t kill_after(Child child_main, std::uint64_t at_least, int delay_us) {
+  int fds[2];
+  if (::pipe(fds) != 0) throw std::runtime_error("pipe");
+  const pid_t child = ::fork();
+  if (child < 0) throw std::runtime_error("fork");
+  if (child == 0) {
+    ::close(fds[0]);
+    child_main(fds[1]);
+  }
+  ::close(fds[1]);
+  const std::uint64_t seen = read_reports(fds[0], at_least);
+  ::usleep(static_cast<useconds_t>(delay_us));
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  const std::uint64_t reported = std::max(seen, read_reports(fds[0]));
+  ::close(fds[0]);
+  EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the child ended on its own: " << status;
+  return reported;
+}
+
 TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
   TempDir dir;
   const auto seed = std::random_device{}();
@@ -616,23 +641,8 @@ TEST(Recording, SurvivesSigkillAtARandomMomentAndIsAppendedTo) {
     const int delay_us = static_cast<int>(rng() % 3000);
     SCOPED_TRACE("trial " + std::to_string(trial) + ": kill after >= " + std::to_string(at_least) + " flushes + " +
                  std::to_string(delay_us) + " us");
-    int fds[2];
-    ASSERT_EQ(::pipe(fds), 0);
-    const pid_t child = ::fork();
-    ASSERT_GE(child, 0);
-    if (child == 0) {
-      ::close(fds[0]);
-      record_until_killed(path, fds[1]);
-    }
-    ::close(fds[1]);
-    const std::uint64_t seen = read_reports(fds[0], at_least);
-    ::usleep(static_cast<useconds_t>(delay_us));
-    ::kill(child, SIGKILL);
-    int status = 0;
-    ::waitpid(child, &status, 0);
-    const std::uint64_t flushed = std::max(seen, read_reports(fds[0]));
-    ::close(fds[0]);
-    ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the child ended on its own: " << status;
+    const std::uint64_t flushed = kill_after([&](int fd) { record_until_killed(path, fd); }, at_least, delay_us);
+    if (HasFailure()) return;
     ASSERT_GE(flushed, at_least);
     const auto keep = [&](const char* stage) {  // a failing file is kept for inspection
       const std::string kept =
@@ -804,6 +814,121 @@ void disk_full_case(const std::string& path, int compression) {
   expect_same(reader.snapshot("full", found), make_snapshot("full", found + 1, 1000));
 }
 
+// Metadata blocks larger than a page can tear at a SIGKILL (above). The chunk index of a
+// dataset with one unlimited dimension is an extensible array whose data blocks outgrow a
+// 4 kB page past ~4,000 chunks; the per-grain datasets are therefore rows x 1 with both
+// dimensions unlimited, which HDF5 indexes with a v2 B-tree of 2 kB nodes, each within a
+// page. (A kill test alone cannot show the difference: a tear needs the kill inside the
+// write() of such a block, about once in thousands of kills.)
+TEST(Recording, GrainChunksAreIndexedByABTreeOfSmallNodes) {
+  TempDir dir;
+  const std::string path = dir.file("index.h5");
+  {
+    RecordingOptions opt;
+    opt.chunk = 16;
+    Recorder rec(path, opt);
+    send_run_start(rec, make_info("B", 3e-3));
+    for (std::uint64_t i = 1; i <= 300; ++i) {
+      send_snapshot(rec, make_snapshot("B", i, 16, i > 100));
+      if (i % 50 == 0) rec.flush();
+    }
+    rec.close();
+  }
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  for (const char* name : {"id", "x", "y", "z", "vx", "vy", "vz", "radius"}) {
+    SCOPED_TRACE(name);
+    const hid_t set = H5Dopen2(f, (std::string("runs/B/") + name).c_str(), H5P_DEFAULT);
+    ASSERT_GE(set, 0);
+    H5D_chunk_index_t index{};
+    ASSERT_GE(H5Dget_chunk_index_type(set, &index), 0);
+    EXPECT_EQ(index, H5D_CHUNK_IDX_BT2);
+    const hid_t space = H5Dget_space(set);
+    hsize_t dims[2] = {0, 0};
+    EXPECT_EQ(H5Sget_simple_extent_ndims(space), 2);
+    H5Sget_simple_extent_dims(space, dims, nullptr);
+    EXPECT_EQ(dims[0], 300u * 16u);
+    EXPECT_EQ(dims[1], 1u);
+    H5Sclose(space);
+    H5Dclose(set);
+  }
+  H5Fclose(f);
+  const RecordingReader reader(path);
+  EXPECT_EQ(reader.version(), kRecordingVersion);
+  ASSERT_EQ(reader.snapshots("B"), 300u);
+  for (const std::uint64_t k : {0u, 99u, 100u, 299u}) {
+    SCOPED_TRACE("snapshot " + std::to_string(k));
+    expect_same(reader.snapshot("B", k), make_snapshot("B", k + 1, 16, k + 1 > 100));
+  }
+}
+
+// In a child: takes the recording over (or makes it) and appends snapshots of run "long"
+// (16 grains, one chunk each) from the one after the last recorded, flushing after each
+// and reporting how many the run then holds. Never returns.
+[[noreturn]] void extend_until_killed(const std::string& path, int report_fd) {
+  try {
+    RecordingOptions opt;
+    opt.chunk = 16;
+    Recorder rec(path, opt);
+    const auto runs = rec.runs();
+    std::uint64_t next = runs.empty() ? 1 : runs[0].snapshots + 1;
+    if (runs.empty()) send_run_start(rec, make_info("long", 3e-3));
+    for (;; ++next) {
+      send_snapshot(rec, make_snapshot("long", next, 16));
+      rec.flush();
+      if (::write(report_fd, &next, sizeof next) != static_cast<ssize_t>(sizeof next)) ::_exit(3);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "child: %s\n", e.what());
+    ::_exit(2);
+  }
+}
+
+// SIGKILLs at random moments in a run of 10,000+ snapshots (each its own chunk, so every
+// per-grain chunk index holds 10,000+ entries): after each kill every reported snapshot
+// is read back whole, and the next writer takes the file over and goes on. CI makes 3
+// kills; SILOFLOW_LONG_KILLS=300 for a long hunt (docs/RELIABILITY.md).
+TEST(Recording, SurvivesSigkillsInARunOf10000Snapshots) {
+  TempDir dir;
+  const auto seed = std::random_device{}();
+  std::mt19937 rng(seed);
+  SCOPED_TRACE("random seed " + std::to_string(seed));
+  const char* env = std::getenv("SILOFLOW_LONG_KILLS");
+  const int kills = env ? std::max(1, std::atoi(env)) : 3;
+  const std::string path = dir.file("long.h5");
+  const auto t0 = std::chrono::steady_clock::now();
+  std::uint64_t recorded = 0;
+  for (int k = 0; k < kills; ++k) {
+    const std::uint64_t at_least = k == 0 ? 10000 + rng() % 500 : recorded + 1 + rng() % 200;
+    const int delay_us = static_cast<int>(rng() % 2000);
+    SCOPED_TRACE("kill " + std::to_string(k) + " after >= " + std::to_string(at_least) + " snapshots + " +
+                 std::to_string(delay_us) + " us");
+    const std::uint64_t flushed = kill_after([&](int fd) { extend_until_killed(path, fd); }, at_least, delay_us);
+    if (HasFailure()) return;
+    ASSERT_GE(flushed, at_least);
+    try {
+      const RecordingReader reader(path);
+      const std::uint64_t n = reader.snapshots("long");
+      ASSERT_GE(n, flushed) << "a flushed snapshot is missing";
+      // every snapshot the last writer added (and the 50 before), whole
+      for (std::uint64_t i = std::min(recorded, n) >= 50 ? std::min(recorded, n) - 50 : 0; i < n; ++i) {
+        SCOPED_TRACE("snapshot " + std::to_string(i));
+        expect_same(reader.snapshot("long", i), make_snapshot("long", i + 1, 16));
+        if (HasFailure()) break;
+      }
+      recorded = n;
+    } catch (const std::exception& e) {
+      const std::string kept = (fs::temp_directory_path() / "siloflow-long-kill-failure.h5").string();
+      fs::copy_file(path, kept, fs::copy_options::overwrite_existing);
+      FAIL() << "unreadable after the kill: " << e.what() << " (file kept at " << kept << ")";
+    }
+    if (HasFailure()) return;
+  }
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("[ long sigkill ] %d kills in a run of %llu snapshots in %.1f s\n", kills,
+              static_cast<unsigned long long>(recorded), s);
+}
+
 TEST(Recording, DiskFullGivesAClearErrorAndKeepsWhatWasFlushed) {
   TempDir dir;
   disk_full_case(dir.file("full0.h5"), 0);
@@ -839,7 +964,8 @@ TEST(Recording, H5pyReadsTheFileOfAKilledWriterWithSwmr) {
       "s = g['seq'][:]\n"
       "n = int((s != 2**64 - 1).sum())\n"
       "o, c = int(g['offset'][n - 1]), int(g['count'][n - 1])\n"
-      "print(n, g.attrs['aperture_radius'], g['x'][o:o + c].shape[0] == c, g['x'].attrs['units'])\n";
+      "x = g['x'][o:o + c, 0]\n"
+      "print(n, g.attrs['aperture_radius'], x.shape == (c,), g['x'].attrs['units'])\n";
   std::ofstream(dir.file("check.py")) << script;
   const std::string cmd = std::string(python) + " " + dir.file("check.py") + " " + path + " > " + out + " 2>&1";
   const int rc = std::system(cmd.c_str());

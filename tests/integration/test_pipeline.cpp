@@ -435,8 +435,8 @@ TEST(Pipeline, AStopWithoutTheControlKeyIsRefused) {
   zmq::socket_t req(ctx, zmq::socket_type::dealer);
   req.set(zmq::sockopt::linger, 1000);
   req.connect(p.requests);
-  for (const std::string body : {std::string(R"({"command": "stop"})"),
-                                 std::string(R"({"command": "stop", "key": "0123"})"), std::string("not json")})
+  for (const std::string& body : {std::string(R"({"command": "stop"})"),
+                                  std::string(R"({"command": "stop", "key": "0123"})"), std::string("not json")})
     ASSERT_TRUE(proto::send(req, proto::body_message(proto::Kind::control, "run-k", body)));
   ASSERT_TRUE(eventually(20, [&] { return col.output().find("refused (3 so far)") != std::string::npos; }))
       << col.output();

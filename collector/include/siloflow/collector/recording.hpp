@@ -45,8 +45,10 @@
 
 namespace siloflow::collector {
 
-// Root attribute siloflow_recording_version of a recording.
-inline constexpr std::int64_t kRecordingVersion = 1;
+// Root attribute siloflow_recording_version of a recording: 2 since 2026-12-20 (per-grain
+// datasets rows x 1, docs/hdf5-layout.md); version 1 files (1-D) are still read, and
+// appended to in their own layout.
+inline constexpr std::int64_t kRecordingVersion = 2;
 
 struct RecordingOptions {
   int compression = 1;                  // deflate level 0..9 of the per-grain datasets (0: none)
@@ -108,6 +110,7 @@ class RecordingReader {
   RecordingReader& operator=(RecordingReader&&) noexcept;
 
   const std::string& path() const;
+  std::int64_t version() const;              // the file's siloflow_recording_version
   std::vector<std::string> run_ids() const;  // in file order
   std::vector<RecordedRun> runs() const;
   bool has_run(const std::string& run_id) const;

@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# Is the 2D lab silo's dependence on the fill height Janssen's (the pressure at the
+# orifice, which stops growing once the packing is a few widths deep) or something
+# else? The same grains as paper-2d-lab-poly10 (10 % polydisperse, E = 7.2e7 Pa) in a
+# silo 4x narrower (H = 25 d, width 50 d; Janssen's length width / (2 mu_w K) ~ 100 d
+# with walls at mu 0.5) at R = 6 d (Mankoc's bounds: width >= 2.5 D0 = 30 d and
+# D0 + 30 d = 42 d), fill heights from ~50 to ~800 d set by the grain count (~54 grains
+# per d of height), walls at mu 0.5 and frictionless. 1.5 s of discharge, not stopped on
+# convergence, so that each run can be cut into windows of time
+# (validation/height_table.py). Each variant is a one-run `siloflow study`, two at a
+# time; run again, it resumes (finished variants are kept).
+#
+#   validation/height-series.sh [OUT]            # default OUT: validation-runs/height-series
+#   validation/height-series.sh OUT h100 h400    # only the variants named
+#   /usr/bin/python3 validation/height_table.py OUT    # the table, per window of time
+#
+# About 1 h on 2 cores for all but h800 (estimate from the grain-seconds of the 2D lab
+# studies); h800 alone ~40 min on one core.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+bin=${SILOFLOW:-$here/../build/siloflow}
+out=${1:-validation-runs/height-series}
+shift || true
+mkdir -p "$out"
+
+# name   grains  wall friction
+variants="
+h100     5400    0.5
+h400     21600   0.5
+h200     10800   0.5
+h50      2700    0.5
+s100     5400    0.0
+s400     21600   0.0
+h800     43200   0.5
+"
+
+write_study() {  # name N mu_wall
+  cat <<TOML
+# validation/height-series.sh variant $1: H = 25 d, R = 6 d, $2 grains, walls mu $3
+[study]
+name = "$1"
+sim_preset = "paper-2d"
+radii_d = [6]
+discharge_time = 1.5
+threads_per_sim = 1
+stop_converged = false
+shared_fill = true
+checkpoint_snapshots = 40
+
+[sim.geometry]
+silo_radius_d = 25.0
+
+[sim.particles]
+count = $2
+polydispersity = 0.1
+
+[sim.material]
+youngs_modulus = 7.2e7
+shear_modulus = 0.0
+
+[sim.wall]
+friction = $3
+
+[sim.run]
+dt = 5.0e-6
+settle_time = 1.0
+
+[sim.stream]
+snapshot_interval = 0.0025
+
+[binning]
+transient_time = 0.2
+min_batch_time = 0.1
+
+[analyze]
+v0_rel_err = 0.01
+W_rel_err = 0.01
+min_snapshots = 200
+TOML
+}
+
+# shellcheck source=validation/studies.sh
+source "$here/studies.sh"
+write_variants "$out" "$variants" "$@"
+run_studies height-series 2 "$bin" "$out" "${todo[@]}"
