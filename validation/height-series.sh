@@ -7,7 +7,8 @@
 # D0 + 30 d = 42 d), fill heights from ~50 to ~800 d set by the grain count (~54 grains
 # per d of height), walls at mu 0.5 and frictionless. 1.5 s of discharge, not stopped on
 # convergence, so that each run can be cut into windows of time
-# (validation/height_table.py). Each variant is a one-run `siloflow study`, two at a
+# (validation/height_table.py), and the stress profile of each computed from its snapshots
+# (validation/stress_profile.py). Each variant is a one-run `siloflow study`, two at a
 # time; run again, it resumes (finished variants are kept).
 #
 #   validation/height-series.sh [OUT]            # default OUT: validation-runs/height-series
@@ -23,20 +24,25 @@ out=${1:-validation-runs/height-series}
 shift || true
 mkdir -p "$out"
 
-# name   grains  wall friction
+# name   grains  wall friction  E [Pa]   dt [s]
 variants="
-h100     5400    0.5
-h400     21600   0.5
-h200     10800   0.5
-h50      2700    0.5
-s100     5400    0.0
-s400     21600   0.0
-h800     43200   0.5
+h100     5400    0.5            7.2e7    5.0e-6
+h400     21600   0.5            7.2e7    5.0e-6
+h200     10800   0.5            7.2e7    5.0e-6
+h50      2700    0.5            7.2e7    5.0e-6
+s100     5400    0.0            7.2e7    5.0e-6
+s400     21600   0.0            7.2e7    5.0e-6
+h800     43200   0.5            7.2e7    5.0e-6
+e8h100   5400    0.5            7.2e8    2.0e-6
+e8h400   21600   0.5            7.2e8    2.0e-6
 "
+# The E = 7.2e8 pair asks whether the flow's rise with the pressure above the orifice is
+# the grains' softness (overlaps ~ (p / E)^(2/3)): dt as E^-2/5, the same steps per
+# collision (2d-checks.sh).
 
-write_study() {  # name N mu_wall
+write_study() {  # name N mu_wall E dt
   cat <<TOML
-# validation/height-series.sh variant $1: H = 25 d, R = 6 d, $2 grains, walls mu $3
+# validation/height-series.sh variant $1: H = 25 d, R = 6 d, $2 grains, walls mu $3, E = $4 Pa, dt = $5 s
 [study]
 name = "$1"
 sim_preset = "paper-2d"
@@ -55,14 +61,15 @@ count = $2
 polydispersity = 0.1
 
 [sim.material]
-youngs_modulus = 7.2e7
+youngs_modulus = $4
 shear_modulus = 0.0
 
 [sim.wall]
 friction = $3
+youngs_modulus = $4
 
 [sim.run]
-dt = 5.0e-6
+dt = $5
 settle_time = 1.0
 
 [sim.stream]

@@ -103,7 +103,7 @@ def main():
                              for lo_, hi_ in zip(edges[:-1], edges[1:])])
             # floor: grains over the plate touching z = 0
             df = r - z
-            fl = (df > 0) & (np.abs(x) >= float(run.attrs["aperture_radius"]))
+            fl = (df > 0) & (z > 0) & (np.abs(x) >= float(run.attrs["aperture_radius"]))  # not the grains leaving below
             floor = (4.0 / 3.0 * Yw * np.sqrt(r[fl]) * df[fl] ** 1.5).sum()
             cur = {"planes": planes, "carried": carried, "weight": weight, "wall": wall, "floor": floor,
                    "total_weight": m[inside].sum() * g}

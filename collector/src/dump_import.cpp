@@ -1,5 +1,7 @@
 #include "siloflow/collector/dump_import.hpp"
 
+#include <zlib.h>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -9,6 +11,39 @@
 
 namespace siloflow::collector {
 namespace {
+
+// A file read to its end through zlib, which reads gzip and plain files alike.
+class GzLines final : public LineSource {
+ public:
+  explicit GzLines(const std::string& path) : f_(gzopen(path.c_str(), "rb")) {
+    if (!f_) throw std::runtime_error(path + ": cannot open the dump file");
+    gzbuffer(f_, 1 << 17);
+  }
+  ~GzLines() override { gzclose(f_); }
+  GzLines(const GzLines&) = delete;
+  GzLines& operator=(const GzLines&) = delete;
+  bool line(std::string& out) override {
+    out.clear();
+    char buf[4096];
+    for (;;) {
+      if (!gzgets(f_, buf, sizeof buf)) {
+        int err = Z_OK;
+        const char* what = gzerror(f_, &err);
+        if (err != Z_OK && err != Z_STREAM_END)
+          throw std::runtime_error(std::string("cannot read (") + what + "; a gzip file cut off?)");
+        return !out.empty();  // a last line without its newline counts
+      }
+      out += buf;
+      if (!out.empty() && out.back() == '\n') {
+        out.pop_back();
+        return true;
+      }
+    }
+  }
+
+ private:
+  gzFile f_;
+};
 
 std::vector<std::string_view> words(std::string_view s) {
   std::vector<std::string_view> w;
@@ -33,16 +68,21 @@ bool parse_int(std::string_view w, std::int64_t& v) {
 
 }  // namespace
 
-DumpReader::DumpReader(std::string path) : path_(std::move(path)), in_(path_) {
-  if (!in_) throw std::runtime_error(path_ + ": cannot open the dump file");
-}
+DumpReader::DumpReader(std::string path) : path_(std::move(path)), lines_(std::make_unique<GzLines>(path_)) {}
+
+DumpReader::DumpReader(std::string path, std::unique_ptr<LineSource> lines)
+    : path_(std::move(path)), lines_(std::move(lines)) {}
+
+DumpReader::~DumpReader() = default;
 
 void DumpReader::fail(const std::string& what) const {
   throw std::runtime_error(path_ + ":" + std::to_string(line_no_) + ": " + what);
 }
 
 bool DumpReader::line(std::string& out) {
-  if (!std::getline(in_, out)) return false;
+  try {
+    if (!lines_->line(out)) return false;
+  } catch (const std::runtime_error& e) { fail(e.what()); }
   ++line_no_;
   return true;
 }
@@ -85,7 +125,7 @@ bool DumpReader::next(DumpFrame& f) {
   need_line("ITEM: ATOMS");
   expect_item("ATOMS");
   const auto cols = words(l);
-  int c_id = -1, c_x = -1, c_y = -1, c_z = -1, c_vx = -1, c_vy = -1, c_vz = -1, c_r = -1, c_d = -1;
+  int c_id = -1, c_x = -1, c_y = -1, c_z = -1, c_vx = -1, c_vy = -1, c_vz = -1, c_r = -1, c_d = -1, c_m = -1;
   for (std::size_t k = 2; k < cols.size(); ++k) {
     const int c = static_cast<int>(k) - 2;
     const auto n_ = cols[k];
@@ -107,6 +147,8 @@ bool DumpReader::next(DumpFrame& f) {
       c_r = c;
     else if (n_ == "diameter")
       c_d = c;
+    else if (n_ == "mass")
+      c_m = c;
     else if (n_ == "xs" || n_ == "xu" || n_ == "xsu")
       fail("column " + std::string(n_) + ": only unscaled, wrapped coordinates x y z are read (dump custom ... x y z)");
   }
@@ -119,6 +161,7 @@ bool DumpReader::next(DumpFrame& f) {
   f.id.resize(n);
   for (auto* v : {&f.x, &f.y, &f.z, &f.vx, &f.vy, &f.vz}) v->resize(n);
   f.radius.assign(c_r >= 0 || c_d >= 0 ? n : 0, 0.0);
+  f.mass.assign(c_m >= 0 ? n : 0, 0.0);
   for (std::int64_t i = 0; i < n; ++i) {
     need_line("an atom line");
     const auto w = words(l);
@@ -139,6 +182,10 @@ bool DumpReader::next(DumpFrame& f) {
     else if (c_d >= 0) {
       num(c_d, f.radius[i], "diameter");
       f.radius[i] *= 0.5;
+    }
+    if (c_m >= 0) {
+      num(c_m, f.mass[i], "mass");
+      if (!(f.mass[i] > 0)) fail("mass '" + std::string(w[c_m]) + "' is not positive");
     }
   }
   return true;
@@ -172,6 +219,7 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
   s.id.resize(n);
   for (auto* v : {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz}) v->resize(n);
   if (!f.radius.empty()) s.radius.resize(n);
+  std::vector<double> mass(f.mass.empty() ? 0 : n);
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t i = order[k];
     s.id[k] = f.id[i];
@@ -182,12 +230,14 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
     s.vy[k] = o_.dim == 2 ? 0.0 : f.vy[i];
     s.vz[k] = f.vz[i];
     if (!f.radius.empty()) s.radius[k] = f.radius[i];
+    if (!f.mass.empty()) mass[k] = f.mass[i];
   }
   // crossings since the previous frame, by id
   std::int64_t crossed = 0;
   double crossed_mass = 0;
   const double m0 = o_.density * M_PI / 6.0 * o_.d * o_.d * o_.d;
   auto mass_of = [&](std::size_t k) {
+    if (!mass.empty()) return mass[k];
     return s.radius.empty() ? m0 : o_.density * 4.0 / 3.0 * M_PI * std::pow(s.radius[k], 3);
   };
   std::unordered_map<std::int64_t, std::pair<double, double>> now_z;  // id -> (z, mass)

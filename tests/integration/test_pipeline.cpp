@@ -3,6 +3,7 @@
 // HDF5 files. Processes are synchronised by handshakes (a field request that
 // the collector answers once it is up), never by sleeping.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <cmath>
@@ -11,6 +12,8 @@
 #include <fstream>
 #include <map>
 #include <random>
+#include <sstream>
+#include <thread>
 #include <zmq.hpp>
 
 #include "siloflow/collector/accumulator.hpp"
@@ -540,6 +543,67 @@ TEST(Pipeline, ImportDumpStreamsLikeASim) {
       p.path("bad.log"));
   EXPECT_EQ(bad.wait(60), 1);
   EXPECT_NE(bad.output().find("dump.txt:24: z 'oops' is not a finite number"), std::string::npos) << bad.output();
+}
+
+// A dump followed while it is written: frames go into a named pipe one at a time, as a
+// LIGGGHTS run under mpirun writes them; `import-dump --follow` streams each once whole
+// (one cut inside an atom line), and the run ends "completed" when the writer closes the
+// pipe. With no collector at --to, the import fails at once saying so.
+TEST(Pipeline, ImportDumpFollowsAPipeLiveAndFailsWithNoCollector) {
+  Place p("follow");
+  zmq::context_t ctx;
+  const std::string pipe = p.path("dump.pipe");
+  ASSERT_EQ(::mkfifo(pipe.c_str(), 0600), 0);
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process imp({"import-dump", "--follow", pipe, "--idle-timeout", "20", "--dim", "3", "--R", "3e-3", "--H", "0.02",
+               "--dt", "1e-5", "--run-id", "live", "--to", p.listen},
+              p.path("import.log"));
+  const auto frame = [](int k) {
+    std::ostringstream o;
+    o << "ITEM: TIMESTEP\n"
+      << 1000 * k << "\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n-0.1 0.1\n-0.1 0.1\n"
+      << "ITEM: ATOMS id x y z vx vy vz radius\n";
+    for (int i = 0; i < 3; ++i) o << i + 1 << " " << 0.001 * i << " 0 " << 0.01 - 0.001 * k << " 0 0 -0.1 5e-4\n";
+    return o.str();
+  };
+  {
+    std::ofstream w(pipe);  // blocks until the importer has the pipe open
+    for (int k = 1; k <= 6; ++k) {
+      const std::string f = frame(k);
+      const std::size_t cut = f.size() - 10;
+      w << f.substr(0, cut) << std::flush;
+      std::this_thread::sleep_for(std::chrono::milliseconds(40));
+      w << f.substr(cut) << std::flush;
+    }
+    // after the 2nd frame the run is live in the collector, before the writer is done
+    EXPECT_TRUE(eventually(20, [&] {
+      collector::RecordingReader r(p.path("rec.h5"));
+      return r.has_run("live") && r.snapshots("live") >= 1;
+    }));
+  }  // the writer closes the pipe: the import ends
+  ASSERT_EQ(imp.wait(60), 0) << imp.output();
+  EXPECT_NE(imp.output().find("dump.pipe (pipe, followed)"), std::string::npos) << imp.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  {
+    collector::RecordingReader rec(p.path("rec.h5"));
+    ASSERT_EQ(rec.snapshots("live"), 5u);  // frames 2-6 (the first is the crossings' reference)
+    ASSERT_TRUE(rec.run_end("live").has_value());
+    EXPECT_EQ(rec.run_end("live")->reason, "completed");
+    const auto last = rec.snapshot("live", 4);
+    EXPECT_EQ(last.header.step, 6000);
+    ASSERT_EQ(last.radius.size(), 3u);
+    EXPECT_DOUBLE_EQ(last.radius[2], 5e-4);
+  }
+  // no collector: exit 1 with what to do, not "no collector took them" and 0
+  const std::string dump = p.path("d.txt");
+  std::ofstream(dump) << frame(1) << frame(2);
+  Process lonely({"import-dump", dump, "--dim", "3", "--R", "3e-3", "--H", "0.02", "--to", "ipc://" + p.path("nobody"),
+                  "--connect-timeout", "0.5"},
+                 p.path("lonely.log"));
+  EXPECT_EQ(lonely.wait(30), 1) << lonely.output();
+  EXPECT_NE(lonely.output().find("no collector answered at ipc://"), std::string::npos) << lonely.output();
 }
 
 TEST(Pipeline, RemoteBindNeedsCurveKeys) {

@@ -5,8 +5,11 @@
 // A dump frame is
 //   ITEM: TIMESTEP / <step> / ITEM: NUMBER OF ATOMS / <n> /
 //   ITEM: BOX BOUNDS ... / 3 lines / ITEM: ATOMS <column names> / n lines
-// with the columns id x y z vx vy vz in any order (others are ignored; radius or
-// diameter, if present, gives per-grain sizes), SI units. Coordinates are moved
+// with the columns id x y z vx vy vz in any order (others, `type` among them, are
+// ignored; radius or diameter, if present, gives per-grain sizes, and mass per-grain
+// masses, which the flow rate then counts instead of the density's), SI units. Files
+// may be gzip-compressed (`dump custom/gz`). Frames from a dump still being written:
+// dump_follow.hpp. Coordinates are moved
 // so that the aperture centre given by the caller is the origin (z = 0 the
 // aperture plane, z up). A malformed line is reported with file and line.
 //
@@ -19,7 +22,7 @@
 // the frames after it.
 #include <array>
 #include <cstdint>
-#include <fstream>
+#include <memory>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -33,20 +36,32 @@ struct DumpFrame {
   std::int64_t timestep = 0;
   std::vector<std::int64_t> id;
   std::vector<double> x, y, z, vx, vy, vz, radius;  // radius empty unless in the dump
+  std::vector<double> mass;                         // [kg]; empty unless in the dump
 };
 
-// Reads frames one at a time from one dump file.
+// The lines of a dump: line() gives the next whole line without its newline, false at
+// the end of the input.
+class LineSource {
+ public:
+  virtual ~LineSource() = default;
+  virtual bool line(std::string& out) = 0;
+};
+
+// Reads frames one at a time from one dump.
 class DumpReader {
  public:
-  explicit DumpReader(std::string path);  // throws if the file cannot be opened
-  bool next(DumpFrame& f);                // false at the end of the file; throws "file:line: ..." when malformed
+  explicit DumpReader(std::string path);  // a file, plain or gzip; throws if it cannot be opened
+  // Lines from elsewhere (a followed file or pipe, dump_follow.hpp); `path` names them in errors.
+  DumpReader(std::string path, std::unique_ptr<LineSource> lines);
+  ~DumpReader();
+  bool next(DumpFrame& f);  // false at the end of the input; throws "file:line: ..." when malformed
   const std::string& path() const { return path_; }
 
  private:
   [[noreturn]] void fail(const std::string& what) const;
   bool line(std::string& out);
   std::string path_;
-  std::ifstream in_;
+  std::unique_ptr<LineSource> lines_;
   std::int64_t line_no_ = 0;
 };
 
