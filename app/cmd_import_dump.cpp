@@ -1,133 +1,270 @@
+// `siloflow import-dump` (dump files, or one dump followed while written) and
+// `siloflow attach` (run an external code as a child, follow its dump, stop it once the
+// analyzer finds the run converged): both stream dump frames as a run into a collector.
 #include <spdlog/logger.h>
 
 #include <chrono>
+#include <cstdlib>
+#include <filesystem>
 #include <thread>
 
 #include "commands.hpp"
 #include "siloflow/collector/dump_follow.hpp"
 #include "siloflow/collector/dump_import.hpp"
 #include "siloflow/proto/run_stream.hpp"
+#include "siloflow/study/child_process.hpp"
 #include "streaming.hpp"
 
 namespace siloflow::app {
 namespace {
-struct ImportOptions {
-  std::vector<std::string> files;
+
+// The silo and stream options both commands share.
+struct DumpRunOptions {
   collector::DumpImportOptions dump;
   std::vector<double> center{0, 0, 0};
   std::string run_id = "import";
   SourceOptions source;
-  bool follow = false;
-  collector::FollowOptions follow_opt;
+  collector::FollowOptions follow;
 };
+
+void add_dump_run_options(CLI::App& app, DumpRunOptions& o) {
+  app.add_option("--dim", o.dump.dim, "2 (quasi-2D, y ignored) or 3")->capture_default_str();
+  app.add_option("--d", o.dump.d, "grain diameter d [m]")->capture_default_str();
+  app.add_option("--R", o.dump.aperture_radius, "aperture radius R [m]")->required();
+  app.add_option("--H", o.dump.silo_radius, "silo radius (3D) or half-width (2D) H [m]")->required();
+  app.add_option("--density", o.dump.density, "grain density [kg/m^3] (a dump's mass column takes precedence)")
+      ->capture_default_str();
+  app.add_option("--gravity", o.dump.gravity, "g [m/s^2]")->capture_default_str();
+  app.add_option("--dt", o.dump.dt, "seconds per dump timestep (the code's time step); 0: timestep numbers are times")
+      ->capture_default_str();
+  app.add_option("--center", o.center, "aperture centre x y z in the dump's coordinates [m]")
+      ->expected(3)
+      ->capture_default_str();
+  app.add_option("--open-step", o.dump.open_step, "timestep at which the aperture opened")->capture_default_str();
+  app.add_option("--reinsert-jump", o.dump.reinsert_jump,
+                 "an upward jump larger than this [m] is a re-insertion (counts as a crossing); 0 = 10 d")
+      ->capture_default_str();
+  app.add_option("--run-id", o.run_id, "the run's id in the collector")->capture_default_str();
+  add_source_options(app, o.source);
+}
+
+void add_follow_options(CLI::App& app, collector::FollowOptions& f, const char* when) {
+  app.add_option("--idle-timeout", f.idle_timeout,
+                 std::string(when) +
+                     "seconds without new frames after which the writer counts as gone (a pipe: for its writer to "
+                     "open it); 0 = never")
+      ->capture_default_str();
+}
+
+struct Streamed {
+  std::int64_t frames = 0;
+  bool collector_gone = false;
+};
+
+// Streams the frames of `source` as run o.run_id: the first frame is the reference for
+// the crossings, the rest are snapshots; the run ends `end_reason()` (asked once the
+// frames ran out), or "failed" on a malformed frame (rethrown after the run_end, with
+// how many frames are recorded). `on_sink` is given the sink once it exists (attach
+// polls it for controls). Throws before anything is sent when no collector answers.
+Streamed stream_frames(Env& env, DumpRunOptions& o, collector::FrameSource& source,
+                       const std::function<std::string()>& end_reason,
+                       const std::function<void(proto::StreamSink&)>& on_sink = {}) {
+  o.dump.center = {o.center[0], o.center[1], o.center[2]};
+  collector::DumpConverter conv(o.dump);
+  // read two frames ahead: the run_start needs the snapshot interval
+  collector::DumpFrame a, b;
+  if (!source.next(a)) throw std::runtime_error("no frame in " + source.describe() + ": not a LAMMPS dump?");
+  if (!source.next(b))
+    throw std::runtime_error("one frame only in " + source.describe() +
+                             ": a run needs two or more (crossings are counted between frames)");
+  const double interval = (o.dump.dt > 0 ? o.dump.dt : 1.0) * static_cast<double>(b.timestep - a.timestep);
+  proto::StreamSink sink(env.zmq, o.source.resolved(env.stop), env.log);
+  const Pacer pace(o.source.rate);
+  proto::RunStream rs(sink, o.run_id);
+  rs.start(conv.run_info(o.run_id, static_cast<std::int64_t>(b.id.size()), interval));
+  sink.flush();  // the collector must take the run before any frame is spent on it
+  if (!sink.active())
+    throw std::runtime_error("no collector answered at " + o.source.stream.endpoint + " within " +
+                             std::to_string(o.source.stream.connect_timeout) +
+                             " s: start `siloflow collect` (or give its endpoint with --to); nothing was imported");
+  if (on_sink) on_sink(sink);
+  Streamed out;
+  proto::SnapshotHeader last{};
+  auto emit = [&](collector::DumpFrame& f) {
+    const proto::Snapshot s = conv.convert(std::move(f));
+    last = s.header;
+    rs.snapshot(s.header, proto::arrays_of(s));
+    pace.after(static_cast<std::uint64_t>(out.frames++));
+  };
+  // the crossings of a first snapshot would cover an interval of unknown start, so it is not streamed
+  (void)conv.convert(std::move(a));
+  std::string failure;  // a malformed frame after the run started: the run ends as failed
+  try {
+    emit(b);
+    collector::DumpFrame f;
+    while (!env.stop.load() && source.next(f)) emit(f);
+  } catch (const std::runtime_error& e) { failure = e.what(); }
+  proto::RunEnd end;
+  end.reason = !failure.empty() ? "failed" : end_reason();
+  end.snapshots = out.frames;
+  end.steps = last.step;
+  end.time = last.time;
+  end.discharge_time = last.discharge_time;
+  end.crossed = conv.crossed();
+  end.crossed_mass = conv.crossed_mass();
+  rs.end(end);
+  sink.flush();
+  if (!failure.empty())
+    throw std::runtime_error(failure + " (the " + std::to_string(out.frames) + " frames before it are recorded; run " +
+                             o.run_id + " ends as failed)");
+  out.collector_gone = !sink.active();
+  return out;
+}
+
+struct ImportOptions : DumpRunOptions {
+  std::vector<std::string> files;
+  bool follow_growing = false;  // --follow
+};
+
+// `cmd` as given, or found on PATH.
+std::string find_program(const std::string& cmd) {
+  if (cmd.find('/') != std::string::npos) return cmd;
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  std::size_t b = 0;
+  while (b <= dirs.size()) {
+    const std::size_t e = std::min(dirs.find(':', b), dirs.size());
+    const std::filesystem::path p = std::filesystem::path(dirs.substr(b, e - b)) / cmd;
+    if (::access(p.c_str(), X_OK) == 0) return p.string();
+    b = e + 1;
+  }
+  throw std::invalid_argument(cmd + ": no such program on PATH (give its full path)");
+}
+
+struct AttachOptions : DumpRunOptions {
+  std::string dump_path;
+  std::vector<std::string> command;
+  std::string log;
+  double stop_grace = 30;
+};
+
 }  // namespace
 
-// Long (~80 lines) on purpose: the options, one per line, as --help lists them.
 Command add_import_dump(CLI::App& app) {
   auto o = std::make_shared<ImportOptions>();
   app.add_option("files", o->files,
                  "dump files (dump custom with id x y z vx vy vz; plain or .gz), in time order; with --follow one "
                  "file, named pipe or quoted pattern of per-frame files ('dump.*.txt')")
       ->required();
-  app.add_flag("--follow", o->follow,
+  app.add_flag("--follow", o->follow_growing,
                "follow a dump while the code writes it: a growing file, a named pipe, or per-frame files as they "
                "appear; a frame is taken once whole, the import ends when the writer is gone");
-  app.add_option("--idle-timeout", o->follow_opt.idle_timeout,
-                 "with --follow: seconds without new frames after which the writer counts as gone (a pipe: for its "
-                 "writer to open it); 0 = never")
-      ->capture_default_str();
-  app.add_option("--writer-pid", o->follow_opt.writer_pid,
+  add_follow_options(app, o->follow, "with --follow: ");
+  app.add_option("--writer-pid", o->follow.writer_pid,
                  "with --follow: the writing process; the import ends once it has exited and its last frames are read");
-  app.add_option("--dim", o->dump.dim, "2 (quasi-2D, y ignored) or 3")->capture_default_str();
-  app.add_option("--d", o->dump.d, "grain diameter d [m]")->capture_default_str();
-  app.add_option("--R", o->dump.aperture_radius, "aperture radius R [m]")->required();
-  app.add_option("--H", o->dump.silo_radius, "silo radius (3D) or half-width (2D) H [m]")->required();
-  app.add_option("--density", o->dump.density, "grain density [kg/m^3]")->capture_default_str();
-  app.add_option("--gravity", o->dump.gravity, "g [m/s^2]")->capture_default_str();
-  app.add_option("--dt", o->dump.dt, "seconds per dump timestep (the code's time step); 0: timestep numbers are times")
-      ->capture_default_str();
-  app.add_option("--center", o->center, "aperture centre x y z in the dump's coordinates [m]")
-      ->expected(3)
-      ->capture_default_str();
-  app.add_option("--open-step", o->dump.open_step, "timestep at which the aperture opened")->capture_default_str();
-  app.add_option("--reinsert-jump", o->dump.reinsert_jump,
-                 "an upward jump larger than this [m] is a re-insertion (counts as a crossing); 0 = 10 d")
-      ->capture_default_str();
-  app.add_option("--run-id", o->run_id, "the run's id in the collector")->capture_default_str();
-  add_source_options(app, o->source);
+  add_dump_run_options(app, *o);
   app.footer(
       "Examples:\n"
       "  siloflow import-dump dump.*.txt --dim 3 --d 1e-3 --R 5e-3 --H 3e-2 --dt 5e-7 --center 0 0 0\n"
       "  siloflow import-dump --follow dump.silo --writer-pid $(pgrep -n lmp) --dim 3 --R 5e-3 --H 3e-2 --dt 5e-7\n"
       "  siloflow import-dump --follow 'post/dump.*.txt' --dim 3 --R 5e-3 --H 3e-2 --dt 5e-7   # quoted: the files "
-      "are yet to come\n");
+      "are yet to come\n"
+      "docs/external-engines.md has more (named pipes, LIGGGHTS, LAMMPS).\n");
   return [o](Env& env) {
-    o->dump.center = {o->center[0], o->center[1], o->center[2]};
-    collector::DumpConverter conv(o->dump);
     std::unique_ptr<collector::FrameSource> source;
-    if (o->follow) {
+    if (o->follow_growing) {
       if (o->files.size() != 1)
         throw std::invalid_argument("--follow takes one file, pipe or quoted pattern, not " +
                                     std::to_string(o->files.size()) + " (quote a pattern: 'dump.*.txt')");
-      if (!(o->follow_opt.idle_timeout >= 0)) throw std::invalid_argument("--idle-timeout: must be >= 0 seconds");
-      o->follow_opt.stop = &env.stop;
-      source = collector::follow_dump(o->files.front(), o->follow_opt);
+      if (!(o->follow.idle_timeout >= 0)) throw std::invalid_argument("--idle-timeout: must be >= 0 seconds");
+      o->follow.stop = &env.stop;
+      source = collector::follow_dump(o->files.front(), o->follow);
     } else {
       source = std::make_unique<collector::DumpFiles>(o->files);
     }
-    // read two frames ahead: the run_start needs the snapshot interval
-    collector::DumpFrame a, b;
-    if (!source->next(a)) throw std::runtime_error("no frame in " + source->describe() + ": not a LAMMPS dump?");
-    const bool has_b = source->next(b);
-    if (!has_b)
-      throw std::runtime_error("one frame only in " + source->describe() +
-                               ": import-dump needs two or more (crossings are counted between frames)");
-    const double interval =
-        has_b ? (o->dump.dt > 0 ? o->dump.dt : 1.0) * static_cast<double>(b.timestep - a.timestep) : 0;
-    proto::StreamSink sink(env.zmq, o->source.resolved(env.stop), env.log);
-    const Pacer pace(o->source.rate);
-    proto::RunStream rs(sink, o->run_id);
-    rs.start(conv.run_info(o->run_id, static_cast<std::int64_t>(b.id.size()), interval));
-    sink.flush();  // the collector must take the run before any frame is spent on it
-    if (!sink.active())
-      throw std::runtime_error("no collector answered at " + o->source.stream.endpoint + " within " +
-                               std::to_string(o->source.stream.connect_timeout) +
-                               " s: start `siloflow collect` (or give its endpoint with --to); nothing was imported");
-    std::int64_t sent = 0;
-    proto::SnapshotHeader last{};
-    auto emit = [&](collector::DumpFrame& f) {
-      const proto::Snapshot s = conv.convert(std::move(f));
-      last = s.header;
-      rs.snapshot(s.header, proto::arrays_of(s));
-      pace.after(static_cast<std::uint64_t>(sent++));
+    const Streamed s = stream_frames(env, *o, *source, [&] { return env.stop.load() ? "interrupted" : "completed"; });
+    env.log.info("import-dump: {} frames from {} streamed as run {} (the first is the reference for the crossings){}",
+                 s.frames, source->describe(), o->run_id,
+                 s.collector_gone ? " (the collector went away: not all were recorded)" : "");
+    return s.collector_gone ? 1 : 0;
+  };
+}
+
+// Long (~90 lines) on purpose: the child's life (start, wait for its dump, stop on a
+// control, grace, kill) in the order it happens.
+Command add_attach(CLI::App& app) {
+  auto o = std::make_shared<AttachOptions>();
+  app.add_option("--dump", o->dump_path,
+                 "the dump the code writes: a file it appends to, a named pipe, or a quoted pattern of per-frame "
+                 "files ('post/dump.*.txt')")
+      ->required();
+  app.add_option("command", o->command, "the code to run, after --: e.g. -- mpirun -np 2 liggghts -in in.silo")
+      ->required();
+  app.add_option("--log", o->log, "where the code's output goes (default: RUN_ID.log)");
+  app.add_option("--stop-grace", o->stop_grace,
+                 "seconds the code has to end after a stop (SIGINT to its process group) before SIGTERM, then SIGKILL")
+      ->capture_default_str();
+  add_follow_options(app, o->follow, "");
+  add_dump_run_options(app, *o);
+  o->follow.idle_timeout = 0;  // the code's exit ends the run
+  app.footer(
+      "Runs the code as a child in its own process group, follows its dump into the collector while it runs, and\n"
+      "stops it cleanly (SIGINT to the group, its last frames still recorded) when the analyzer asks the run to\n"
+      "stop (analyze --stop-converged). Example:\n"
+      "  siloflow attach --dump dump.silo --dim 3 --R 5e-3 --H 3e-2 --dt 5e-7 --run-id R5 -- mpirun -np 2 liggghts "
+      "-in in.silo\n");
+  return [o](Env& env) {
+    if (o->log.empty()) o->log = o->run_id + ".log";
+    std::vector<std::string> args(o->command.begin() + 1, o->command.end());
+    study::ChildProcess child(args, o->log, find_program(o->command.front()));
+    env.log.info("attach: started {} (pid {}, its output in {})", o->command.front(), child.pid(), o->log);
+    bool stop_sent = false;
+    auto stop_child = [&](const std::string& why) {
+      if (stop_sent || !child.running()) return;
+      env.log.info("attach: {}: SIGINT to {}'s process group", why, o->command.front());
+      ::kill(-child.pid(), SIGINT);
+      stop_sent = true;
+      std::thread([pid = child.pid(), grace = o->stop_grace] {
+        std::this_thread::sleep_for(std::chrono::duration<double>(grace));
+        if (::kill(-pid, SIGTERM) == 0) {
+          std::this_thread::sleep_for(std::chrono::seconds(5));
+          ::kill(-pid, SIGKILL);
+        }
+      }).detach();
     };
-    // the first frame is the reference for the crossings only: the crossings of a first snapshot
-    // would cover an interval of unknown start, so it is not streamed
-    (void)conv.convert(std::move(a));
-    std::string failure;  // a malformed frame after the run started: the run ends as failed
-    try {
-      emit(b);
-      collector::DumpFrame f;
-      while (!env.stop.load() && source->next(f)) emit(f);
-    } catch (const std::runtime_error& e) { failure = e.what(); }
-    proto::RunEnd end;
-    end.reason = !failure.empty() ? "failed" : env.stop.load() ? "interrupted" : "completed";
-    end.snapshots = sent;
-    end.steps = last.step;
-    end.time = last.time;
-    end.discharge_time = last.discharge_time;
-    end.crossed = conv.crossed();
-    end.crossed_mass = conv.crossed_mass();
-    rs.end(end);
-    sink.flush();
-    if (!failure.empty())
-      throw std::runtime_error(failure + " (the " + std::to_string(sent) + " frames before it are recorded; run " +
-                               o->run_id + " ends as failed)");
-    env.log.info(
-        "import-dump: {} frames from {} streamed as run {} (the first is the reference for the "
-        "crossings){}",
-        sent, source->describe(), o->run_id, sink.active() ? "" : " (the collector went away: not all were recorded)");
-    return sink.active() ? 0 : 1;
+    proto::StreamSink* sink = nullptr;
+    o->follow.writer_done = [&] {
+      if (sink)
+        for (const auto& c : sink->take_controls())
+          if (c.find("\"stop\"") != std::string::npos) stop_child("the collector passed on a stop");
+      if (env.stop.load()) stop_child("interrupted");
+      return !child.running();
+    };
+    // the code may take a while to create its dump
+    const bool pattern = o->dump_path.find('*') != std::string::npos;
+    while (!pattern && !std::filesystem::exists(o->dump_path)) {
+      if (!child.running())
+        throw std::runtime_error(o->command.front() + " exited (status " + std::to_string(child.status()) +
+                                 ") before writing " + o->dump_path + "; its output is in " + o->log);
+      if (env.stop.load()) return 130;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    const auto source = collector::follow_dump(o->dump_path, o->follow);
+    const Streamed s = stream_frames(
+        env, *o, *source,
+        [&] {
+          child.wait(o->stop_grace + 10);
+          if (stop_sent) return std::string("stopped");
+          return std::string(child.status() == 0 ? "completed" : "failed");
+        },
+        [&](proto::StreamSink& k) { sink = &k; });
+    sink = nullptr;
+    env.log.info("attach: {} frames streamed as run {}; {} {}", s.frames, o->run_id, o->command.front(),
+                 stop_sent ? "stopped" : "ended",
+                 child.status() < 0 ? "" : "(status " + std::to_string(child.status()) + ")");
+    if (s.collector_gone) return 1;
+    if (stop_sent) return 0;
+    return child.status() == 0 ? 0 : 1;
   };
 }
 

@@ -29,6 +29,7 @@ Command add_bench(CLI::App& app);
 Command add_collect(CLI::App& app);
 Command add_replay(CLI::App& app);
 Command add_import_dump(CLI::App& app);
+Command add_attach(CLI::App& app);
 Command add_analyze(CLI::App& app);
 Command add_study(CLI::App& app);
 Command add_keygen(CLI::App& app);

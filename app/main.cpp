@@ -44,6 +44,8 @@ int main(int argc, char** argv) {
   add("replay", "play a recording (HDF5) back into a collector", siloflow::app::add_replay);
   add("import-dump", "stream LAMMPS/LIGGGHTS text dumps (dump custom) into a collector",
       siloflow::app::add_import_dump);
+  add("attach", "run LIGGGHTS/LAMMPS as a child, follow its dump into a collector, stop it once converged",
+      siloflow::app::add_attach);
   add("bench", "time a steadily discharging silo; prints one JSON line", siloflow::app::add_bench);
   add("monitor", "live views of a study directory: a terminal view and an HTTP page with refreshing plots",
       siloflow::app::add_monitor);

@@ -11,10 +11,11 @@ elastic part only: F_n = 4/3 Y* sqrt(R*) delta^(3/2), Y* = E / (2 (1 - nu^2)) fo
 grains of the run's material ([material] and [wall] of its config), R* = r_i r_j /
 (r_i + r_j) (a wall: R* = r). Tangential (friction) forces depend on each contact's
 history, which a snapshot does not hold, so the force carried across a plane is the
-sum of |n_z| F_n over the contacts whose branch crosses it: a lower bound, exact for
-frictionless grains. Averaged over SNAPSHOTS snapshots from FROM seconds after the
+sum of |n_z| F_n over the contacts whose branch crosses it: its normal part, exact for
+frictionless grains (the tangential part can add or take away; near the top of a
+packing under the rain of re-inserted grains the normal part exceeds the weight above). Averaged over SNAPSHOTS snapshots from FROM seconds after the
 opening. Printed per plane z (in d): the force carried, the weight above, their ratio
-(1: the walls carry nothing; falling with depth: Janssen screening), the wall's normal
+(about 1: the walls carry nothing; falling with depth: Janssen screening), the wall's normal
 force per unit height, and at the bottom the floor's force. Quasi-2D runs only.
 """
 import argparse

@@ -23,6 +23,7 @@ using Clock = std::chrono::steady_clock;
 bool stopped(const FollowOptions& o) { return o.stop && o.stop->load(); }
 
 bool writer_gone(const FollowOptions& o) {
+  if (o.writer_done && o.writer_done()) return true;
   return o.writer_pid > 0 && ::kill(static_cast<pid_t>(o.writer_pid), 0) != 0 && errno == ESRCH;
 }
 
@@ -78,6 +79,10 @@ class FollowLines final : public LineSource {
     if (pipe_) {
       if (n < 0) writer_seen_ = true;  // EAGAIN: a writer holds the pipe open, nothing written yet
       if (n == 0 && writer_seen_) {    // no writer any more: it closed the pipe
+        ended_ = true;
+        return;
+      }
+      if (writer_gone(o_)) {  // the writing process exited (another may hold the pipe open)
         ended_ = true;
         return;
       }

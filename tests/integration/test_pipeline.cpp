@@ -606,6 +606,71 @@ TEST(Pipeline, ImportDumpFollowsAPipeLiveAndFailsWithNoCollector) {
   EXPECT_NE(lonely.output().find("no collector answered at ipc://"), std::string::npos) << lonely.output();
 }
 
+// `attach` runs an external code (here a script writing a dump frame every 50 ms until
+// SIGINT, then one last frame), follows its dump into the collector, and on a keyed stop
+// (what `analyze --stop-converged` sends) stops it with SIGINT to its process group:
+// the code's last frame is recorded and the run ends "stopped".
+TEST(Pipeline, AttachRunsAnExternalCodeAndStopsItOnAControl) {
+  Place p("attach");
+  zmq::context_t ctx;
+  const std::string script = p.path("engine.sh"), dump = p.path("dump.silo");
+  std::ofstream(script)
+      << "frame() { printf 'ITEM: TIMESTEP\\n%d\\nITEM: NUMBER OF ATOMS\\n2\\nITEM: BOX BOUNDS ff ff ff\\n"
+         "-1 1\\n-1 1\\n-1 1\\nITEM: ATOMS id x y z vx vy vz\\n1 0.001 0 0.01 0 0 -0.1\\n"
+         "2 0.002 0 0.02 0 0 -0.1\\n' $1 >> \"$DUMP\"; }\n"
+         "trap 'frame 999999; exit 0' INT\n"
+         "k=1; while true; do frame $((k * 100)); k=$((k + 1)); sleep 0.05; done\n";
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process att({"attach",
+               "--dump",
+               dump,
+               "--dim",
+               "3",
+               "--R",
+               "3e-3",
+               "--H",
+               "0.02",
+               "--dt",
+               "1e-5",
+               "--run-id",
+               "ext",
+               "--to",
+               p.listen,
+               "--log",
+               p.path("engine.log"),
+               "--",
+               "env",
+               "DUMP=" + dump,
+               "bash",
+               script},
+              p.path("attach.log"));
+  ASSERT_TRUE(eventually(30, [&] {
+    if (!fs::exists(p.path("rec.h5"))) return false;
+    collector::RecordingReader r(p.path("rec.h5"));
+    return r.has_run("ext") && r.snapshots("ext") >= 3;
+  })) << att.output();
+  EXPECT_TRUE(att.running()) << att.output();
+  std::string key;
+  std::ifstream(p.path("rec.h5.control-key")) >> key;
+  zmq::socket_t req(ctx, zmq::socket_type::dealer);
+  req.set(zmq::sockopt::linger, 1000);
+  req.connect(p.requests);
+  ASSERT_TRUE(
+      proto::send(req, proto::body_message(proto::Kind::control, "ext",
+                                           R"({"command": "stop", "reason": "test", "key": ")" + key + R"("})")));
+  ASSERT_EQ(att.wait(60), 0) << att.output();
+  EXPECT_NE(att.output().find("SIGINT to env's process group"), std::string::npos) << att.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_TRUE(rec.run_end("ext").has_value());
+  EXPECT_EQ(rec.run_end("ext")->reason, "stopped");
+  const std::uint64_t n = rec.snapshots("ext");
+  ASSERT_GE(n, 3u);
+  EXPECT_EQ(rec.snapshot("ext", n - 1).header.step, 999999) << "the code's last frame, written after the stop";
+}
+
 TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   Place p("curve");
   Process open_bind({"collect", "--listen", "tcp://0.0.0.0:0", "--no-record"}, p.path("c1.log"));

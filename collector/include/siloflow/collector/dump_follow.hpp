@@ -19,6 +19,7 @@
 //   the end (a writer killed mid-frame): "file:line: the file ends inside a frame".
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -54,6 +55,8 @@ struct FollowOptions {
   double idle_timeout =
       60.0;             // [s] with nothing new before the input ends (a pipe: before a writer must open it); 0 = never
   long writer_pid = 0;  // the input ends once this process has exited and its last bytes are read; 0 = none
+  // When set, asked at each look (in the reader's thread): true once the writer is gone (attach: its child exited).
+  std::function<bool()> writer_done;
   double poll_interval = 0.05;              // [s] between looks at a file that has not grown
   const std::atomic<bool>* stop = nullptr;  // set (SIGINT/SIGTERM): the input ends at the next look
 };
