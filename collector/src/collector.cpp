@@ -161,14 +161,11 @@ class Service {
     if (control_path_.empty() && !spec_.recording.empty()) control_path_ = spec_.recording + ".control-key";
     if (control_path_.empty()) return;
     control_key_ = proto::make_run_token();
-    const int fd = ::open(control_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    const std::string text = control_key_ + "\n";
-    const bool ok = fd >= 0 && ::fchmod(fd, 0600) == 0 &&
-                    ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size()) && ::fsync(fd) == 0;
-    if (fd >= 0) ::close(fd);
-    if (!ok)
-      throw std::runtime_error("--control-key " + control_path_ + ": cannot write the control key there (" +
-                               std::strerror(errno) + ")");
+    try {
+      proto::write_secret_file(control_path_, control_key_ + "\n");
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error("--control-key " + control_path_ + ": " + e.what() + ": the control key goes there");
+    }
   }
 
   // A control passed on to the run's sim only with this collector's key (which it strips).

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -90,18 +91,19 @@ CurveKeys generate_curve_keys() {
   return {pub, sec};
 }
 
+void write_secret_file(const std::string& path, const std::string& text) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  const bool ok = fd >= 0 && ::fchmod(fd, 0600) == 0 &&
+                  ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size()) && ::fsync(fd) == 0;
+  const int err = errno;
+  if (fd >= 0) ::close(fd);
+  if (!ok) throw std::runtime_error("cannot write " + path + " (" + std::strerror(err) + ")");
+}
+
 void write_curve_keys(const std::string& base, const CurveKeys& k) {
   const std::string sec = base + ".key", pub = base + ".pub";
-  {
-    // created private (0600) from the start, never readable by others
-    const int fd = ::open(sec.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    if (fd < 0 || ::fchmod(fd, 0600) != 0) throw std::runtime_error("cannot write " + sec);
-    const std::string text = "# siloflow CURVE key pair: keep this file secret\npublic = " + k.public_key +
-                             "\nsecret = " + k.secret_key + "\n";
-    const bool ok = ::write(fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
-    ::close(fd);
-    if (!ok) throw std::runtime_error("cannot write " + sec);
-  }
+  write_secret_file(sec, "# siloflow CURVE key pair: keep this file secret\npublic = " + k.public_key +
+                             "\nsecret = " + k.secret_key + "\n");
   std::ofstream out(pub);
   if (!out) throw std::runtime_error("cannot write " + pub);
   out << "# siloflow CURVE public key: give it to the clients\npublic = " << k.public_key << "\n";

@@ -55,7 +55,10 @@ struct CurveKeys {
 CurveKeys generate_curve_keys();
 // Key files: lines "public = <z85>" and (secret files only) "secret = <z85>".
 void write_curve_keys(const std::string& base_path, const CurveKeys& k);  // BASE.key (0600) and BASE.pub
-CurveKeys read_curve_keys(const std::string& path);                       // throws naming the file and what is missing
+// Writes a secret (a key, a token) to `path`: created private (0600) from the start, never
+// readable by others, fsynced. Throws std::runtime_error "cannot write PATH (errno text)".
+void write_secret_file(const std::string& path, const std::string& text);
+CurveKeys read_curve_keys(const std::string& path);  // throws naming the file and what is missing
 // A server public key given as a file path or as the 40-character Z85 text itself.
 std::string resolve_public_key(const std::string& file_or_z85);
 
