@@ -204,9 +204,10 @@ Command add_attach(CLI::App& app) {
   app.add_option("--stop-grace", o->stop_grace,
                  "seconds the code has to end after a stop (SIGINT to its process group) before SIGTERM, then SIGKILL")
       ->capture_default_str();
+  o->follow.idle_timeout = 0;  // the code's exit ends the run
+  o->run_id = "attach";
   add_follow_options(app, o->follow, "");
   add_dump_run_options(app, *o);
-  o->follow.idle_timeout = 0;  // the code's exit ends the run
   app.footer(
       "Runs the code as a child in its own process group, follows its dump into the collector while it runs, and\n"
       "stops it cleanly (SIGINT to the group, its last frames still recorded) when the analyzer asks the run to\n"
