@@ -58,18 +58,8 @@ shear_modulus = 0.0
 dt = $5
 settle_time = 0.6
 
-[sim.stream]
-snapshot_interval = 0.0025
-
-[binning]
-transient_time = 0.2
-min_batch_time = 0.1
-
-[analyze]
-v0_rel_err = 0.01
-W_rel_err = 0.01
-min_snapshots = 200
 TOML
+  lab_estimator_toml
 }
 
 source "$here/studies.sh"

@@ -72,18 +72,8 @@ youngs_modulus = $4
 dt = $5
 settle_time = 1.0
 
-[sim.stream]
-snapshot_interval = 0.0025
-
-[binning]
-transient_time = 0.2
-min_batch_time = 0.1
-
-[analyze]
-v0_rel_err = 0.01
-W_rel_err = 0.01
-min_snapshots = 200
 TOML
+  lab_estimator_toml
 }
 
 # shellcheck source=validation/studies.sh

@@ -45,3 +45,22 @@ run_studies() {
   done
   wait
 }
+
+# lab_estimator_toml prints paper-2d-lab's snapshot spacing and estimator settings (the
+# first 0.2 s left out, batches of at least 0.1 s, v_z(0,0) and W to 1 %), the tail of
+# the 2D one-run studies' TOML (2d-checks.sh, height-series.sh).
+lab_estimator_toml() {
+  cat <<'TOML'
+[sim.stream]
+snapshot_interval = 0.0025
+
+[binning]
+transient_time = 0.2
+min_batch_time = 0.1
+
+[analyze]
+v0_rel_err = 0.01
+W_rel_err = 0.01
+min_snapshots = 200
+TOML
+}
