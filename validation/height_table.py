@@ -18,6 +18,7 @@ import pathlib
 import subprocess
 import sys
 import tempfile
+import tomllib
 
 import h5py
 import numpy as np
@@ -42,14 +43,7 @@ def packing(recording):
         z = np.asarray(run["z"][off:off + n]).reshape(-1)
         cfg = run["config_toml"][()]
         cfg = cfg.decode() if isinstance(cfg, bytes) else str(cfg)
-        mu_wall = None
-        section = ""
-        for line in cfg.splitlines():
-            line = line.strip()
-            if line.startswith("["):
-                section = line
-            elif section == "[wall]" and line.startswith("friction"):
-                mu_wall = float(line.split("=")[1].split("#")[0])
+        mu_wall = tomllib.loads(cfg).get("wall", {}).get("friction")
         return int(run.attrs["particles"]), float(np.percentile(z, 99)) / d, mu_wall
 
 

@@ -22,21 +22,11 @@ import argparse
 import json
 import math
 import sys
+import tomllib
 
 import h5py
 import numpy as np
 from scipy.spatial import cKDTree
-
-
-def toml_value(cfg, section, key):
-    cur = ""
-    for line in cfg.splitlines():
-        line = line.split("#")[0].strip()
-        if line.startswith("["):
-            cur = line.strip("[]")
-        elif cur == section and "=" in line and line.split("=")[0].strip() == key:
-            return float(line.split("=", 1)[1])
-    return None
 
 
 def column(run, name, off, n):
@@ -61,8 +51,10 @@ def main():
         cfg = run["config_toml"][()]
         cfg = cfg.decode() if isinstance(cfg, bytes) else str(cfg)
         d, H, rho, g = (float(run.attrs[k]) for k in ("d", "silo_radius", "density", "gravity"))
-        E, nu = toml_value(cfg, "material", "youngs_modulus"), toml_value(cfg, "material", "poisson")
-        Ew, nuw = toml_value(cfg, "wall", "youngs_modulus") or E, toml_value(cfg, "wall", "poisson") or nu
+        conf = tomllib.loads(cfg)
+        E, nu = float(conf["material"]["youngs_modulus"]), float(conf["material"]["poisson"])
+        Ew = float(conf.get("wall", {}).get("youngs_modulus", E))
+        nuw = float(conf.get("wall", {}).get("poisson", nu))
         Y = 1.0 / (2 * (1 - nu * nu) / E)
         Yw = 1.0 / ((1 - nu * nu) / E + (1 - nuw * nuw) / Ew)
         seq = np.asarray(run["seq"][:]).reshape(-1)
