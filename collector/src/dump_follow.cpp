@@ -78,25 +78,16 @@ class FollowLines final : public LineSource {
       throw std::runtime_error(std::string("cannot read (") + std::strerror(errno) + ")");
     if (pipe_) {
       if (n < 0) writer_seen_ = true;  // EAGAIN: a writer holds the pipe open, nothing written yet
-      if (n == 0 && writer_seen_) {    // no writer any more: it closed the pipe
+      const bool idle = idle_for(o_, last_);
+      // the end: the writer closed the pipe, the writing process exited (another may hold it
+      // open), a stop, or a writer that went silent
+      if ((n == 0 && writer_seen_) || writer_gone(o_) || stopped(o_) || (writer_seen_ && idle)) {
         ended_ = true;
         return;
       }
-      if (writer_gone(o_)) {  // the writing process exited (another may hold the pipe open)
-        ended_ = true;
-        return;
-      }
-      if (stopped(o_)) {
-        ended_ = true;
-        return;
-      }
-      if (!writer_seen_ && idle_for(o_, last_))
+      if (idle)
         throw std::runtime_error("no writer opened the pipe within " + std::to_string(o_.idle_timeout) +
                                  " s (--idle-timeout); is the code running and writing its dump to " + path_ + "?");
-      if (writer_seen_ && idle_for(o_, last_)) {
-        ended_ = true;
-        return;
-      }
       pollfd p{fd_, POLLIN, 0};
       (void)::poll(&p, 1, static_cast<int>(o_.poll_interval * 1000));  // until data, the writer's close, or a look
       return;
