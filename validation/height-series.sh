@@ -24,25 +24,35 @@ out=${1:-validation-runs/height-series}
 shift || true
 mkdir -p "$out"
 
-# name   grains  wall friction  E [Pa]   dt [s]
+# name   grains  wall friction  E [Pa]   dt [s]   rolling friction mu_r (grains and walls)
 variants="
-h100     5400    0.5            7.2e7    5.0e-6
-h400     21600   0.5            7.2e7    5.0e-6
-h200     10800   0.5            7.2e7    5.0e-6
-h50      2700    0.5            7.2e7    5.0e-6
-s100     5400    0.0            7.2e7    5.0e-6
-s400     21600   0.0            7.2e7    5.0e-6
-h800     43200   0.5            7.2e7    5.0e-6
-e8h100   5400    0.5            7.2e8    2.0e-6
-e8h400   21600   0.5            7.2e8    2.0e-6
+h100     5400    0.5            7.2e7    5.0e-6   0
+h400     21600   0.5            7.2e7    5.0e-6   0
+h200     10800   0.5            7.2e7    5.0e-6   0
+h50      2700    0.5            7.2e7    5.0e-6   0
+s100     5400    0.0            7.2e7    5.0e-6   0
+s400     21600   0.0            7.2e7    5.0e-6   0
+h800     43200   0.5            7.2e7    5.0e-6   0
+e8h100   5400    0.5            7.2e8    2.0e-6   0
+e8h400   21600   0.5            7.2e8    2.0e-6   0
+r100     5400    0.5            7.2e7    5.0e-6   0.1
+r400     21600   0.5            7.2e7    5.0e-6   0.1
 "
 # The E = 7.2e8 pair asks whether the flow's rise with the pressure above the orifice is
 # the grains' softness (overlaps ~ (p / E)^(2/3)): dt as E^-2/5, the same steps per
 # collision (2d-checks.sh).
+# The r pair asks whether it is the grains' free rolling: round grains roll down a wall
+# instead of sliding on it, so the walls carry little friction (mobilised ~0.15-0.2 of
+# 0.5 in h800) and screen little of the weight; rolling friction mu_r = 0.1 (contact.law
+# hertz_mindlin_rolling, sim/include/siloflow/sim/contact/rolling.hpp) resists that.
 
-write_study() {  # name N mu_wall E dt
+write_study() {  # name N mu_wall E dt mu_r
+  local rolling=""
+  if [ "$6" != 0 ]; then
+    rolling="rolling_friction = $6"
+  fi
   cat <<TOML
-# validation/height-series.sh variant $1: H = 25 d, R = 6 d, $2 grains, walls mu $3, E = $4 Pa, dt = $5 s
+# validation/height-series.sh variant $1: H = 25 d, R = 6 d, $2 grains, walls mu $3, E = $4 Pa, dt = $5 s, mu_r $6
 [study]
 name = "$1"
 sim_preset = "paper-2d"
@@ -63,6 +73,7 @@ polydispersity = 0.1
 [sim.material]
 youngs_modulus = $4
 shear_modulus = 0.0
+$rolling
 
 [sim.wall]
 friction = $3
@@ -71,6 +82,9 @@ youngs_modulus = $4
 [sim.run]
 dt = $5
 settle_time = 1.0
+
+[sim.contact]
+law = "$( [ "$6" != 0 ] && echo hertz_mindlin_rolling || echo hertz_mindlin )"
 
 TOML
   lab_estimator_toml

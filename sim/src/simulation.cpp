@@ -17,8 +17,8 @@
 namespace siloflow::sim {
 namespace {
 
-contact::Law make_law(const SimSpec& s, const contact::Material& other, double e, double mu) {
-  const auto pm = contact::mix(s.material.particle, other, e, mu);
+contact::Law make_law(const SimSpec& s, const contact::Material& other, double e, double mu, double mu_r) {
+  const auto pm = contact::mix(s.material.particle, other, e, mu, mu_r);
   const double eta = contact::find_damping_model(s.material.damping).eta_from_restitution(e);
   return contact::find_law_model(s.contact.law).make({pm, eta, eta});
 }
@@ -35,10 +35,11 @@ int resolve_threads(int requested) {
 }  // namespace
 
 contact::Law pair_law(const SimSpec& s) {
-  return make_law(s, s.material.particle, s.material.restitution, s.material.friction);
+  return make_law(s, s.material.particle, s.material.restitution, s.material.friction, s.material.rolling_friction);
 }
 contact::Law wall_law(const SimSpec& s) {
-  return make_law(s, s.material.wall, s.material.wall_restitution, s.material.wall_friction);
+  return make_law(s, s.material.wall, s.material.wall_restitution, s.material.wall_friction,
+                  s.material.wall_rolling_friction);
 }
 
 Simulation::Simulation(const SimSpec& spec, Particles grains, bool aperture_open)

@@ -75,11 +75,13 @@ const std::vector<SimKey>& key_rows() {
       key("material.restitution", "-", "particle-particle restitution e in (0, 1]", [](SimSpec& s) -> auto& { return s.material.restitution; }),
       key("material.friction", "-", "particle-particle Coulomb friction mu >= 0", [](SimSpec& s) -> auto& { return s.material.friction; }),
       key("material.damping", "-", "damping sub-model: restitution (measured e = configured e) or liggghts", [](SimSpec& s) -> auto& { return s.material.damping; }),
-      key("contact.law", "-", "contact law: hertz_mindlin (Hertz-Mindlin with tangential history and Coulomb friction)", [](SimSpec& s) -> auto& { return s.contact.law; }),
+      key("material.rolling_friction", "-", "particle-particle rolling friction mu_r >= 0: a torque mu_r R* |F_n| against rolling (needs contact.law = hertz_mindlin_rolling)", [](SimSpec& s) -> auto& { return s.material.rolling_friction; }),
+      key("contact.law", "-", "contact law: hertz_mindlin (Hertz-Mindlin with tangential history and Coulomb friction) or hertz_mindlin_rolling (the same plus rolling friction)", [](SimSpec& s) -> auto& { return s.contact.law; }),
       key("wall.youngs_modulus", "Pa", "E of the walls (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall.youngs_modulus; }),
       key("wall.poisson", "-", "Poisson ratio of the walls (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall.poisson; }),
       key("wall.restitution", "-", "particle-wall restitution in (0, 1] (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_restitution; }),
       key("wall.friction", "-", "particle-wall friction >= 0 (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_friction; }),
+      key("wall.rolling_friction", "-", "particle-wall rolling friction mu_r >= 0 (default: the grains')", [](SimSpec& s) -> auto& { return s.material.wall_rolling_friction; }),
       key("run.dt", "s", "time step; 0 = the safe step derived from the material", [](SimSpec& s) -> auto& { return s.run.dt; }),
       key("run.force_dt", "-", "accept a run.dt above twice the Rayleigh time of the material (refused otherwise: too few steps per collision to be stable)", [](SimSpec& s) -> auto& { return s.run.force_dt; }),
       key("run.gravity", "m/s^2", "g, along -z", [](SimSpec& s) -> auto& { return s.run.gravity; }),
@@ -140,6 +142,8 @@ void apply_toml(SimSpec& spec, std::string_view text, std::string_view origin) {
     spec.material.wall_restitution = spec.material.restitution;
   if (mat && !(wall && wall->contains("friction")) && mat->contains("friction"))
     spec.material.wall_friction = spec.material.friction;
+  if (mat && !(wall && wall->contains("rolling_friction")) && mat->contains("rolling_friction"))
+    spec.material.wall_rolling_friction = spec.material.rolling_friction;
   // an endpoint given is streaming asked for: a run that cannot stream stops
   const auto* stream = t["stream"].as_table();
   if (stream && stream->contains("endpoint") && !stream->contains("required")) spec.stream.required = true;
@@ -153,6 +157,7 @@ void apply_override(SimSpec& spec, std::string_view assignment) {
   if (key == "material.poisson") spec.material.wall.poisson = spec.material.particle.poisson;
   if (key == "material.restitution") spec.material.wall_restitution = spec.material.restitution;
   if (key == "material.friction") spec.material.wall_friction = spec.material.friction;
+  if (key == "material.rolling_friction") spec.material.wall_rolling_friction = spec.material.rolling_friction;
   if (key == "stream.endpoint") spec.stream.required = true;
 }
 
@@ -195,6 +200,14 @@ void validate(const SimSpec& s) {
   need(s.material.wall_friction >= 0.0, "wall.friction", fmt(s.material.wall_friction), "must be >= 0");
   contact::find_damping_model(s.material.damping);
   contact::find_law_model(s.contact.law);
+  need(s.material.rolling_friction >= 0.0 && std::isfinite(s.material.rolling_friction), "material.rolling_friction",
+       fmt(s.material.rolling_friction), "must be >= 0");
+  need(s.material.wall_rolling_friction >= 0.0 && std::isfinite(s.material.wall_rolling_friction),
+       "wall.rolling_friction", fmt(s.material.wall_rolling_friction), "must be >= 0");
+  const bool rolls = s.material.rolling_friction > 0.0 || s.material.wall_rolling_friction > 0.0;
+  need(!rolls || s.contact.law == "hertz_mindlin_rolling", "contact.law", "\"" + s.contact.law + "\"",
+       "must be \"hertz_mindlin_rolling\" when material.rolling_friction or wall.rolling_friction is > 0 (the other "
+       "laws have no rolling torque)");
   const auto& r = s.run;
   need(r.dt >= 0.0 && std::isfinite(r.dt), "run.dt", fmt(r.dt), "must be >= 0 (0 = derived)");
   need(r.gravity >= 0.0, "run.gravity", fmt(r.gravity), "must be >= 0");

@@ -166,10 +166,11 @@ struct MomentumCase {
   double friction;
   double restitution;
   int threads;
+  double rolling = 0.0;  // mu_r (contact.law hertz_mindlin_rolling): torques T_r on i, -T_r on j
 };
 
 void PrintTo(const MomentumCase& c, std::ostream* os) {
-  *os << "mu " << c.friction << ", e " << c.restitution << ", threads " << c.threads;
+  *os << "mu " << c.friction << ", e " << c.restitution << ", threads " << c.threads << ", mu_r " << c.rolling;
 }
 
 class MomentumConservation : public ::testing::TestWithParam<MomentumCase> {};
@@ -184,6 +185,8 @@ TEST_P(MomentumConservation, ConservedToRoundOffThroughCollisions) {
   s.material.particle = {7.2e7, 0.2, 2500.0};
   s.material.restitution = c.restitution;
   s.material.friction = c.friction;
+  s.material.rolling_friction = c.rolling;
+  if (c.rolling > 0) s.contact.law = "hertz_mindlin_rolling";
   s.run.gravity = 0.0;
   s.run.threads = c.threads;
   const double v_scale = 0.5;  // [m/s]
@@ -251,11 +254,13 @@ TEST_P(MomentumConservation, ConservedToRoundOffThroughCollisions) {
 
 INSTANTIATE_TEST_SUITE_P(FreeSpace, MomentumConservation,
                          ::testing::Values(MomentumCase{0.0, 1.0, 1}, MomentumCase{0.5, 0.8, 1},
-                                           MomentumCase{0.5, 0.5, 2}),
+                                           MomentumCase{0.5, 0.5, 2}, MomentumCase{0.5, 0.8, 1, 0.3},
+                                           MomentumCase{0.5, 0.8, 2, 0.3}),
                          [](const auto& info) {
                            std::ostringstream n;
                            n << "mu" << std::lround(info.param.friction * 10) << "_e"
                              << std::lround(info.param.restitution * 10) << "_threads" << info.param.threads;
+                           if (info.param.rolling > 0) n << "_rolling" << std::lround(info.param.rolling * 10);
                            return n.str();
                          });
 

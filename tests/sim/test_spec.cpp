@@ -108,7 +108,21 @@ TEST(Spec, ContactLawNamesARowOfTheLawTable) {
     EXPECT_NO_THROW(validate(s)) << m.name;
   }
   apply_override(s, "contact.law=hooke");
-  EXPECT_EQ(error_of([&] { validate(s); }), "contact.law = \"hooke\": unknown law (known: hertz_mindlin)");
+  EXPECT_EQ(error_of([&] { validate(s); }),
+            "contact.law = \"hooke\": unknown law (known: hertz_mindlin, hertz_mindlin_rolling)");
+}
+
+// Rolling friction needs the law that has a rolling torque; the wall's follows the grains'.
+TEST(Spec, RollingFrictionNeedsTheRollingLaw) {
+  SimSpec s;
+  apply_override(s, "material.rolling_friction=0.1");
+  EXPECT_EQ(s.material.wall_rolling_friction, 0.1);
+  const auto e = error_of([&] { validate(s); });
+  EXPECT_EQ(e.rfind("contact.law = \"hertz_mindlin\": must be \"hertz_mindlin_rolling\"", 0), 0u) << e;
+  apply_override(s, "contact.law=\"hertz_mindlin_rolling\"");
+  EXPECT_NO_THROW(validate(s));
+  apply_override(s, "wall.rolling_friction=-1");
+  EXPECT_EQ(error_of([&] { validate(s); }).rfind("wall.rolling_friction = -1.0: must be >= 0", 0), 0u);
 }
 
 struct BadValue {
@@ -138,6 +152,7 @@ INSTANTIATE_TEST_SUITE_P(Cases, SpecRefuses,
                                            BadValue{"material.poisson=0.7", "material.poisson"},
                                            BadValue{"material.youngs_modulus=-5", "material.youngs_modulus"},
                                            BadValue{"material.friction=-0.1", "material.friction"},
+                                           BadValue{"material.rolling_friction=-0.1", "material.rolling_friction"},
                                            BadValue{"material.shear_modulus=1e10", "material.shear_modulus"},
                                            BadValue{"material.damping=\"viscous\"", "material.damping"},
                                            BadValue{"contact.law=\"hooke\"", "contact.law"},

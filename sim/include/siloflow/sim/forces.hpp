@@ -13,7 +13,8 @@
 //   delta = r_i + r_j - |x_i - x_j|,  c_i = -(r_i - delta/2) n,  c_j = (r_j - delta/2) n
 //   v_rel = (v_i + w_i x c_i) - (v_j + w_j x c_j)
 //   F on i, -F on j;  torque c_i x F on i, c_j x (-F) on j.
-// A pair whose overlap has ended has its history reset to zero.
+// A pair whose overlap has ended has its history reset to zero. A law with a rolling
+// torque (Law::kRolling, rolling.hpp) adds T_r to i and -T_r to j (w_rel = w_i - w_j).
 #include <cstddef>
 #include <vector>
 #ifdef _OPENMP
@@ -82,7 +83,7 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
   const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
   const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
   const double *wx = p.wx.data(), *wy = p.wy.data(), *wz = p.wz.data();
-  const double *rad = p.radius.data(), *mass = p.mass.data();
+  const double *rad = p.radius.data(), *mass = p.mass.data(), *inertia = p.inertia.data();
   for (std::size_t i = lo; i < hi; ++i) {
     const std::uint32_t kend = list.end(i);
     const double xi_ = x[i], yi = y[i], zi = z[i], ri = rad[i];
@@ -108,8 +109,16 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
       const contact::ContactGeometry g{delta, nrm, v_rel, ri * rad[j] / rsum, mass[i] * mass[j] / (mass[i] + mass[j])};
       const Vec3 F = law.force(g, xi, dt);
       const Vec3 nxF = cross(nrm, F);
-      sink.add(i, F, -li * nxF);
-      sink.add_partner(j, -F, -lj * nxF);
+      if constexpr (Law::kRolling) {  // rolling.hpp: -T_r on j
+        const Vec3 w_rel{wx[i] - wx[j], wy[i] - wy[j], wz[i] - wz[j]};
+        const double I_eff = inertia[i] * inertia[j] / (inertia[i] + inertia[j]);
+        const Vec3 T_r = law.rolling_torque(nrm, w_rel, dot(F, nrm), g.R_eff, I_eff, dt);
+        sink.add(i, F, -li * nxF + T_r);
+        sink.add_partner(j, -F, -lj * nxF - T_r);
+      } else {
+        sink.add(i, F, -li * nxF);
+        sink.add_partner(j, -F, -lj * nxF);
+      }
     }
     done(i);
   }
@@ -131,7 +140,9 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
     const Vec3 v_rel = Vec3{p.vx[i], p.vy[i], p.vz[i]} + cross(Vec3{p.wx[i], p.wy[i], p.wz[i]}, c_i);
     const contact::ContactGeometry g{delta, nrm, v_rel, r, p.mass[i]};
     const Vec3 F = law.force(g, wall_xi[Walls::kSlots * i + slot], dt);
-    const Vec3 T = cross(c_i, F);
+    Vec3 T = cross(c_i, F);
+    if constexpr (Law::kRolling)
+      T += law.rolling_torque(nrm, Vec3{p.wx[i], p.wy[i], p.wz[i]}, dot(F, nrm), r, p.inertia[i], dt);
     p.fx[i] += F.x;
     p.fy[i] += F.y;
     p.fz[i] += F.z;

@@ -38,6 +38,8 @@ struct MaterialSpec {
   double friction = 0.5;                // particle-particle mu
   double wall_restitution = 0.8;        // particle-wall e
   double wall_friction = 0.5;           // particle-wall mu
+  double rolling_friction = 0.0;        // particle-particle mu_r (contact.law hertz_mindlin_rolling)
+  double wall_rolling_friction = 0.0;   // particle-wall mu_r
   std::string damping = "restitution";  // damping sub-model (damping.hpp)
 };
 

@@ -39,6 +39,7 @@ struct ContactGeometry {
 };
 
 struct HertzMindlin {
+  static constexpr bool kRolling = false;  // no rolling torque (rolling.hpp adds one)
   struct Params {
     double Y_eff;  // [Pa]
     double G_eff;  // [Pa]

@@ -17,10 +17,11 @@
 
 #include "siloflow/sim/contact/hertz_mindlin.hpp"
 #include "siloflow/sim/contact/material.hpp"
+#include "siloflow/sim/contact/rolling.hpp"
 
 namespace siloflow::sim::contact {
 
-using Law = std::variant<HertzMindlin>;
+using Law = std::variant<HertzMindlin, HertzMindlinRolling>;
 
 // What a law is built from: the pair's mixed material (Y*, G*, e, mu) and the
 // damping coefficients the damping sub-model gives for its e.

@@ -20,14 +20,16 @@ struct PairMaterial {
   double G_eff = 0.0;        // G* [Pa]
   double restitution = 1.0;  // e in (0, 1]
   double friction = 0.0;     // mu >= 0 (Coulomb)
+  double rolling = 0.0;      // mu_r >= 0, rolling friction (laws with a rolling torque: rolling.hpp)
 };
 
-inline PairMaterial mix(const Material& a, const Material& b, double restitution, double friction) {
+inline PairMaterial mix(const Material& a, const Material& b, double restitution, double friction,
+                        double rolling = 0.0) {
   const double inv_Y =
       (1.0 - a.poisson * a.poisson) / a.youngs_modulus + (1.0 - b.poisson * b.poisson) / b.youngs_modulus;
   const double inv_G = 2.0 * (2.0 - a.poisson) * (1.0 + a.poisson) / a.youngs_modulus +
                        2.0 * (2.0 - b.poisson) * (1.0 + b.poisson) / b.youngs_modulus;
-  return {1.0 / inv_Y, 1.0 / inv_G, restitution, friction};
+  return {1.0 / inv_Y, 1.0 / inv_G, restitution, friction, rolling};
 }
 
 }  // namespace siloflow::sim::contact
