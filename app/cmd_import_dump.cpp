@@ -145,6 +145,7 @@ struct AttachOptions : DumpRunOptions {
   std::string dump_path;
   std::vector<std::string> command;
   std::string log;
+  std::string workdir;
   double stop_grace = 30;
 };
 
@@ -201,6 +202,7 @@ Command add_attach(CLI::App& app) {
   app.add_option("command", o->command, "the code to run, after --: e.g. -- mpirun -np 2 liggghts -in in.silo")
       ->required();
   app.add_option("--log", o->log, "where the code's output goes (default: RUN_ID.log)");
+  app.add_option("--workdir", o->workdir, "the directory the code runs in (default: this one)");
   app.add_option("--stop-grace", o->stop_grace,
                  "seconds the code has to end after a stop (SIGINT to its process group) before SIGTERM, then SIGKILL")
       ->capture_default_str();
@@ -216,12 +218,16 @@ Command add_attach(CLI::App& app) {
       "-in in.silo\n");
   return [o](Env& env) {
     if (o->log.empty()) o->log = o->run_id + ".log";
+    if (!o->workdir.empty() && !std::filesystem::is_directory(o->workdir))
+      throw std::invalid_argument("--workdir " + o->workdir + ": no such directory");
     std::vector<std::string> args(o->command.begin() + 1, o->command.end());
-    study::ChildProcess child(args, o->log, find_program(o->command.front()));
+    study::ChildProcess child(args, o->log, std::filesystem::absolute(find_program(o->command.front())).string(),
+                              o->workdir);
     env.log.info("attach: started {} (pid {}, its output in {})", o->command.front(), child.pid(), o->log);
-    bool stop_sent = false;
+    bool stop_sent = false, interrupted = false;
     auto stop_child = [&](const std::string& why) {
       if (stop_sent || !child.running()) return;
+      interrupted = why == "interrupted";
       env.log.info("attach: {}: SIGINT to {}'s process group", why, o->command.front());
       ::kill(-child.pid(), SIGINT);
       stop_sent = true;
@@ -255,15 +261,17 @@ Command add_attach(CLI::App& app) {
         env, *o, *source,
         [&] {
           child.wait(o->stop_grace + 10);
+          if (interrupted) return std::string("interrupted");  // a study resumes it
           if (stop_sent) return std::string("stopped");
           return std::string(child.status() == 0 ? "completed" : "failed");
         },
         [&](proto::StreamSink& k) { sink = &k; });
     sink = nullptr;
-    env.log.info("attach: {} frames streamed as run {}; {} {}", s.frames, o->run_id, o->command.front(),
+    env.log.info("attach: {} frames streamed as run {}; {} {} {}", s.frames, o->run_id, o->command.front(),
                  stop_sent ? "stopped" : "ended",
                  child.status() < 0 ? "" : "(status " + std::to_string(child.status()) + ")");
     if (s.collector_gone) return 1;
+    if (interrupted) return 130;
     if (stop_sent) return 0;
     return child.status() == 0 ? 0 : 1;
   };

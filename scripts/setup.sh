@@ -2,8 +2,9 @@
 # Installs siloflow's dependencies from Debian's packages (only what is missing,
 # quietly) and builds the project into build/ (Release). Idempotent.
 # --tests also installs what only the tests use: Chromium (the monitor page is
-# tested in a real headless browser), systemd-analyze (the deploy unit files) and
-# clang-format (the sources are checked against .clang-format).
+# tested in a real headless browser), systemd-analyze (the deploy unit files),
+# clang-format (the sources are checked against .clang-format) and LIGGGHTS with
+# Open MPI (a study of real LIGGGHTS runs under mpirun, tests/integration/test_liggghts.cpp).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 with_tests=0
@@ -20,7 +21,7 @@ packages=(cmake g++ make pkg-config
           libgtest-dev libgmock-dev
           libcpp-httplib-dev
           python3-numpy python3-h5py python3-matplotlib)
-((with_tests)) && packages+=(chromium fonts-liberation systemd clang-format)
+((with_tests)) && packages+=(chromium fonts-liberation systemd clang-format liggghts openmpi-bin)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

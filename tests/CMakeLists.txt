@@ -2,7 +2,8 @@ include(GoogleTest)
 # Unit tests (label `unit`, CI): one part or one formula at a time, in this process
 file(GLOB SILOFLOW_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/proto/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/collector/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/analyzer/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/analyzer/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/study/*.cpp)
 add_executable(siloflow_tests ${SILOFLOW_TEST_SOURCES})
 # ... integration tests (label `integration`, CI): real `siloflow` processes over ZeroMQ and HDF5
 file(GLOB SILOFLOW_INTEGRATION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/*.cpp)
@@ -17,7 +18,7 @@ endif()
 foreach(t ${targets})
   target_link_libraries(${t} PRIVATE siloflow_study siloflow_sim siloflow_collector siloflow_analyzer siloflow_proto GTest::gtest_main ${HDF5_C_LIBRARIES} ZLIB::ZLIB)
   target_include_directories(${t} PRIVATE ${HDF5_C_INCLUDE_DIRS} ${CMAKE_CURRENT_SOURCE_DIR})
-  target_compile_definitions(${t} PRIVATE SILOFLOW_BINARY="$<TARGET_FILE:siloflow>")
+  target_compile_definitions(${t} PRIVATE SILOFLOW_BINARY="$<TARGET_FILE:siloflow>" SILOFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(${t} siloflow)
 endforeach()
 # passive OpenMP waiting: ctest -j2 runs 2-thread tests side by side on 2 cores

@@ -5,6 +5,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -19,6 +20,8 @@
 
 namespace siloflow::study {
 namespace {
+
+namespace fs = std::filesystem;
 
 [[noreturn]] void fail(const std::string& m) { throw std::invalid_argument(m); }
 
@@ -42,6 +45,22 @@ const std::vector<common::ConfigKey<S>>& key_table() {
       config_key<S>("study.sim_set", "-", "extra sim keys for every run, [\"key=value\", ...] (or a [sim] table)", [](S& s) -> auto& { return s.sim_set; }),
       config_key<S>("study.collect_set", "-", "extra collector keys (or [collect] / [binning] tables)", [](S& s) -> auto& { return s.collect_set; }),
       config_key<S>("study.analyze_set", "-", "extra analyzer keys (or [analyze] / [binning] tables)", [](S& s) -> auto& { return s.analyze_set; }),
+      config_key<S>("study.engine", "-", "who runs each radius: siloflow (its own sim), liggghts or lammps (an external code, [external] keys; docs/external-engines.md)", [](S& s) -> auto& { return s.engine; }),
+      config_key<S>("external.input", "-", "the engine's input file (relative to the study file); it is given -var R, R_d, H, d, dump, plate, tdis, run_id, here", [](S& s) -> auto& { return s.external.input; }),
+      config_key<S>("external.command", "-", "the engine's executable and options, [\"lmp\", \"-sf\", \"omp\"]; empty: liggghts or lmp", [](S& s) -> auto& { return s.external.command; }),
+      config_key<S>("external.mpi_ranks", "-", "MPI ranks per run; > 1 runs the engine under external.mpirun -np N", [](S& s) -> auto& { return s.external.mpi_ranks; }),
+      config_key<S>("external.mpirun", "-", "the MPI launcher", [](S& s) -> auto& { return s.external.mpirun; }),
+      config_key<S>("external.vars", "-", "more variables for the input, [\"N=5000\", ...] (-var N 5000)", [](S& s) -> auto& { return s.external.vars; }),
+      config_key<S>("external.dump", "-", "the dump the input writes to ${dump}, in the run's directory (a pattern 'dump.*.txt' for per-frame files)", [](S& s) -> auto& { return s.external.dump; }),
+      config_key<S>("external.dim", "-", "3, or 2 (quasi-2D: the dump's y is ignored)", [](S& s) -> auto& { return s.external.dim; }),
+      config_key<S>("external.d", "m", "grain diameter", [](S& s) -> auto& { return s.external.d; }),
+      config_key<S>("external.silo_radius_d", "d", "H: the silo's radius (3D) or half-width (2D)", [](S& s) -> auto& { return s.external.silo_radius_d; }),
+      config_key<S>("external.density", "kg/m^3", "grain density (a dump's mass column takes precedence)", [](S& s) -> auto& { return s.external.density; }),
+      config_key<S>("external.gravity", "m/s^2", "g", [](S& s) -> auto& { return s.external.gravity; }),
+      config_key<S>("external.dt", "s", "the engine's time step (the dump's timesteps times dt are times)", [](S& s) -> auto& { return s.external.dt; }),
+      config_key<S>("external.center", "m", "the aperture's centre [x, y, z] in the dump's coordinates", [](S& s) -> auto& { return s.external.center; }),
+      config_key<S>("external.open_step", "-", "the timestep at which the input opens the aperture", [](S& s) -> auto& { return s.external.open_step; }),
+      config_key<S>("external.stop_grace", "s", "seconds the engine has to end after a stop (SIGINT to its process group) before SIGTERM", [](S& s) -> auto& { return s.external.stop_grace; }),
   };
   // clang-format on
   return k;
@@ -184,6 +203,16 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
                        name));
     if (name == "study") {
       continue;  // above
+    } else if (name == "external") {
+      for (const auto& [k, v] : *tab) {
+        try {
+          common::apply_key(study_keys(), s, "external." + std::string(k.str()), v, "siloflow study --list-keys");
+        } catch (const std::invalid_argument& e) { fail(fmt::format("{}: {}", origin, e.what())); }
+      }
+      // the input is named relative to the study file
+      const fs::path file(origin);
+      if (!s.external.input.empty() && fs::path(s.external.input).is_relative() && fs::is_regular_file(file))
+        s.external.input = (fs::absolute(file).parent_path() / s.external.input).lexically_normal().string();
     } else if (name == "sim") {
       flatten(*tab, "", s.sim_set);
     } else if (name == "analyze" || name == "collect") {
@@ -194,8 +223,8 @@ void apply_study_toml(StudySpec& s, std::string_view text, std::string_view orig
       s.collect_set.insert(s.collect_set.end(), kv.begin(), kv.end());
       s.analyze_set.insert(s.analyze_set.end(), kv.begin(), kv.end());
     } else {
-      fail(fmt::format("{}: [{}]: unknown section (known: [study], [sim], [analyze], [binning], [collect])", origin,
-                       name));
+      fail(fmt::format("{}: [{}]: unknown section (known: [study], [sim], [analyze], [binning], [collect], [external])",
+                       origin, name));
     }
   }
 }
@@ -233,8 +262,10 @@ void validate(const StudySpec& s) {
             "run starts from; set study.shared_fill = false to start from your own");
   for (const auto& kv : s.analyze_set) check_not_reserved("study.analyze_set", kv);
   for (const auto& kv : s.collect_set) check_not_reserved("study.collect_set", kv);
+  validate_external(s);
   // each stage's own checks, here, before anything starts
   for (const auto& run : runs) {
+    if (is_external(s)) break;  // its input is the engine's to check
     try {
       sim::validate(sim_spec_of(s, run));
     } catch (const std::invalid_argument& e) {
@@ -250,8 +281,17 @@ void validate(const StudySpec& s) {
 }
 
 std::string to_toml(const StudySpec& s) {
-  std::string o = "# the resolved study (siloflow study); a resumed study reads it back\n[study]\n";
-  for (const auto& k : study_keys()) o += k.name.substr(6) + " = " + k.show(s) + "\n";
+  std::string o = "# the resolved study (siloflow study); a resumed study reads it back\n";
+  std::string section;
+  for (const auto& k : study_keys()) {
+    const auto dot = k.name.find('.');
+    if (k.name.substr(0, dot) != section) {
+      section = k.name.substr(0, dot);
+      if (section == "external" && !is_external(s)) break;  // the last section: only for an external engine
+      o += (o.back() == '\n' && section != "study" ? "\n[" : "[") + section + "]\n";
+    }
+    o += k.name.substr(dot + 1) + " = " + k.show(s) + "\n";
+  }
   return o;
 }
 

@@ -163,7 +163,9 @@ class Supervisor {
              std::to_string(study_runs(spec).size())},
             (out_ / "logs/analyze.log").string()},
         view_(::isatty(1)) {
-    const int per_sim = spec_.threads_per_sim > 0 ? spec_.threads_per_sim : static_cast<int>(cores_);
+    const int per_sim = is_external(spec_)          ? spec_.external.mpi_ranks
+                        : spec_.threads_per_sim > 0 ? spec_.threads_per_sim
+                                                    : static_cast<int>(cores_);
     parallel_ = spec_.parallel > 0 ? spec_.parallel : std::max(1, static_cast<int>(cores_) / per_sim);
     for (const auto& s : spec_.collect_set) col_.args.insert(col_.args.end(), {"--set", s});
     if (spec_.stop_converged)
@@ -178,6 +180,11 @@ class Supervisor {
     fs::create_directories(out_ / "logs");
     fs::create_directories(out_ / "checkpoints");
     fs::create_directories(out_ / "progress");
+    // Open MPI refuses to run as root unless told (containers, CI); other launchers ignore these
+    if (is_external(spec_) && spec_.external.mpi_ranks > 1 && ::geteuid() == 0) {
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 0);
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 0);
+    }
     if (!resuming_) common::write_text_atomically(out_ / "study.toml", to_toml(spec_));
     plan_runs();
     if (http) log_.info("study: live page at {} (report at {}report.json)", http->url(), http->url());
@@ -196,7 +203,7 @@ class Supervisor {
     for (const auto& r : study_runs(spec_)) {
       RunSlot s(r);
       if (done_before.count(r.id)) s.state = "done-before";
-      s.restart = fs::exists(out_ / "checkpoints" / (r.id + ".h5"));
+      s.restart = !is_external(spec_) && fs::exists(out_ / "checkpoints" / (r.id + ".h5"));
       runs_.push_back(std::move(s));
     }
     const auto todo = std::count_if(runs_.begin(), runs_.end(), [](auto& r) { return r.state == "queued"; });
@@ -297,14 +304,24 @@ class Supervisor {
   }
 
   void start_sim(RunSlot& s) {
+    const std::string log = (out_ / "logs" / (s.run.id + ".log")).string();
+    if (is_external(spec_)) {  // `siloflow attach` runs the engine in OUT/runs/ID and follows its dump
+      const fs::path dir = out_ / "runs" / s.run.id;
+      prepare_external_run(spec_, s.run, dir);
+      s.restart = false;
+      s.p = std::make_unique<ChildProcess>(attach_arguments(spec_, s.run, listen_, dir), log);
+      s.state = "running";
+      note(spdlog::level::info, fmt::format("study: started run {} (R = {} d): {} in {} (its output in {})", s.run.id,
+                                            s.run.R_d, spec_.engine, dir.string(), (dir / "engine.log").string()));
+      return;
+    }
     const fs::path cp = out_ / "checkpoints" / (s.run.id + ".h5");
     s.restart = fs::exists(cp);
     const std::string init = spec_.shared_fill ? (out_ / "packing.h5").string() : std::string();
     std::error_code ec;
     fs::remove(progress_of(s.run.id), ec);  // an earlier attempt's
     s.p = std::make_unique<ChildProcess>(
-        sim_arguments(spec_, s.run, {listen_, cp.string(), s.restart, init, progress_of(s.run.id).string()}),
-        (out_ / "logs" / (s.run.id + ".log")).string());
+        sim_arguments(spec_, s.run, {listen_, cp.string(), s.restart, init, progress_of(s.run.id).string()}), log);
     s.state = "running";
     note(spdlog::level::info, fmt::format("study: started run {} (R = {} d){}", s.run.id, s.run.R_d,
                                           s.restart ? ", continuing from its checkpoint" : ""));

@@ -23,7 +23,9 @@ namespace siloflow::study {
 
 class ChildProcess {
  public:
-  ChildProcess(std::vector<std::string> args, std::string log_path, std::string exe = {}) : log_(std::move(log_path)) {
+  // `cwd`: the directory it runs in (empty: this one's).
+  ChildProcess(std::vector<std::string> args, std::string log_path, std::string exe = {}, std::string cwd = {})
+      : log_(std::move(log_path)) {
     // This binary is executed as /proc/self/exe, which the forked child shares with its parent: the very file
     // the supervisor runs, even if the path was since rebuilt or replaced (every stage of a study runs the
     // same code; a relink in progress cannot hand a child a half-written file). argv[0] keeps the path.
@@ -50,6 +52,7 @@ class ChildProcess {
       const int fd = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
       if (fd < 0) ::_exit(126);  // no log: do not write over the supervisor's terminal
       ::dup2(fd, 1), ::dup2(fd, 2), ::close(fd);
+      if (!cwd.empty() && ::chdir(cwd.c_str()) != 0) ::_exit(126);
       ::execv(image.c_str(), argv.data());
       ::_exit(127);
     }

@@ -8,6 +8,8 @@
 //   [analyze]  analyzer keys without the prefix (the precision wanted: v0_rel_err, W_rel_err, ...)
 //   [binning]  binning keys, given to the collector and the analyzer
 //   [collect]  collector keys without the prefix
+//   [external] with study.engine = "liggghts" or "lammps": the external code's input and
+//              the silo its dump describes (external.hpp); [sim] then does not apply
 // Those tables become the string arrays sim_set, analyze_set, collect_set. Keys
 // the study sets itself (endpoints, the radius, the time limit, the recording,
 // checkpoints) are refused there, naming the study key to use instead.
@@ -16,22 +18,25 @@
 #include <vector>
 
 #include "siloflow/common/key_table.hpp"
+#include "siloflow/study/external.hpp"
 
 namespace siloflow::study {
 
 struct StudySpec {
   std::string name = "study";           // run ids are NAME-R<R/d>
+  std::string engine = "siloflow";      // who runs each radius: siloflow's sim, or an external code (external.hpp)
   std::string sim_preset = "quick-2d";  // the sim preset every run starts from
   std::string sim_config;               // or a sim TOML file (instead of the preset)
   std::vector<double> radii_d{4, 5, 6, 7, 8};
   double discharge_time = 1.5;    // [s] each run's simulated time limit after the aperture opens
-  int parallel = 0;               // sims at once; 0 = cores / threads_per_sim
+  int parallel = 0;               // sims at once; 0 = cores / threads_per_sim (or / external.mpi_ranks)
   int threads_per_sim = 1;        // 0 = all cores (and then one sim at a time by default)
   bool stop_converged = true;     // stop a run once its estimates have converged
   int checkpoint_snapshots = 10;  // a checkpoint every this many snapshots (resume; 0 = only at the end)
   bool shared_fill = false;       // fill and settle one packing (OUT/packing.h5) and start every run from it
   double status_seconds = 2;      // wall seconds between redraws of the progress view
   std::vector<std::string> sim_set, collect_set, analyze_set;  // key=value for each stage
+  ExternalSpec external;                                       // study.engine other than siloflow
 };
 
 // One run of a study: its radius and id.

@@ -11,10 +11,13 @@
 //   checkpoints/    one sim checkpoint per run, written every few snapshots
 //   packing.h5      with study.shared_fill: the packing every run starts from
 //   logs/           each process's output
+//   runs/RUN_ID/    with an external engine (external.hpp): the run's directory, where the
+//                   engine runs (its dump, plate.stl, engine.log)
 // Run again on the same OUT, it resumes: runs that completed (or were stopped
 // once converged) are kept, the others continue from their checkpoints (a run
 // without one starts again; the sim is deterministic, so the collector drops
-// what it already has). The stages talk over ipc sockets in /tmp.
+// what it already has; an external engine's run starts again from its beginning).
+// The stages talk over ipc sockets in /tmp.
 #include <atomic>
 #include <filesystem>
 #include <optional>
