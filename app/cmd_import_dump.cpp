@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "commands.hpp"
@@ -146,6 +147,7 @@ struct AttachOptions : DumpRunOptions {
   std::vector<std::string> command;
   std::string log;
   std::string workdir;
+  std::string stop_file;
   double stop_grace = 30;
 };
 
@@ -203,6 +205,10 @@ Command add_attach(CLI::App& app) {
       ->required();
   app.add_option("--log", o->log, "where the code's output goes (default: RUN_ID.log)");
   app.add_option("--workdir", o->workdir, "the directory the code runs in (default: this one)");
+  app.add_option("--stop-file", o->stop_file,
+                 "on a stop, first create this file (an input that checks it, e.g. LAMMPS fix halt with "
+                 "is_file(), ends its run and writes its restart), and signal the code only if it has not ended "
+                 "after --stop-grace seconds");
   app.add_option("--stop-grace", o->stop_grace,
                  "seconds the code has to end after a stop (SIGINT to its process group) before SIGTERM, then SIGKILL")
       ->capture_default_str();
@@ -225,17 +231,26 @@ Command add_attach(CLI::App& app) {
                               o->workdir);
     env.log.info("attach: started {} (pid {}, its output in {})", o->command.front(), child.pid(), o->log);
     bool stop_sent = false, interrupted = false;
+    // A stop: the stop file if there is one (then a signal only for a code that did not end within the grace),
+    // else SIGINT to the group; SIGTERM after the grace, SIGKILL 5 s later.
     auto stop_child = [&](const std::string& why) {
       if (stop_sent || !child.running()) return;
       interrupted = why == "interrupted";
-      env.log.info("attach: {}: SIGINT to {}'s process group", why, o->command.front());
-      ::kill(-child.pid(), SIGINT);
+      const bool by_file = !o->stop_file.empty() && !interrupted;
+      if (by_file) {
+        env.log.info("attach: {}: creating the stop file {}", why, o->stop_file);
+        std::ofstream(o->stop_file) << "stop\n";
+      } else {
+        env.log.info("attach: {}: SIGINT to {}'s process group", why, o->command.front());
+        ::kill(-child.pid(), SIGINT);
+      }
       stop_sent = true;
-      std::thread([pid = child.pid(), grace = o->stop_grace] {
+      std::thread([pid = child.pid(), grace = o->stop_grace, by_file] {
         std::this_thread::sleep_for(std::chrono::duration<double>(grace));
-        if (::kill(-pid, SIGTERM) == 0) {
+        if (::kill(-pid, by_file ? SIGINT : SIGTERM) == 0) {
           std::this_thread::sleep_for(std::chrono::seconds(5));
-          ::kill(-pid, SIGKILL);
+          ::kill(-pid, by_file ? SIGTERM : SIGKILL);
+          if (by_file) std::this_thread::sleep_for(std::chrono::seconds(5)), ::kill(-pid, SIGKILL);
         }
       }).detach();
     };

@@ -37,6 +37,7 @@ e8h100   5400    0.5            7.2e8    2.0e-6   0
 e8h400   21600   0.5            7.2e8    2.0e-6   0
 r100     5400    0.5            7.2e7    5.0e-6   0.1
 r400     21600   0.5            7.2e7    5.0e-6   0.1
+r800     43200   0.5            7.2e7    5.0e-6   0.1
 "
 # The E = 7.2e8 pair asks whether the flow's rise with the pressure above the orifice is
 # the grains' softness (overlaps ~ (p / E)^(2/3)): dt as E^-2/5, the same steps per

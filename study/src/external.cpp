@@ -22,7 +22,7 @@ std::string num(double v) { return fmt::format("{:.17g}", v); }
 
 // The -var names the study gives every run (external.vars may not reuse them).
 const std::vector<std::string>& study_vars() {
-  static const std::vector<std::string> v{"R", "R_d", "H", "d", "dump", "plate", "tdis", "run_id", "here"};
+  static const std::vector<std::string> v{"R", "R_d", "H", "d", "dump", "plate", "tdis", "run_id", "here", "stopfile"};
   return v;
 }
 
@@ -92,6 +92,8 @@ void validate_external(const StudySpec& s) {
   if (e.mpi_ranks > 1 && e.mpirun.empty()) fail("external.mpirun = \"\": name the MPI launcher (mpirun, srun, ...)");
   if (!(e.stop_grace > 0 && std::isfinite(e.stop_grace)))
     fail(fmt::format("external.stop_grace = {}: must be > 0 seconds", e.stop_grace));
+  if (e.stop_file.find('/') != std::string::npos)
+    fail(fmt::format("external.stop_file = \"{}\": a file name in the run's directory, without '/'", e.stop_file));
   if (e.dump.empty() || e.dump.find('/') != std::string::npos)
     fail(fmt::format("external.dump = \"{}\": a file name in the run's directory, without '/'", e.dump));
   if (!e.command.empty() && e.command.front().empty()) fail("external.command: its first word is empty");
@@ -124,6 +126,7 @@ std::vector<std::string> engine_command(const StudySpec& s, const StudyRun& run,
   var("tdis", num(s.discharge_time));
   var("run_id", run.id);
   var("here", input.parent_path().string());
+  if (!e.stop_file.empty()) var("stopfile", (fs::absolute(run_dir) / e.stop_file).string());
   for (const auto& kv : e.vars) var(kv.substr(0, kv.find('=')), kv.substr(kv.find('=') + 1));
   return c;
 }
@@ -165,8 +168,9 @@ std::vector<std::string> attach_arguments(const StudySpec& s, const StudyRun& ru
                              "--connect-timeout",
                              "30",
                              "--stop-grace",
-                             num(e.stop_grace),
-                             "--"};
+                             num(e.stop_grace)};
+  if (!e.stop_file.empty()) a.insert(a.end(), {"--stop-file", (run_dir / e.stop_file).string()});
+  a.push_back("--");
   const auto c = engine_command(s, run, run_dir);
   a.insert(a.end(), c.begin(), c.end());
   return a;

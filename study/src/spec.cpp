@@ -60,6 +60,7 @@ const std::vector<common::ConfigKey<S>>& key_table() {
       config_key<S>("external.dt", "s", "the engine's time step (the dump's timesteps times dt are times)", [](S& s) -> auto& { return s.external.dt; }),
       config_key<S>("external.center", "m", "the aperture's centre [x, y, z] in the dump's coordinates", [](S& s) -> auto& { return s.external.center; }),
       config_key<S>("external.open_step", "-", "the timestep at which the input opens the aperture", [](S& s) -> auto& { return s.external.open_step; }),
+      config_key<S>("external.stop_file", "-", "on a stop, create this file in the run's directory (given as -var stopfile; LAMMPS: fix halt with is_file) and signal the engine only if it has not ended within external.stop_grace; empty: SIGINT at once", [](S& s) -> auto& { return s.external.stop_file; }),
       config_key<S>("external.stop_grace", "s", "seconds the engine has to end after a stop (SIGINT to its process group) before SIGTERM", [](S& s) -> auto& { return s.external.stop_grace; }),
   };
   // clang-format on

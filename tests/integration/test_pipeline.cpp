@@ -607,44 +607,43 @@ TEST(Pipeline, ImportDumpFollowsAPipeLiveAndFailsWithNoCollector) {
 }
 
 // `attach` runs an external code (here a script writing a dump frame every 50 ms until
-// SIGINT, then one last frame), follows its dump into the collector, and on a keyed stop
-// (what `analyze --stop-converged` sends) stops it with SIGINT to its process group:
-// the code's last frame is recorded and the run ends "stopped".
-TEST(Pipeline, AttachRunsAnExternalCodeAndStopsItOnAControl) {
-  Place p("attach");
+// asked to stop, then one last frame), follows its dump into the collector, and on a
+// keyed stop (what `analyze --stop-converged` sends) stops it: by SIGINT to its process
+// group, or (--stop-file) by creating the file the code checks, the script then ignoring
+// SIGINT. Either way the code's last frame is recorded and the run ends "stopped".
+void attach_and_stop(bool by_file) {
+  Place p(by_file ? "attach_file" : "attach");
   zmq::context_t ctx;
-  const std::string script = p.path("engine.sh"), dump = p.path("dump.silo");
+  const std::string script = p.path("engine.sh"), dump = p.path("dump.silo"), stop = p.path("STOP");
   std::ofstream(script)
       << "frame() { printf 'ITEM: TIMESTEP\\n%d\\nITEM: NUMBER OF ATOMS\\n2\\nITEM: BOX BOUNDS ff ff ff\\n"
          "-1 1\\n-1 1\\n-1 1\\nITEM: ATOMS id x y z vx vy vz\\n1 0.001 0 0.01 0 0 -0.1\\n"
          "2 0.002 0 0.02 0 0 -0.1\\n' $1 >> \"$DUMP\"; }\n"
-         "trap 'frame 999999; exit 0' INT\n"
-         "k=1; while true; do frame $((k * 100)); k=$((k + 1)); sleep 0.05; done\n";
+      << (by_file ? "trap '' INT\n" : "trap 'frame 999999; exit 0' INT\n")
+      << "k=1; while true; do frame $((k * 100)); k=$((k + 1)); sleep 0.05; "
+      << (by_file ? "if [ -f \"$STOP\" ]; then frame 999999; exit 0; fi; " : "") << "done\n";
   Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
   ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
-  Process att({"attach",
-               "--dump",
-               dump,
-               "--dim",
-               "3",
-               "--R",
-               "3e-3",
-               "--H",
-               "0.02",
-               "--dt",
-               "1e-5",
-               "--run-id",
-               "ext",
-               "--to",
-               p.listen,
-               "--log",
-               p.path("engine.log"),
-               "--",
-               "env",
-               "DUMP=" + dump,
-               "bash",
-               script},
-              p.path("attach.log"));
+  std::vector<std::string> args{"attach",
+                                "--dump",
+                                dump,
+                                "--dim",
+                                "3",
+                                "--R",
+                                "3e-3",
+                                "--H",
+                                "0.02",
+                                "--dt",
+                                "1e-5",
+                                "--run-id",
+                                "ext",
+                                "--to",
+                                p.listen,
+                                "--log",
+                                p.path("engine.log")};
+  if (by_file) args.insert(args.end(), {"--stop-file", stop, "--stop-grace", "20"});
+  args.insert(args.end(), {"--", "env", "DUMP=" + dump, "STOP=" + stop, "bash", script});
+  Process att(args, p.path("attach.log"));
   ASSERT_TRUE(eventually(30, [&] {
     if (!fs::exists(p.path("rec.h5"))) return false;
     collector::RecordingReader r(p.path("rec.h5"));
@@ -660,7 +659,12 @@ TEST(Pipeline, AttachRunsAnExternalCodeAndStopsItOnAControl) {
       proto::send(req, proto::body_message(proto::Kind::control, "ext",
                                            R"({"command": "stop", "reason": "test", "key": ")" + key + R"("})")));
   ASSERT_EQ(att.wait(60), 0) << att.output();
-  EXPECT_NE(att.output().find("SIGINT to env's process group"), std::string::npos) << att.output();
+  if (by_file) {
+    EXPECT_NE(att.output().find("creating the stop file " + stop), std::string::npos) << att.output();
+    EXPECT_EQ(att.output().find("SIGINT"), std::string::npos) << att.output();
+  } else {
+    EXPECT_NE(att.output().find("SIGINT to env's process group"), std::string::npos) << att.output();
+  }
   col.signal(SIGTERM);
   ASSERT_EQ(col.wait(30), 0) << col.output();
   collector::RecordingReader rec(p.path("rec.h5"));
@@ -670,6 +674,9 @@ TEST(Pipeline, AttachRunsAnExternalCodeAndStopsItOnAControl) {
   ASSERT_GE(n, 3u);
   EXPECT_EQ(rec.snapshot("ext", n - 1).header.step, 999999) << "the code's last frame, written after the stop";
 }
+
+TEST(Pipeline, AttachRunsAnExternalCodeAndStopsItOnAControl) { attach_and_stop(false); }
+TEST(Pipeline, AttachStopsACodeThroughItsStopFile) { attach_and_stop(true); }
 
 TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   Place p("curve");

@@ -13,6 +13,7 @@
 //   dump   the dump it must write (absolute path; external.dump in the run's directory)
 //   plate  (3D) an STL plate in z = 0 with the hole of radius R, out to H + d/2 (plate_stl.hpp)
 //   tdis   study.discharge_time [s]     run_id, here (the input's directory), and external.vars
+//   stopfile  with external.stop_file: the file whose creation asks the input to stop
 // A run that did not end is run again from its start when the study resumes (an
 // external code has no siloflow checkpoint); the collector keeps what it recorded and
 // takes the frames after it (the same input on the same ranks repeats its trajectory).
@@ -40,6 +41,8 @@ struct ExternalSpec {
   std::vector<double> center{0, 0, 0};  // the aperture's centre in the dump's coordinates [m]
   std::int64_t open_step = 0;           // timestep at which the input opens the aperture
   double stop_grace = 30;               // [s] the engine has to end after a stop, before SIGTERM
+  std::string stop_file;                // on a stop, create this file in the run's directory first
+                                        // (-var stopfile PATH; LAMMPS: fix halt ... is_file()); empty: SIGINT
 };
 
 // The engines a study can run (study.engine), one explicit table.
