@@ -7,11 +7,13 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "commands.hpp"
 #include "siloflow/collector/dump_follow.hpp"
 #include "siloflow/collector/dump_import.hpp"
+#include "siloflow/common/atomic_file.hpp"
 #include "siloflow/proto/run_stream.hpp"
 #include "siloflow/study/child_process.hpp"
 #include "streaming.hpp"
@@ -66,10 +68,12 @@ struct Streamed {
 // the crossings, the rest are snapshots; the run ends `end_reason()` (asked once the
 // frames ran out), or "failed" on a malformed frame (rethrown after the run_end, with
 // how many frames are recorded). `on_sink` is given the sink once it exists (attach
-// polls it for controls). Throws before anything is sent when no collector answers.
+// polls it for controls), `on_frame` each streamed frame's header. Throws before anything is
+// sent when no collector answers.
 Streamed stream_frames(Env& env, DumpRunOptions& o, collector::FrameSource& source,
                        const std::function<std::string()>& end_reason,
-                       const std::function<void(proto::StreamSink&)>& on_sink = {}) {
+                       const std::function<void(proto::StreamSink&)>& on_sink = {},
+                       const std::function<void(const proto::SnapshotHeader&)>& on_frame = {}) {
   o.dump.center = {o.center[0], o.center[1], o.center[2]};
   collector::DumpConverter conv(o.dump);
   // read two frames ahead: the run_start needs the snapshot interval
@@ -95,6 +99,7 @@ Streamed stream_frames(Env& env, DumpRunOptions& o, collector::FrameSource& sour
     const proto::Snapshot s = conv.convert(std::move(f));
     last = s.header;
     rs.snapshot(s.header, proto::arrays_of(s));
+    if (on_frame) on_frame(s.header);
     pace.after(static_cast<std::uint64_t>(out.frames++));
   };
   // the crossings of a first snapshot would cover an interval of unknown start, so it is not streamed
@@ -148,7 +153,45 @@ struct AttachOptions : DumpRunOptions {
   std::string log;
   std::string workdir;
   std::string stop_file;
+  std::string progress_file;
+  double discharge_time = 0;
   double stop_grace = 30;
+};
+
+// attach --progress-file: what the study's views show (monitor.hpp activity_text), rewritten
+// atomically: "starting" until the first frame (the code fills and settles), then the
+// discharge time of the last frame, of --discharge-time, with an ETA from the simulated
+// time's pace so far.
+class ProgressFile {
+ public:
+  ProgressFile(std::string path, double length) : path_(std::move(path)), length_(length) {
+    if (!path_.empty()) write(nlohmann::json{{"phase", "starting"}});
+  }
+  void frame(const proto::SnapshotHeader& h) {
+    using Clock = std::chrono::steady_clock;
+    if (path_.empty() || Clock::now() - last_ < std::chrono::seconds(1)) return;
+    last_ = Clock::now();
+    if (!started_) t0_ = last_, sim0_ = h.discharge_time, started_ = true;
+    nlohmann::json j{{"phase", "discharge"}, {"phase_time", h.discharge_time}, {"phase_length", length_}};
+    const double wall = std::chrono::duration<double>(last_ - t0_).count(), sim = h.discharge_time - sim0_;
+    if (length_ > 0 && wall > 0 && sim > 0) j["eta_s"] = std::max(0.0, (length_ - h.discharge_time) * wall / sim);
+    write(j);
+  }
+  void done() {
+    if (!path_.empty()) write(nlohmann::json{{"phase", "done"}});
+  }
+
+ private:
+  void write(const nlohmann::json& j) {
+    try {
+      common::write_text_atomically(path_, j.dump());
+    } catch (const std::exception&) {}  // only the views miss it
+  }
+  std::string path_;
+  double length_;
+  bool started_ = false;
+  std::chrono::steady_clock::time_point t0_{}, last_{};
+  double sim0_ = 0;
 };
 
 }  // namespace
@@ -205,6 +248,11 @@ Command add_attach(CLI::App& app) {
       ->required();
   app.add_option("--log", o->log, "where the code's output goes (default: RUN_ID.log)");
   app.add_option("--workdir", o->workdir, "the directory the code runs in (default: this one)");
+  app.add_option("--progress-file", o->progress_file,
+                 "write the run's progress here as JSON (phase, discharge time, ETA), for siloflow study's views");
+  app.add_option("--discharge-time", o->discharge_time,
+                 "the discharge the code will run [s], for the progress's ETA (0: unknown)")
+      ->capture_default_str();
   app.add_option("--stop-file", o->stop_file,
                  "on a stop, first create this file (an input that checks it, e.g. LAMMPS fix halt with "
                  "is_file(), ends its run and writes its restart), and signal the code only if it has not ended "
@@ -230,6 +278,7 @@ Command add_attach(CLI::App& app) {
     study::ChildProcess child(args, o->log, std::filesystem::absolute(find_program(o->command.front())).string(),
                               o->workdir);
     env.log.info("attach: started {} (pid {}, its output in {})", o->command.front(), child.pid(), o->log);
+    ProgressFile progress(o->progress_file, o->discharge_time);
     bool stop_sent = false, interrupted = false;
     // A stop: the stop file if there is one (then a signal only for a code that did not end within the grace),
     // else SIGINT to the group; SIGTERM after the grace, SIGKILL 5 s later.
@@ -280,8 +329,9 @@ Command add_attach(CLI::App& app) {
           if (stop_sent) return std::string("stopped");
           return std::string(child.status() == 0 ? "completed" : "failed");
         },
-        [&](proto::StreamSink& k) { sink = &k; });
+        [&](proto::StreamSink& k) { sink = &k; }, [&](const proto::SnapshotHeader& h) { progress.frame(h); });
     sink = nullptr;
+    progress.done();
     env.log.info("attach: {} frames streamed as run {}; {} {} {}", s.frames, o->run_id, o->command.front(),
                  stop_sent ? "stopped" : "ended",
                  child.status() < 0 ? "" : "(status " + std::to_string(child.status()) + ")");

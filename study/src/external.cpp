@@ -132,7 +132,7 @@ std::vector<std::string> engine_command(const StudySpec& s, const StudyRun& run,
 }
 
 std::vector<std::string> attach_arguments(const StudySpec& s, const StudyRun& run, const std::string& endpoint,
-                                          const fs::path& run_dir) {
+                                          const fs::path& run_dir, const std::string& progress_file) {
   const ExternalSpec& e = s.external;
   std::vector<std::string> a{"attach",
                              "--dump",
@@ -170,6 +170,8 @@ std::vector<std::string> attach_arguments(const StudySpec& s, const StudyRun& ru
                              "--stop-grace",
                              num(e.stop_grace)};
   if (!e.stop_file.empty()) a.insert(a.end(), {"--stop-file", (run_dir / e.stop_file).string()});
+  if (!progress_file.empty())
+    a.insert(a.end(), {"--progress-file", progress_file, "--discharge-time", num(s.discharge_time)});
   a.push_back("--");
   const auto c = engine_command(s, run, run_dir);
   a.insert(a.end(), c.begin(), c.end());

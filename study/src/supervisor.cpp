@@ -309,7 +309,10 @@ class Supervisor {
       const fs::path dir = out_ / "runs" / s.run.id;
       prepare_external_run(spec_, s.run, dir);
       s.restart = false;
-      s.p = std::make_unique<ChildProcess>(attach_arguments(spec_, s.run, listen_, dir), log);
+      std::error_code ec;
+      fs::remove(progress_of(s.run.id), ec);  // an earlier attempt's
+      s.p = std::make_unique<ChildProcess>(attach_arguments(spec_, s.run, listen_, dir, progress_of(s.run.id).string()),
+                                           log);
       s.state = "running";
       note(spdlog::level::info, fmt::format("study: started run {} (R = {} d): {} in {} (its output in {})", s.run.id,
                                             s.run.R_d, spec_.engine, dir.string(), (dir / "engine.log").string()));

@@ -62,6 +62,8 @@ TEST(Liggghts, StudyRunsLiggghtsUnderMpiStopsItOnceConvergedAndItsRecordingGives
   EXPECT_NE(engine.find("SILO open"), std::string::npos) << engine;
   EXPECT_EQ(engine.find("SILO end"), std::string::npos) << "LIGGGHTS ran to its time limit: not stopped";
   EXPECT_TRUE(fs::exists(out + "/runs/lig-R3/plate.stl"));
+  // the views' progress: attach's (starting, then discharge t of 1 s, then done)
+  EXPECT_EQ(read_json(out + "/progress/lig-R3.json")["phase"], "done");
 
   // stopped once converged, before the 1 s limit, every frame it streamed recorded
   collector::RecordingReader rec(out + "/recording.h5");

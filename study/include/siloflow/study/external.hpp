@@ -61,9 +61,10 @@ bool is_external(const StudySpec& s);
 void validate_external(const StudySpec& s);
 // The engine's command line for a run (after `attach ... --`).
 std::vector<std::string> engine_command(const StudySpec& s, const StudyRun& run, const std::filesystem::path& run_dir);
-// The arguments of `siloflow attach` for a run (after the binary's name).
+// The arguments of `siloflow attach` for a run (after the binary's name); its progress
+// (for the study's views) in `progress_file` unless empty.
 std::vector<std::string> attach_arguments(const StudySpec& s, const StudyRun& run, const std::string& endpoint,
-                                          const std::filesystem::path& run_dir);
+                                          const std::filesystem::path& run_dir, const std::string& progress_file = "");
 // Makes the run's directory afresh (an earlier attempt's dump would be read first) and
 // writes its plate (3D).
 void prepare_external_run(const StudySpec& s, const StudyRun& run, const std::filesystem::path& run_dir);
