@@ -73,7 +73,10 @@ def main():
         cells = [r["variant"], f"{r['wall_friction']:g}" if r["wall_friction"] is not None else "?", str(r["grains"]),
                  f"{r['height_d']:.0f}"]
         for w in r["windows"]:
-            short = w["averaged_time"] < 0.9 * (w["t1"] - w["t0"])
+            if w["v0"] is None or w["W"] is None:  # a window the run has not reached (still running)
+                cells += ["n/a", "n/a"]
+                continue
+            short = (w["averaged_time"] or 0) < 0.9 * (w["t1"] - w["t0"])
             cells.append(f"{w['v0']:.4f} ± {w['v0_err']:.4f}" + (" (short)" if short else ""))
             cells.append(f"{1e3 * w['W']:.3f} ± {1e3 * w['W_err']:.3f}")
         print("| " + " | ".join(cells) + " |")

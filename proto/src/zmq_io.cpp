@@ -1,11 +1,14 @@
 #include "siloflow/proto/zmq_io.hpp"
 
 #include <fcntl.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -143,7 +146,48 @@ std::string resolve_public_key(const std::string& v) {
   throw std::invalid_argument("server key '" + v + "': neither a key file nor a 40-character Z85 key");
 }
 
-std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const CurveKeys* keys, std::string_view what) {
+std::string resolve_endpoint(const std::string& endpoint, bool binding) {
+  if (!endpoint.starts_with(kPrivateScheme)) return endpoint;
+  const std::string name = endpoint.substr(kPrivateScheme.size());
+  if (name.empty() || name.find('/') != std::string::npos)
+    throw std::invalid_argument("endpoint " + endpoint + ": give private://NAME, NAME without '/'");
+  const char* xdg = std::getenv("XDG_RUNTIME_DIR");
+  const std::string dir = xdg && *xdg && std::filesystem::is_directory(xdg)
+                              ? std::string(xdg) + "/siloflow"
+                              : "/tmp/siloflow-" + std::to_string(::getuid());
+  if (binding && ::mkdir(dir.c_str(), 0700) != 0 && errno != EEXIST)
+    throw std::runtime_error("endpoint " + endpoint + ": cannot make " + dir + " (" + std::strerror(errno) + ")");
+  struct stat st {};
+  if (::lstat(dir.c_str(), &st) == 0) {
+    if (!S_ISDIR(st.st_mode) || st.st_uid != ::getuid() || (st.st_mode & 077) != 0)
+      throw std::invalid_argument("endpoint " + endpoint + ": " + dir +
+                                  " is not a directory of this user's that only it can enter (another user could "
+                                  "listen in); remove it, or give an endpoint of your own (--listen / --to ipc://...)");
+  }
+  return "ipc://" + dir + "/" + name;
+}
+
+namespace {
+// An ipc socket file that a live process listens on (zmq would take it over silently: the
+// first binder would lose its clients without a word).
+bool ipc_in_use(const std::string& path) {
+  sockaddr_un a{};
+  if (path.size() >= sizeof a.sun_path) return false;
+  a.sun_family = AF_UNIX;
+  std::memcpy(a.sun_path, path.c_str(), path.size() + 1);
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return false;
+  const bool live = ::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0;
+  ::close(fd);
+  return live;
+}
+}  // namespace
+
+std::string bind_endpoint(zmq::socket_t& s, const std::string& given, const CurveKeys* keys, std::string_view what) {
+  const std::string endpoint = resolve_endpoint(given, true);
+  if (endpoint.starts_with("ipc://") && ipc_in_use(endpoint.substr(6)))
+    throw std::runtime_error(std::string(what) + " " + given + ": " + endpoint.substr(6) +
+                             " is in use (another collector is bound there); stop it, or give another endpoint");
   const bool local = is_local_endpoint(endpoint);
   if (!local && keys && !keys->secret_key.empty()) {  // this machine's own endpoints need no keys
     s.set(zmq::sockopt::curve_server, 1);
@@ -161,8 +205,9 @@ std::string bind_endpoint(zmq::socket_t& s, const std::string& endpoint, const C
   return s.get(zmq::sockopt::last_endpoint);
 }
 
-void connect_endpoint(zmq::socket_t& s, const std::string& endpoint, const std::string& server_public_key,
+void connect_endpoint(zmq::socket_t& s, const std::string& given, const std::string& server_public_key,
                       const CurveKeys* client) {
+  const std::string endpoint = resolve_endpoint(given, false);
   if (!server_public_key.empty()) {
     if (client && client->secret_key.empty())
       throw std::invalid_argument("client CURVE key: the file holds no secret key (use the .key file)");

@@ -38,11 +38,11 @@ class context_t;
 namespace siloflow::analyzer {
 
 struct AnalyzerSpec {
-  std::string fields = "tcp://127.0.0.1:5871";    // the collector's field publisher
-  std::string requests = "tcp://127.0.0.1:5872";  // the collector's request socket
-  std::string server_key;                         // the collector's CURVE public key (file or Z85), for a remote one
-  std::string client_key;                         // this analyzer's CURVE key pair, for a collector with an allow-list
-  std::string out = "siloflow-analysis";          // output directory ("" = none)
+  std::string fields = "private://fields";      // the collector's field publisher
+  std::string requests = "private://requests";  // the collector's request socket
+  std::string server_key;                       // the collector's CURVE public key (file or Z85), for a remote one
+  std::string client_key;                       // this analyzer's CURVE key pair, for a collector with an allow-list
+  std::string out = "siloflow-analysis";        // output directory ("" = none)
   bool plots = true;
   std::string python = "";           // interpreter for the plots; "" = /usr/bin/python3, else python3
   double update_seconds = 2.0;       // re-analysis at most this often [s]

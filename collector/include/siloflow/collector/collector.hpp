@@ -41,9 +41,9 @@ class context_t;
 namespace siloflow::collector {
 
 struct CollectorSpec {
-  std::string listen = "tcp://127.0.0.1:5870";
-  std::string fields = "tcp://127.0.0.1:5871";
-  std::string requests = "tcp://127.0.0.1:5872";
+  std::string listen = "private://ingest";
+  std::string fields = "private://fields";
+  std::string requests = "private://requests";
   std::string recording = "siloflow-recording.h5";  // empty: do not record
   int compression = 1;                              // deflate level of the recorded grain arrays (0: none, fastest)
   std::string curve_key;                            // key file (siloflow keygen) for endpoints beyond this machine

@@ -47,7 +47,7 @@ class logger;
 namespace siloflow::proto {
 
 struct StreamOptions {
-  std::string endpoint = "tcp://127.0.0.1:5870";
+  std::string endpoint = "private://ingest";
   std::string server_public_key;  // CURVE (Z85), for a collector beyond this machine
   std::string client_key_file;    // this client's key pair (siloflow keygen), for a collector with an allow-list
   int window = 8;                 // unacknowledged messages before write() waits

@@ -62,7 +62,17 @@ CurveKeys read_curve_keys(const std::string& path);  // throws naming the file a
 // A server public key given as a file path or as the 40-character Z85 text itself.
 std::string resolve_public_key(const std::string& file_or_z85);
 
-// Binds `s` to `endpoint`. A non-local endpoint is CURVE-secured with
+// `private://NAME`, the default endpoints (private://ingest, fields, requests): this
+// user's ipc socket NAME in a directory only this user can enter, so no other local user
+// can connect to send, read or stop anything: $XDG_RUNTIME_DIR/siloflow when
+// XDG_RUNTIME_DIR is set (systemd's /run/user/UID), else /tmp/siloflow-UID. A binder makes
+// the directory (0700); binder and connecter refuse it when it is not this user's or is
+// open to others (another user could have made it first, to listen in), naming it and
+// the fix. Any other endpoint is returned as it is.
+std::string resolve_endpoint(const std::string& endpoint, bool binding);
+inline constexpr std::string_view kPrivateScheme = "private://";
+
+// Binds `s` to `endpoint` (resolve_endpoint first). A non-local endpoint is CURVE-secured with
 // `server_keys`, and without them throws std::invalid_argument saying CURVE
 // keys are needed and how to make them; local endpoints stay plain.
 // Returns the endpoint as bound (a port given as * resolved).

@@ -79,17 +79,17 @@ struct IoSpec {
 
 // Streaming snapshots to a collector (proto/stream_sink.hpp says how the two paths behave).
 struct StreamSpec {
-  bool enabled = true;                            // false: no streaming at all
-  std::string endpoint = "tcp://127.0.0.1:5870";  // the collector's ingest endpoint (lossless path)
-  std::string server_key;                         // collector's CURVE public key (file or Z85) for a remote endpoint
-  std::string client_key;                         // this sim's CURVE key pair file, for a collector with an allow-list
-  std::string monitor_endpoint;                   // bind a lossy PUB here for monitors; empty = none
-  std::int64_t snapshot_every = 0;                // steps between snapshots; 0 = from snapshot_interval
-  double snapshot_interval = 0.0;                 // [s] between snapshots; 0 = the paper's: 0.05 s (3D), 0.01 s (2D)
-  std::string run_id;                             // empty = made from dim, R, seed, date and pid
-  std::int64_t window = 8;                        // unacknowledged snapshots before the sim waits for the collector
-  double connect_timeout = 2.0;                   // [s] to wait for a collector at the start
-  double wait_limit = 600.0;                      // [s] to wait for a vanished collector before streaming stops
+  bool enabled = true;                        // false: no streaming at all
+  std::string endpoint = "private://ingest";  // the collector's ingest endpoint (lossless path)
+  std::string server_key;                     // collector's CURVE public key (file or Z85) for a remote endpoint
+  std::string client_key;                     // this sim's CURVE key pair file, for a collector with an allow-list
+  std::string monitor_endpoint;               // bind a lossy PUB here for monitors; empty = none
+  std::int64_t snapshot_every = 0;            // steps between snapshots; 0 = from snapshot_interval
+  double snapshot_interval = 0.0;             // [s] between snapshots; 0 = the paper's: 0.05 s (3D), 0.01 s (2D)
+  std::string run_id;                         // empty = made from dim, R, seed, date and pid
+  std::int64_t window = 8;                    // unacknowledged snapshots before the sim waits for the collector
+  double connect_timeout = 2.0;               // [s] to wait for a collector at the start
+  double wait_limit = 600.0;                  // [s] to wait for a vanished collector before streaming stops
   // the stream stopped (no collector, refused, gone): the run stops, exit 3. Giving
   // stream.endpoint (file or --set) sets it true: streaming was asked for
   bool required = false;
