@@ -38,6 +38,8 @@ e8h400   21600   0.5            7.2e8    2.0e-6   0
 r100     5400    0.5            7.2e7    5.0e-6   0.1
 r400     21600   0.5            7.2e7    5.0e-6   0.1
 r800     43200   0.5            7.2e7    5.0e-6   0.1
+q100     5400    0.5            7.2e7    5.0e-6   0.02
+q400     21600   0.5            7.2e7    5.0e-6   0.02
 "
 # The E = 7.2e8 pair asks whether the flow's rise with the pressure above the orifice is
 # the grains' softness (overlaps ~ (p / E)^(2/3)): dt as E^-2/5, the same steps per
@@ -45,7 +47,8 @@ r800     43200   0.5            7.2e7    5.0e-6   0.1
 # The r pair asks whether it is the grains' free rolling: round grains roll down a wall
 # instead of sliding on it, so the walls carry little friction (mobilised ~0.15-0.2 of
 # 0.5 in h800) and screen little of the weight; rolling friction mu_r = 0.1 (contact.law
-# hertz_mindlin_rolling, sim/include/siloflow/sim/contact/rolling.hpp) resists that.
+# hertz_mindlin_rolling, sim/include/siloflow/sim/contact/rolling.hpp) resists that; the q
+# pair asks how much of it is needed (mu_r = 0.02).
 
 write_study() {  # name N mu_wall E dt mu_r
   local rolling=""
