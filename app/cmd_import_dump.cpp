@@ -294,12 +294,14 @@ Command add_attach(CLI::App& app) {
         ::kill(-child.pid(), SIGINT);
       }
       stop_sent = true;
-      std::thread([pid = child.pid(), grace = o->stop_grace, by_file] {
+      // the signals still to come, the first after the grace, each next 5 s later while the group lives
+      std::vector<int> escalation{SIGTERM, SIGKILL};
+      if (by_file) escalation.insert(escalation.begin(), SIGINT);
+      std::thread([pid = child.pid(), grace = o->stop_grace, escalation] {
         std::this_thread::sleep_for(std::chrono::duration<double>(grace));
-        if (::kill(-pid, by_file ? SIGINT : SIGTERM) == 0) {
+        for (const int sig : escalation) {
+          if (::kill(-pid, sig) != 0) return;  // the group is gone
           std::this_thread::sleep_for(std::chrono::seconds(5));
-          ::kill(-pid, by_file ? SIGTERM : SIGKILL);
-          if (by_file) std::this_thread::sleep_for(std::chrono::seconds(5)), ::kill(-pid, SIGKILL);
         }
       }).detach();
     };

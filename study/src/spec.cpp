@@ -264,15 +264,15 @@ void validate(const StudySpec& s) {
   for (const auto& kv : s.analyze_set) check_not_reserved("study.analyze_set", kv);
   for (const auto& kv : s.collect_set) check_not_reserved("study.collect_set", kv);
   validate_external(s);
-  // each stage's own checks, here, before anything starts
-  for (const auto& run : runs) {
-    if (is_external(s)) break;  // its input is the engine's to check
-    try {
-      sim::validate(sim_spec_of(s, run));
-    } catch (const std::invalid_argument& e) {
-      fail(fmt::format("run {} (study.radii_d {}): {}", run.id, run.R_d, e.what()));
+  // each stage's own checks, here, before anything starts (an external engine's input is its own to check)
+  if (!is_external(s))
+    for (const auto& run : runs) {
+      try {
+        sim::validate(sim_spec_of(s, run));
+      } catch (const std::invalid_argument& e) {
+        fail(fmt::format("run {} (study.radii_d {}): {}", run.id, run.R_d, e.what()));
+      }
     }
-  }
   AnalyzeConfig a;
   for (const auto& kv : s.analyze_set) apply_override(a, kv);
   validate(a);

@@ -305,12 +305,12 @@ class Supervisor {
 
   void start_sim(RunSlot& s) {
     const std::string log = (out_ / "logs" / (s.run.id + ".log")).string();
-    if (is_external(spec_)) {  // `siloflow attach` runs the engine in OUT/runs/ID and follows its dump
+    std::error_code ec;
+    fs::remove(progress_of(s.run.id), ec);  // an earlier attempt's
+    if (is_external(spec_)) {               // `siloflow attach` runs the engine in OUT/runs/ID and follows its dump
       const fs::path dir = out_ / "runs" / s.run.id;
       prepare_external_run(spec_, s.run, dir);
       s.restart = false;
-      std::error_code ec;
-      fs::remove(progress_of(s.run.id), ec);  // an earlier attempt's
       s.p = std::make_unique<ChildProcess>(attach_arguments(spec_, s.run, listen_, dir, progress_of(s.run.id).string()),
                                            log);
       s.state = "running";
@@ -321,8 +321,6 @@ class Supervisor {
     const fs::path cp = out_ / "checkpoints" / (s.run.id + ".h5");
     s.restart = fs::exists(cp);
     const std::string init = spec_.shared_fill ? (out_ / "packing.h5").string() : std::string();
-    std::error_code ec;
-    fs::remove(progress_of(s.run.id), ec);  // an earlier attempt's
     s.p = std::make_unique<ChildProcess>(
         sim_arguments(spec_, s.run, {listen_, cp.string(), s.restart, init, progress_of(s.run.id).string()}), log);
     s.state = "running";

@@ -121,17 +121,15 @@ INSTANTIATE_TEST_SUITE_P(
 
 // The shipped external study (studies/external): valid, its input found beside it.
 TEST(ExternalStudy, TheShippedLiggghtsStudyValidates) {
-  for (const std::string engine : {"liggghts"}) {
-    const std::string path = SILOFLOW_SOURCE_DIR "/studies/external/" + engine + "-ref3d.toml";
-    std::ifstream in(path);
-    const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-    ASSERT_FALSE(text.empty()) << path;
-    StudySpec s;
-    siloflow::study::apply_study_toml(s, text, path);
-    EXPECT_EQ(error_of(s), "") << path;
-    EXPECT_EQ(s.engine, engine);
-    EXPECT_TRUE(fs::is_regular_file(s.external.input)) << s.external.input;
-  }
+  const std::string path = SILOFLOW_SOURCE_DIR "/studies/external/liggghts-ref3d.toml";
+  std::ifstream in(path);
+  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  ASSERT_FALSE(text.empty()) << path;
+  StudySpec s;
+  siloflow::study::apply_study_toml(s, text, path);
+  EXPECT_EQ(error_of(s), "") << path;
+  EXPECT_EQ(s.engine, "liggghts");
+  EXPECT_TRUE(fs::is_regular_file(s.external.input)) << s.external.input;
 }
 
 }  // namespace
