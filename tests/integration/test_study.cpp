@@ -166,7 +166,8 @@ TEST(Study, CollectorKilledMidStudyIsRestartedAndLosesNoSnapshot) {
 TEST(Study, InterruptedStudyResumesWhereItStopped) {
   Place p("resume");
   const std::string out = p.path("study");
-  const auto args = study_args(out, {"study.radii_d=[3, 4, 5]", "study.parallel=1", "study.discharge_time=0.5"});
+  // 1 s of discharge: tiny-R4 must still be running when the test, polling the report, sees its 10th snapshot
+  const auto args = study_args(out, {"study.radii_d=[3, 4, 5]", "study.parallel=1", "study.discharge_time=1.0"});
   std::int64_t before = 0;
   {
     Process st(args, p.path("first.log"));
