@@ -40,6 +40,8 @@ find_package(GTest REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 pkg_check_modules(ZMQ REQUIRED IMPORTED_TARGET libzmq)
+# run tokens (random bytes) and their recorded digests (BLAKE2b); ZeroMQ's CURVE uses it too
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
 
 add_subdirectory(common)
 add_subdirectory(proto)

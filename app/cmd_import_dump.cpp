@@ -26,6 +26,7 @@ struct DumpRunOptions {
   collector::DumpImportOptions dump;
   std::vector<double> center{0, 0, 0};
   std::string run_id = "import";
+  std::string token_file;  // the run's token, kept so that a re-import continues the run
   SourceOptions source;
   collector::FollowOptions follow;
 };
@@ -48,6 +49,10 @@ void add_dump_run_options(CLI::App& app, DumpRunOptions& o) {
                  "an upward jump larger than this [m] is a re-insertion (counts as a crossing); 0 = 10 d")
       ->capture_default_str();
   app.add_option("--run-id", o.run_id, "the run's id in the collector")->capture_default_str();
+  app.add_option("--token-file", o.token_file,
+                 "keep the run's secret token in FILE (made, 0600, if absent): the same import (or a rerun) with "
+                 "the same file may continue the run after a collector restart, and no one else may; without it "
+                 "the token is new each time");
   add_source_options(app, o.source);
 }
 
@@ -83,15 +88,22 @@ Streamed stream_frames(Env& env, DumpRunOptions& o, collector::FrameSource& sour
     throw std::runtime_error("one frame only in " + source.describe() +
                              ": a run needs two or more (crossings are counted between frames)");
   const double interval = (o.dump.dt > 0 ? o.dump.dt : 1.0) * static_cast<double>(b.timestep - a.timestep);
-  proto::StreamSink sink(env.zmq, o.source.resolved(env.stop), env.log);
+  proto::RunInfo info = conv.run_info(o.run_id, static_cast<std::int64_t>(b.id.size()), interval);
+  if (!o.token_file.empty()) info.token = proto::token_from_file(o.token_file);
+  proto::StreamOptions so = o.source.resolved(env.stop);
+  so.refused_hint = "give this import its own --run-id, or the --token-file of the import that started that run";
+  proto::StreamSink sink(env.zmq, so, env.log);
   const Pacer pace(o.source.rate);
   proto::RunStream rs(sink, o.run_id);
-  rs.start(conv.run_info(o.run_id, static_cast<std::int64_t>(b.id.size()), interval));
+  rs.start(info);
   sink.flush();  // the collector must take the run before any frame is spent on it
   if (!sink.active())
-    throw std::runtime_error("no collector answered at " + o.source.stream.endpoint + " within " +
-                             std::to_string(o.source.stream.connect_timeout) +
-                             " s: start `siloflow collect` (or give its endpoint with --to); nothing was imported");
+    throw std::runtime_error(!sink.gave_up_because().empty()
+                                 ? sink.gave_up_because() + "; nothing was imported"
+                                 : "no collector answered at " + o.source.stream.endpoint + " within " +
+                                       std::to_string(o.source.stream.connect_timeout) +
+                                       " s: start `siloflow collect` (or give its endpoint with --to); nothing was "
+                                       "imported");
   if (on_sink) on_sink(sink);
   Streamed out;
   proto::SnapshotHeader last{};

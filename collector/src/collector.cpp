@@ -43,6 +43,7 @@ struct RunState {
   std::int64_t since_update = 0;
   std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls): its owner
   std::string token;                  // its run_start's token (empty: not known since a restart, or none sent)
+  std::string token_digest;           // a resumed run's: the recorded digest of its token ("" in old recordings)
   std::string end_reason;
   bool resend = false;                          // a message arrived out of order in this batch
   std::uint64_t asked_for = 0;                  // the message that made us ask for a resend
@@ -129,6 +130,8 @@ class Service {
       for (const auto& rec : reader.runs()) {
         const std::string& id = rec.run_id;
         RunState r(rec.info, spec_.binning);
+        r.token_digest = std::move(r.info.token_digest);  // kept to check its announcer, not published
+        r.info.token_digest.clear();
         r.started = true;
         for (std::uint64_t i = 0; i < rec.snapshots; ++i) {
           const proto::Snapshot s = reader.snapshot(id, i);
@@ -275,9 +278,16 @@ class Service {
         proto::RunInfo info = proto::parse_run_info(m.body);
         if (info.run_id != m.run_id) throw std::invalid_argument("run_start names run " + info.run_id);
         const std::string token = std::move(info.token);
-        info.token.clear();  // never recorded nor published
+        info.token.clear();         // never recorded nor published
+        info.token_digest.clear();  // the collector's own to record
         if (it != runs_.end() && !it->second.token.empty() && token != it->second.token) {
           refuse(msg, "another sim streams this run (its run_start carried another token)");
+          return nullptr;
+        }
+        if (it != runs_.end() && it->second.token.empty() && !it->second.token_digest.empty() &&
+            proto::token_digest(token) != it->second.token_digest) {
+          // a resumed run: only the sim or import that started it (its checkpoint's or token file's token)
+          refuse(msg, "the recording holds this run from another sim or import (its token's digest differs)");
           return nullptr;
         }
         if (it == runs_.end()) {
@@ -298,7 +308,9 @@ class Service {
         }
         RunState& r = it->second;
         if (!r.started && recorder_) {
-          const std::string clean = proto::run_info_json(info);  // the body without the token
+          proto::RunInfo kept = info;
+          kept.token_digest = proto::token_digest(token);        // so that a later collector knows the run's owner
+          const std::string clean = proto::run_info_json(kept);  // the body without the token
           proto::MessageView recorded = m;
           recorded.body = clean;
           recorder_->write(recorded);

@@ -1,11 +1,12 @@
 #include "siloflow/proto/messages.hpp"
 
+#include <sodium.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <nlohmann/json.hpp>
-#include <random>
 #include <stdexcept>
 
 namespace siloflow::proto {
@@ -66,15 +67,35 @@ constexpr const char* kRealNames[6] = {"x", "y", "z", "vx", "vy", "vz"};
 
 }  // namespace
 
-std::string make_run_token() {
-  std::random_device rd;  // /dev/urandom on Linux
+namespace {
+std::string hex(const unsigned char* b, std::size_t n) {
+  static constexpr char digits[] = "0123456789abcdef";
   std::string t;
-  for (int i = 0; i < 4; ++i) {
-    char b[9];
-    std::snprintf(b, sizeof b, "%08x", static_cast<unsigned>(rd()));
-    t += b;
+  t.reserve(2 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    t += digits[b[i] >> 4];
+    t += digits[b[i] & 15];
   }
   return t;
+}
+void init_sodium() {
+  if (sodium_init() < 0) throw std::runtime_error("libsodium could not be initialised (no randomness source?)");
+}
+}  // namespace
+
+std::string make_run_token() {
+  init_sodium();
+  unsigned char b[16];
+  randombytes_buf(b, sizeof b);
+  return hex(b, sizeof b);
+}
+
+std::string token_digest(const std::string& token) {
+  if (token.empty()) return "";
+  init_sodium();
+  unsigned char h[32];
+  crypto_generichash(h, sizeof h, reinterpret_cast<const unsigned char*>(token.data()), token.size(), nullptr, 0);
+  return hex(h, sizeof h);
 }
 
 bool valid_run_id(std::string_view id) {
@@ -99,6 +120,7 @@ std::string run_info_json(const RunInfo& r) {
             {"particles", r.particles},
             {"config_toml", r.config_toml}};
   if (!r.token.empty()) j["token"] = r.token;
+  if (!r.token_digest.empty()) j["token_digest"] = r.token_digest;
   return j.dump();
 }
 
@@ -123,6 +145,8 @@ RunInfo parse_run_info(std::string_view text) {
   field(j, "config_toml", r.config_toml, w);
   field(j, "token", r.token, w);
   if (r.token.size() > 64) throw std::invalid_argument("run_start.token: at most 64 characters");
+  field(j, "token_digest", r.token_digest, w);
+  if (r.token_digest.size() > 64) throw std::invalid_argument("run_start.token_digest: at most 64 characters");
   if (r.dim != 2 && r.dim != 3)
     throw std::invalid_argument("run_start.dim = " + std::to_string(r.dim) + ": must be 2 or 3");
   if (!(r.d > 0 && r.d < 1)) throw std::invalid_argument("run_start.d: must be in (0, 1) m");

@@ -96,8 +96,7 @@ void StreamSink::pump(std::chrono::milliseconds wait) {
     }
     if (a.status == kAckRefused) {
       give_up("the collector at " + opt_.endpoint + " refused run " + m.run_id +
-              ": another sim is streaming a run of that id (give this sim its own stream.run_id, or continue that "
-              "run from its checkpoint with io.restart_file)");
+              ": another sim or import owns a run of that id (" + opt_.refused_hint + ")");
       return;
     }
     acknowledged_once_ = true;
@@ -126,6 +125,7 @@ void StreamSink::pump(std::chrono::milliseconds wait) {
 void StreamSink::give_up(const std::string& why) {
   log_.error("stream: {}; streaming stops, {} unacknowledged messages are not delivered", why, pending_.size());
   active_ = false;
+  why_ = why;
   pending_.clear();
   sock_.close();
 }

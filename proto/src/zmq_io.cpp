@@ -15,6 +15,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "siloflow/proto/messages.hpp"
+
 namespace siloflow::proto {
 
 bool send(zmq::socket_t& s, const MessageView& m, bool dontwait) {
@@ -101,6 +103,27 @@ void write_secret_file(const std::string& path, const std::string& text) {
   const int err = errno;
   if (fd >= 0) ::close(fd);
   if (!ok) throw std::runtime_error("cannot write " + path + " (" + std::strerror(err) + ")");
+}
+
+std::string token_from_file(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    if (errno != ENOENT) throw std::invalid_argument("--token-file " + path + ": " + std::strerror(errno));
+    const std::string t = make_run_token();
+    write_secret_file(path, t + "\n");
+    return t;
+  }
+  if (!S_ISREG(st.st_mode)) throw std::invalid_argument("--token-file " + path + ": not a regular file");
+  if ((st.st_mode & 077) != 0)
+    throw std::invalid_argument("--token-file " + path + ": readable by other users (chmod 600 " + path + ")");
+  std::ifstream in(path);
+  std::string t;
+  in >> t;
+  const bool hex = !t.empty() && t.find_first_not_of("0123456789abcdef") == std::string::npos;
+  if (!hex || t.size() < 32 || t.size() > 64)
+    throw std::invalid_argument("--token-file " + path +
+                                ": holds no run token (32-64 hex digits); remove it to make a new one");
+  return t;
 }
 
 void write_curve_keys(const std::string& base, const CurveKeys& k) {

@@ -163,6 +163,8 @@ std::vector<std::string> attach_arguments(const StudySpec& s, const StudyRun& ru
                              std::to_string(e.open_step),
                              "--run-id",
                              run.id,
+                             "--token-file",
+                             external_token_file(run_dir).string(),
                              "--to",
                              endpoint,
                              "--connect-timeout",
@@ -176,6 +178,10 @@ std::vector<std::string> attach_arguments(const StudySpec& s, const StudyRun& ru
   const auto c = engine_command(s, run, run_dir);
   a.insert(a.end(), c.begin(), c.end());
   return a;
+}
+
+fs::path external_token_file(const fs::path& run_dir) {
+  return run_dir.parent_path() / (run_dir.filename().string() + ".token");
 }
 
 void prepare_external_run(const StudySpec& s, const StudyRun& run, const fs::path& run_dir) {

@@ -3,6 +3,7 @@
 // HDF5 files. Processes are synchronised by handshakes (a field request that
 // the collector answers once it is up), never by sleeping.
 #include <gtest/gtest.h>
+#include <spdlog/spdlog.h>
 #include <sys/stat.h>
 
 #include <algorithm>
@@ -20,6 +21,8 @@
 #include "siloflow/collector/recording.hpp"
 #include "siloflow/proto/field_update.hpp"
 #include "siloflow/proto/messages.hpp"
+#include "siloflow/proto/run_stream.hpp"
+#include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 #include "support/pipeline.hpp"
 #include "support/process.hpp"
@@ -356,7 +359,7 @@ TEST(Pipeline, ASecondSimWithALiveRunIdIsRefusedAndTheRunStaysWhole) {
   expect_contiguous(rec, "run-x");
   EXPECT_DOUBLE_EQ(rec.run_info("run-x").aperture_radius / rec.run_info("run-x").d, 4.0);
   // the token is the sim's secret: neither recorded nor published
-  EXPECT_EQ(rec.run_start_json("run-x").find("token"), std::string::npos) << rec.run_start_json("run-x");
+  EXPECT_EQ(rec.run_start_json("run-x").find("\"token\""), std::string::npos) << rec.run_start_json("run-x");
 }
 
 // A hostile local client that knows a live run's id: its snapshot with a huge sequence
@@ -417,6 +420,118 @@ TEST(Pipeline, ForgedMessagesForALiveRunAreRefusedAndTheRunStaysWhole) {
   EXPECT_GT(rec.run_end("run-g")->snapshots, 5);
   expect_contiguous(rec, "run-g");
   for (std::uint64_t i = 0; i < rec.snapshots("run-g"); ++i) ASSERT_LT(rec.snapshot("run-g", i).seq, 1000000000u);
+}
+
+void write_dump(const std::string& path, bool malformed);  // below
+
+// Streams snapshots `from`..`to` of run `id` as a source holding `token` (announcing the
+// run first); returns why the collector stopped taking them ("" if it took them all).
+std::string stream_as(zmq::context_t& ctx, const Place& p, const std::string& id, const std::string& token,
+                      std::uint64_t from, std::uint64_t to, bool end) {
+  proto::StreamOptions o;
+  o.endpoint = p.listen;
+  o.connect_timeout = 10;
+  proto::StreamSink sink(ctx, o, *spdlog::default_logger());
+  proto::RunStream rs(sink, id, from);
+  proto::RunInfo info;
+  info.run_id = id;
+  info.d = 1e-3;
+  info.aperture_radius = 3e-3;
+  info.silo_radius = 1e-2;
+  info.snapshot_interval = 0.01;
+  info.particles = 1;
+  info.token = token;
+  rs.start(info);
+  const std::vector<std::int64_t> ids{1};
+  const std::vector<double> v{0.0};
+  for (std::uint64_t k = from; k <= to; ++k) {
+    proto::SnapshotHeader h;
+    h.count = 1;
+    h.step = static_cast<std::int64_t>(k);
+    h.time = 0.01 * static_cast<double>(k);
+    rs.snapshot(h, {ids, v, v, v, v, v, v, {}});
+  }
+  if (end) {
+    proto::RunEnd e;
+    e.reason = "completed";
+    e.snapshots = static_cast<std::int64_t>(to);
+    rs.end(e);
+  }
+  sink.flush();
+  return sink.active() ? "" : sink.gave_up_because();
+}
+
+// After a collector restart the run's owner is still known: the recorded run_start keeps
+// the digest of the run's token (never the token), so a client announcing the resumed run
+// with another token is refused (it used to be trusted as the first announcer), and the
+// genuine source, with its token, continues the run without a hole.
+TEST(Pipeline, AfterACollectorRestartOnlyTheRunsOwnSourceContinuesIt) {
+  Place p("owner");
+  zmq::context_t ctx;
+  const std::string rec_path = p.path("rec.h5");
+  const std::string token = proto::make_run_token();
+  auto col = std::make_unique<Process>(p.collect_args(rec_path), p.path("collect1.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col->output();
+  ASSERT_EQ(stream_as(ctx, p, "run-o", token, 1, 3, false), "");
+  col->signal(SIGKILL);
+  ASSERT_EQ(col->wait(10), 128 + SIGKILL);
+  col = std::make_unique<Process>(p.collect_args(rec_path), p.path("collect2.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col->output();
+  const std::string forged = stream_as(ctx, p, "run-o", proto::make_run_token(), 4, 9, true);
+  EXPECT_NE(forged.find("refused run run-o"), std::string::npos) << forged;
+  EXPECT_EQ(stream_as(ctx, p, "run-o", token, 4, 5, true), "");
+  col->signal(SIGINT);
+  ASSERT_EQ(col->wait(30), 0) << col->output();
+  EXPECT_NE(col->output().find("its token's digest differs"), std::string::npos) << col->output();
+  collector::RecordingReader rec(rec_path);
+  ASSERT_EQ(rec.snapshots("run-o"), 5u);
+  expect_contiguous(rec, "run-o");
+  ASSERT_TRUE(rec.run_end("run-o").has_value());
+  EXPECT_EQ(rec.run_end("run-o")->snapshots, 5);
+  const std::string start = rec.run_start_json("run-o");
+  EXPECT_NE(start.find(proto::token_digest(token)), std::string::npos) << start;
+  EXPECT_EQ(start.find(token), std::string::npos) << "the token itself is never recorded";
+  EXPECT_EQ(start.find("\"token\""), std::string::npos) << start;
+}
+
+// import-dump --token-file: the import keeps its run's token in the file (made 0600), so
+// the same import continues (here: re-sends, as duplicates) its run in a recording a
+// restarted collector resumed; an import without it is refused, saying what to give;
+// a token file open to other users is refused.
+TEST(Pipeline, AnImportContinuesItsRunAfterARestartOnlyWithItsTokenFile) {
+  Place p("tokenfile");
+  zmq::context_t ctx;
+  const std::string dump = p.path("dump.txt"), tf = p.path("run.token"), rec_path = p.path("rec.h5");
+  write_dump(dump, false);
+  const std::vector<std::string> import{"import-dump", dump,   "--dim", "3",        "--R", "3e-3", "--H",
+                                        "0.02",        "--dt", "1e-5",  "--run-id", "imp", "--to", p.listen};
+  auto with_token = import;
+  with_token.insert(with_token.end(), {"--token-file", tf});
+  auto col = std::make_unique<Process>(p.collect_args(rec_path), p.path("collect1.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col->output();
+  Process first(with_token, p.path("first.log"));
+  ASSERT_EQ(first.wait(60), 0) << first.output();
+  ASSERT_TRUE(fs::exists(tf));
+  EXPECT_EQ(fs::status(tf).permissions() & fs::perms::all, fs::perms::owner_read | fs::perms::owner_write);
+  col->signal(SIGTERM);
+  ASSERT_EQ(col->wait(30), 0) << col->output();
+  col = std::make_unique<Process>(p.collect_args(rec_path), p.path("collect2.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col->output();
+  Process other(import, p.path("other.log"));
+  EXPECT_EQ(other.wait(60), 1) << other.output();
+  EXPECT_NE(other.output().find("refused run imp"), std::string::npos) << other.output();
+  EXPECT_NE(other.output().find("--token-file"), std::string::npos) << other.output();
+  Process again(with_token, p.path("again.log"));
+  EXPECT_EQ(again.wait(60), 0) << again.output();
+  fs::permissions(tf, fs::perms::group_read | fs::perms::others_read, fs::perm_options::add);
+  Process open_file(with_token, p.path("open.log"));
+  EXPECT_EQ(open_file.wait(60), 1) << open_file.output();
+  EXPECT_NE(open_file.output().find("readable by other users (chmod 600"), std::string::npos) << open_file.output();
+  col->signal(SIGTERM);
+  ASSERT_EQ(col->wait(30), 0) << col->output();
+  collector::RecordingReader rec(rec_path);
+  EXPECT_EQ(rec.snapshots("imp"), 2u) << "the re-import's frames are duplicates";
+  expect_contiguous(rec, "imp");
 }
 
 // Controls: a stop reaches the sim only with the collector's control key (in

@@ -182,6 +182,28 @@ TEST(Codec, NamedErrors) {
 
 // Thousands of random, truncated and bit-flipped messages: decode never
 // crashes, never accepts a damaged message, and always says why.
+// Run tokens: 128 random bits as 32 hex digits, never the same twice; their digest is
+// BLAKE2b-256 (RFC 7693's test vector for "abc", truncated to 256 bits as libsodium's
+// crypto_generichash gives it; Python: hashlib.blake2b(b"abc", digest_size=32)), and it
+// survives the run_start's round trip.
+TEST(RunToken, IsRandomAndItsDigestIsBlake2b256) {
+  const std::string a = make_run_token(), b = make_run_token();
+  ASSERT_EQ(a.size(), 32u);
+  EXPECT_EQ(a.find_first_not_of("0123456789abcdef"), std::string::npos) << a;
+  EXPECT_NE(a, b);
+  EXPECT_EQ(token_digest("abc"), "bddd813c634239723171ef3fee98579b94964e3bb1cb3e427262c8c068d52319");
+  EXPECT_EQ(token_digest(""), "");
+  EXPECT_NE(token_digest(a), token_digest(b));
+  RunInfo info;
+  info.run_id = "r1";
+  info.token_digest = token_digest(a);
+  const RunInfo back = parse_run_info(run_info_json(info));
+  EXPECT_EQ(back.token_digest, info.token_digest);
+  EXPECT_TRUE(back.token.empty());
+  info.token_digest = std::string(65, 'a');
+  EXPECT_THROW(parse_run_info(run_info_json(info)), std::invalid_argument);
+}
+
 TEST(Codec, FuzzDamagedMessagesAreRejected) {
   const Snapshot s = make_snapshot(64, 5);
   std::string body;

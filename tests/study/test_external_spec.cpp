@@ -68,6 +68,7 @@ TEST(ExternalStudy, AttachAndEngineCommandLinesCarryTheRadiusAndTheRunsFiles) {
   EXPECT_EQ(after("--H"), "0.01");
   EXPECT_EQ(after("--dump"), "/o/runs/x-R4/dump.silo");
   EXPECT_EQ(after("--run-id"), "x-R4");
+  EXPECT_EQ(after("--token-file"), "/o/runs/x-R4.token");  // outside the run directory a rerun makes afresh
   EXPECT_EQ(after("--"), "mpirun");
   EXPECT_EQ(after("-np"), "2");
   EXPECT_EQ(after("mpirun"), "-np");

@@ -35,10 +35,18 @@ struct RunInfo {
   // same run with another (a second sim with the same run id, a forger). Never recorded
   // nor published: the collector strips it. Empty from senders that predate it.
   std::string token;
+  // token_digest(token), set by the collector in the run_start it records (never sent by
+  // a sim; a received one is ignored): a collector that resumes the recording lets only
+  // the run's own sim (or import) continue the run, not the first client to announce it.
+  // Empty in recordings made before it, and for runs announced without a token.
+  std::string token_digest;
 };
 
-// A fresh run token: 128 random bits from the operating system, as 32 hex digits.
+// A fresh run token: 128 random bits from the operating system (libsodium), as 32 hex digits.
 std::string make_run_token();
+// BLAKE2b-256 of `token`, as 64 hex digits: safe to record (a 128-bit random token cannot
+// be recovered from it); "" for "".
+std::string token_digest(const std::string& token);
 
 // snapshot body (56 bytes).
 struct SnapshotHeader {

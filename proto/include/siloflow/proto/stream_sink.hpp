@@ -55,6 +55,10 @@ struct StreamOptions {
   double ack_timeout = 3.0;       // [s] without an ack before resending
   double wait_limit = 600.0;      // [s] without progress from a vanished collector before giving up
   const std::atomic<bool>* stop = nullptr;  // set (SIGINT/SIGTERM): stop waiting after ack_timeout
+  // What the refused source should do, in the error when the collector refuses its run
+  // (another sim or import owns the run id): a sim's options by default.
+  std::string refused_hint =
+      "give this sim its own stream.run_id, or continue that run from its checkpoint with io.restart_file";
 };
 
 class StreamSink final : public Sink {
@@ -64,6 +68,8 @@ class StreamSink final : public Sink {
 
   void flush() override;  // waits until every message is acknowledged (or given up)
   bool active() const { return active_; }
+  // Why streaming stopped ("" while active, or when no collector ever answered is all it knows).
+  const std::string& gave_up_because() const { return why_; }
   std::uint64_t resent() const { return resent_; }
   std::uint64_t waits() const { return waits_; }  // times write() had to wait for the window
   // Control messages (e.g. "stop") that came back from the collector, oldest first.
@@ -97,6 +103,7 @@ class StreamSink final : public Sink {
   std::map<std::string, std::pair<std::uint64_t, std::chrono::steady_clock::time_point>> resend_marks_, unknown_marks_;
   std::vector<std::string> controls_;
   bool active_ = true;
+  std::string why_;
   bool acknowledged_once_ = false;
   std::uint64_t resent_ = 0, waits_ = 0;
   std::chrono::steady_clock::time_point last_ack_, last_progress_;

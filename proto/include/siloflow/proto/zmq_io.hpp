@@ -58,6 +58,11 @@ void write_curve_keys(const std::string& base_path, const CurveKeys& k);  // BAS
 // Writes a secret (a key, a token) to `path`: created private (0600) from the start, never
 // readable by others, fsynced. Throws std::runtime_error "cannot write PATH (errno text)".
 void write_secret_file(const std::string& path, const std::string& text);
+// The run token kept in `path` (an import's or attach's --token-file), made and written
+// there (0600) when the file does not exist, so that the same import continues its run
+// in a recording a restarted collector resumed. Throws std::invalid_argument naming the
+// file when it is open to other users (chmod 600) or holds no token (32-64 hex digits).
+std::string token_from_file(const std::string& path);
 CurveKeys read_curve_keys(const std::string& path);  // throws naming the file and what is missing
 // A server public key given as a file path or as the 40-character Z85 text itself.
 std::string resolve_public_key(const std::string& file_or_z85);

@@ -65,6 +65,10 @@ std::vector<std::string> engine_command(const StudySpec& s, const StudyRun& run,
 // (for the study's views) in `progress_file` unless empty.
 std::vector<std::string> attach_arguments(const StudySpec& s, const StudyRun& run, const std::string& endpoint,
                                           const std::filesystem::path& run_dir, const std::string& progress_file = "");
+// Where a run's attach keeps its run token (`attach --token-file`): beside the run's
+// directory (OUT/runs/ID.token), which a rerun makes afresh, so that a rerun after a
+// collector restart may continue its run in the recording and no other client may.
+std::filesystem::path external_token_file(const std::filesystem::path& run_dir);
 // Makes the run's directory afresh (an earlier attempt's dump would be read first) and
 // writes its plate (3D).
 void prepare_external_run(const StudySpec& s, const StudyRun& run, const std::filesystem::path& run_dir);
