@@ -27,12 +27,16 @@ gtest_discover_tests(siloflow_integration_tests DISCOVERY_TIMEOUT 60 PROPERTIES 
 if(SILOFLOW_LONG_SOURCES)
   gtest_discover_tests(siloflow_long_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS long TIMEOUT 3600 ENVIRONMENT OMP_WAIT_POLICY=passive)
 endif()
-# libFuzzer target for the wire decoder (clang only): cmake -DSILOFLOW_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++
+# libFuzzer targets for the wire decoder and the dump reader (clang only): cmake -DSILOFLOW_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++
 if(SILOFLOW_FUZZ)
   add_executable(fuzz_decode fuzz/fuzz_decode.cpp)
   target_compile_options(fuzz_decode PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_options(fuzz_decode PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(fuzz_decode PRIVATE siloflow_proto)
+  add_executable(fuzz_dump fuzz/fuzz_dump.cpp)
+  target_compile_options(fuzz_dump PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_options(fuzz_dump PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(fuzz_dump PRIVATE siloflow_collector)
   add_executable(fuzz_make_seeds fuzz/make_seeds.cpp)
   target_link_libraries(fuzz_make_seeds PRIVATE siloflow_proto)
 endif()
