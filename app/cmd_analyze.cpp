@@ -4,6 +4,7 @@
 
 #include "commands.hpp"
 #include "list_keys.hpp"
+#include "siloflow/common/atomic_file.hpp"
 #include "siloflow/common/text_file.hpp"
 #include "siloflow/study/analyze_config.hpp"
 
@@ -65,6 +66,7 @@ Command add_analyze(CLI::App& app) {
     if (o->no_plots) spec.plots = false;
     spec.code_version = SILOFLOW_VERSION;
     validate(c);
+    if (!spec.out.empty()) common::ensure_output_dir(spec.out, "--out");  // before any work
     const auto study = o->from.empty()
                            ? analyzer::run_live(env.zmq, spec, env.log, env.stop)
                            : analyzer::run_from_recordings(o->from, study::open_recordings(c.binning, env.log), spec,

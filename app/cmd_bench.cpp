@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
+#include "checks.hpp"
 #include "commands.hpp"
 #include "siloflow/collector/bench.hpp"
 #include "siloflow/proto/stream_sink.hpp"
@@ -28,10 +29,10 @@ Command add_bench(CLI::App& app) {
   app.add_option("--particles", b->particles, "number of grains N (3D, N = 20000: the reference silo)")
       ->check(CLI::Range(100, 100000000))
       ->capture_default_str();
-  app.add_option("--steps", b->steps, "timed steps")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--steps", b->steps, "timed steps")->check(kPositive)->capture_default_str();
   app.add_option("--threads", b->threads, "OpenMP threads")->check(CLI::Range(1, 1024))->capture_default_str();
   app.add_option("--warmup", b->warmup_time, "simulated seconds of discharge before timing")
-      ->check(CLI::PositiveNumber)
+      ->check(kPositive)
       ->capture_default_str();
   app.add_option("--seed", b->seed, "fill seed")->capture_default_str();
   app.add_option("--sort-every", b->sort_every,
@@ -46,7 +47,7 @@ Command add_bench(CLI::App& app) {
       ->check(CLI::ExistingFile);
   app.add_option("--state-warmup-steps", b->state_warmup_steps,
                  "with --state: untimed steps before timing (they build the contact histories)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(kNonNegative)
       ->capture_default_str();
   const char* home = std::getenv("HOME");
   b->cache_dir = std::string(home ? home : ".") + "/.cache/siloflow/bench";
@@ -108,7 +109,14 @@ Command add_bench(CLI::App& app) {
       sink = std::make_unique<proto::StreamSink>(env.zmq, so, log);
     }
     const double rss0 = peak_rss_bytes();  // the program and its libraries, before any grain
-    const auto r = sim::run_bench(*b, log, sink.get());
+    b->stop = &env.stop;
+    sim::BenchResult r;
+    try {
+      r = sim::run_bench(*b, log, sink.get());
+    } catch (const sim::BenchInterrupted& e) {
+      log.warn("{}", e.what());
+      return 130;
+    }
     const double rss = peak_rss_bytes();
     nlohmann::json j{{"particle_steps_per_second", r.particle_steps_per_second},
                      {"particles", r.grains},

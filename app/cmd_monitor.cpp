@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <thread>
 
+#include "checks.hpp"
 #include "commands.hpp"
 #include "siloflow/study/monitor.hpp"
 
@@ -27,7 +28,7 @@ Command add_monitor(CLI::App& app) {
       ->capture_default_str();
   app.add_option("--every", o->every, "seconds between redraws of the terminal view")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(kPositive);
   app.add_flag("--no-terminal", o->no_terminal, "no terminal view (only the HTTP server)");
   app.add_flag("--once", o->once, "print the terminal view once and exit (no server)");
   app.footer(

@@ -5,6 +5,7 @@
 
 #include "commands.hpp"
 #include "list_keys.hpp"
+#include "siloflow/common/atomic_file.hpp"
 #include "siloflow/common/text_file.hpp"
 #include "siloflow/study/spec.hpp"
 #include "siloflow/study/supervisor.hpp"
@@ -73,6 +74,9 @@ Command add_study(CLI::App& app) {
       return 0;
     }
     const study::SupervisorOptions so{o->out, o->http, false};
+    std::error_code ec;
+    if (std::filesystem::exists(so.out, ec) && !std::filesystem::is_directory(so.out, ec))
+      throw std::invalid_argument("--out " + so.out.string() + ": exists and is not a directory");
     const auto stored = study::stored_study(so.out);
     const study::StudySpec spec = resolve(*o, stored);
     if (stored) study::check_resumable(*stored, spec, so.out);
@@ -81,6 +85,7 @@ Command add_study(CLI::App& app) {
       std::fputs(to_toml(spec).c_str(), stdout);
       return 0;
     }
+    common::ensure_output_dir(so.out, "--out");  // before any work
     return study::run_study(spec, {so.out, so.http, stored.has_value()}, env.log, env.zmq, env.stop);
   };
 }

@@ -48,4 +48,24 @@ void write_text_atomically(const std::filesystem::path& path, std::string_view t
   });
 }
 
+std::string cannot_make_files_in(const std::filesystem::path& dir) {
+  const std::filesystem::path probe = dir / (".siloflow-probe-" + std::to_string(::getpid()));
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+  if (fd < 0) return std::strerror(errno);
+  ::close(fd);
+  ::unlink(probe.c_str());
+  return "";
+}
+
+void ensure_output_dir(const std::filesystem::path& dir, const std::string& option) {
+  std::error_code ec;
+  if (std::filesystem::exists(dir, ec) && !std::filesystem::is_directory(dir, ec))
+    throw std::invalid_argument(option + " " + dir.string() + ": exists and is not a directory");
+  std::filesystem::create_directories(dir, ec);
+  if (ec)
+    throw std::invalid_argument(option + " " + dir.string() + ": cannot create the directory (" + ec.message() + ")");
+  const std::string why = cannot_make_files_in(dir);
+  if (!why.empty()) throw std::invalid_argument(option + " " + dir.string() + ": cannot write there (" + why + ")");
+}
+
 }  // namespace siloflow::common

@@ -170,6 +170,15 @@ std::string resolve_public_key(const std::string& v) {
 }
 
 std::string resolve_endpoint(const std::string& endpoint, bool binding) {
+  if (endpoint.starts_with("tcp://")) {
+    // ZeroMQ takes the port modulo 65536 (tcp://127.0.0.1:99999 bound 34463 without a word)
+    const auto colon = endpoint.rfind(':');
+    const std::string port = colon > 5 ? endpoint.substr(colon + 1) : "";
+    const bool digits = !port.empty() && port.size() <= 5 && port.find_first_not_of("0123456789") == std::string::npos;
+    if (!(port == "*" || (digits && std::stoi(port) <= 65535)))
+      throw std::invalid_argument("endpoint " + endpoint + ": give tcp://HOST:PORT with PORT 0-65535 (0 or *: any)");
+    return endpoint;
+  }
   if (!endpoint.starts_with(kPrivateScheme)) return endpoint;
   const std::string name = endpoint.substr(kPrivateScheme.size());
   if (name.empty() || name.find('/') != std::string::npos)

@@ -54,12 +54,14 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
 // Runs until simulated time `until` (or until `done` says so), logging the stage's
 // progress every 5 s of wall time.
 template <class Done>
-void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log, Done&& done) {
+void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log, Done&& done,
+             const std::atomic<bool>* stop) {
   using clock = std::chrono::steady_clock;
   const double t0 = sim.time();
   const auto start = clock::now();
   auto last = start;
   while (sim.time() < until && !done()) {
+    if (stop && stop->load()) throw BenchInterrupted();
     sim.run_steps(100);
     const auto now = clock::now();
     if (now - last >= std::chrono::seconds(5)) {
@@ -71,8 +73,10 @@ void advance(Simulation& sim, double until, const std::string& stage, spdlog::lo
     }
   }
 }
-void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log) {
-  advance(sim, until, stage, log, [] { return false; });
+void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log,
+             const std::atomic<bool>* stop) {
+  advance(
+      sim, until, stage, log, [] { return false; }, stop);
 }
 
 // Continues `state` under a new spec (other modulus / step).
@@ -133,13 +137,14 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     for (double z : sim->particles().z) top = std::max(top, z);
     const double cap = 0.1 + 2.5 * std::sqrt(2.0 * top / soft.run.gravity);
     int checks = 0;
-    advance(*sim, cap, "1/4 settling at E/1e4 (ends when the grains are at rest)", log,
-            [&] { return ++checks % 2 == 0 && sim->time() > 0.02 && sim->max_speed() < 0.02; });
+    advance(
+        *sim, cap, "1/4 settling at E/1e4 (ends when the grains are at rest)", log,
+        [&] { return ++checks % 2 == 0 && sim->time() > 0.02 && sim->max_speed() < 0.02; }, b.stop);
     log.info("bench: settled at t = {:.3f} s (cap {:.3f} s), largest speed {:.3g} m/s", sim->time(), cap,
              sim->max_speed());
     sim = continue_with(bench_spec(b, E / 1000.0), sim->state());
     sim->set_aperture_open(true);
-    advance(*sim, sim->time() + 0.05, "2/4 discharging at E/1000", log);
+    advance(*sim, sim->time() + 0.05, "2/4 discharging at E/1000", log, b.stop);
     log.info("bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades", sim->time(),
              sim->counters().crossed);
     // E x 10^(1/4) per sub-stage, 0.75 ms each (about a sound crossing of the packing at
@@ -148,10 +153,10 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     // the 2.6-3.0 of LIGGGHTS's slow ramp, so fewer contacts to compute per step.
     for (int k = 11; k >= 1; --k) {
       sim = continue_with(bench_spec(b, E / std::pow(10.0, k / 4.0)), sim->state());
-      advance(*sim, sim->time() + 0.00075, fmt::format("3/4 discharging at E/10^{:g}", k / 4.0), log);
+      advance(*sim, sim->time() + 0.00075, fmt::format("3/4 discharging at E/10^{:g}", k / 4.0), log, b.stop);
     }
     sim = continue_with(stiff, sim->state());
-    advance(*sim, sim->time() + b.warmup_time, "4/4 discharging at full stiffness", log);
+    advance(*sim, sim->time() + b.warmup_time, "4/4 discharging at full stiffness", log, b.stop);
     log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, largest speed {:.3g} m/s, {:.2f} contacts per grain", E, sim->dt(),
              sim->max_speed(), contacts_per_grain(*sim));
     log.info("bench: prepared in {:.0f} s ({} grains through)",

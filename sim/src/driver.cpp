@@ -4,8 +4,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <map>
@@ -41,8 +43,9 @@ std::string eta_text(double seconds) {
   return buf;
 }
 
-// Keys (section.key) whose lines differ between two to_toml() texts, io.* and stream.* aside.
-std::string changed_keys(const std::string& a, const std::string& b) {
+// Keys (section.key) whose lines differ between two to_toml() texts, io.* and stream.* aside,
+// each as "key (old -> new)".
+std::vector<std::pair<std::string, std::string>> changed_keys(const std::string& a, const std::string& b) {
   auto lines = [](const std::string& t) {
     std::map<std::string, std::string> m;
     std::istringstream in(t);
@@ -61,11 +64,11 @@ std::string changed_keys(const std::string& a, const std::string& b) {
     return m;
   };
   const auto ma = lines(a), mb = lines(b);
-  std::string out;
+  std::vector<std::pair<std::string, std::string>> out;
   for (const auto& [k, v] : mb) {
     auto it = ma.find(k);
     if (it == ma.end() || it->second != v)
-      out += (out.empty() ? "" : ", ") + k + " (" + (it == ma.end() ? "?" : it->second) + " -> " + v + ")";
+      out.emplace_back(k, k + " (" + (it == ma.end() ? "?" : it->second) + " -> " + v + ")");
   }
   return out;
 }
@@ -152,9 +155,17 @@ class Run {
   }
 
   // Every output path can be written, checked before any work (a run used to find a
-  // missing directory only when it wrote its state at the end): its directory exists
-  // and is writable, and the path is not a directory itself.
+  // missing directory only when it wrote its state at the end): its directory exists,
+  // a file can be made in it (tried: access() says yes to root in /sys), the path is not
+  // a directory itself, and its extension names the format written (HDF5: .h5 or .hdf5;
+  // a state may be .csv).
   void check_outputs() const {
+    auto extension = [](const char* key, const std::string& path, bool csv) {
+      const std::string ext = std::filesystem::path(path).extension().string();
+      if (path.empty() || ext == ".h5" || ext == ".hdf5" || (csv && ext == ".csv")) return;
+      throw std::invalid_argument(std::string(key) + " = \"" + path + "\": the extension must be .h5 or .hdf5" +
+                                  (csv ? " (HDF5) or .csv (text)" : " (the file is HDF5)"));
+    };
     auto check = [](const char* key, const std::string& path, bool is_dir) {
       if (path.empty()) return;
       namespace fs = std::filesystem;
@@ -167,13 +178,38 @@ class Run {
       if (!fs::is_directory(dir, ec))
         throw std::invalid_argument(std::string(key) + " = \"" + path + "\": the directory " + dir.string() +
                                     " does not exist");
-      if (::access(dir.c_str(), W_OK) != 0)
-        throw std::invalid_argument(std::string(key) + " = \"" + path + "\": the directory " + dir.string() +
-                                    " is not writable");
+      if (const std::string why = common::cannot_make_files_in(dir); !why.empty())
+        throw std::invalid_argument(std::string(key) + " = \"" + path + "\": cannot make a file in " + dir.string() +
+                                    " (" + why + ")");
     };
     check("io.state_file", spec_.io.state_file, false);
     check("io.checkpoint_file", spec_.io.checkpoint_file, false);
+    check("io.progress_file", spec_.io.progress_file, false);
     check("io.vtk_dir", spec_.io.vtk_dir, true);
+    extension("io.state_file", spec_.io.state_file, true);
+    extension("io.checkpoint_file", spec_.io.checkpoint_file, false);
+  }
+
+  // A checkpoint continues only the run it was made for, with its grains intact: the silo
+  // and the grains' sizes as it had them (geometry.*, particles.*: its grains were made
+  // for them), its run id, a step count and time that are possible, and grains that pass
+  // the initial-state checks (finite, inside the silo, no deep overlaps). Physics keys
+  // (material, run) may change, with a warning (start()).
+  void check_restart(const Checkpoint& cp) const {
+    const std::string& path = spec_.io.restart_file;
+    for (const auto& [key, change] : changed_keys(cp.spec_toml, spec_toml_))
+      if ((key.rfind("geometry.", 0) == 0 || key.rfind("particles.", 0) == 0) && key != "particles.count")
+        throw std::invalid_argument("io.restart_file " + path + ": " + change +
+                                    ": its grains were made for the checkpoint's value; give that, or start afresh");
+    if (!spec_.stream.run_id.empty() && !cp.driver.run_id.empty() && spec_.stream.run_id != cp.driver.run_id)
+      throw std::invalid_argument("stream.run_id = \"" + spec_.stream.run_id + "\": io.restart_file " + path +
+                                  " continues run \"" + cp.driver.run_id +
+                                  "\" (leave stream.run_id out, or give that)");
+    if (cp.sim.step < 0 || !std::isfinite(cp.sim.time) || cp.sim.time < 0)
+      throw std::invalid_argument("io.restart_file " + path + ": step " + std::to_string(cp.sim.step) +
+                                  " at t = " + std::to_string(cp.sim.time) +
+                                  " s: not a state a run reaches (a damaged checkpoint?)");
+    check_initial_state(spec_, cp.sim.grains, "io.restart_file " + path, true);
   }
 
   // steps since the aperture opened (or since the phase began)
@@ -183,12 +219,15 @@ class Run {
   void start() {
     if (!spec_.io.restart_file.empty()) {
       Checkpoint cp = io::read_checkpoint(spec_.io.restart_file);
+      check_restart(cp);
       sim_ = std::make_unique<Simulation>(spec_, cp.sim.grains);
       sim_->restore(std::move(cp.sim));
       ds_ = cp.driver;
       // a finished run continues when the new spec asks for more discharge
       if (ds_.phase == Phase::done && steps_since(ds_.open_time) < discharge_steps_) ds_.phase = Phase::discharge;
-      const auto changed = changed_keys(cp.spec_toml, spec_toml_);
+      std::string changed;
+      for (const auto& [key, change] : changed_keys(cp.spec_toml, spec_toml_))
+        changed += (changed.empty() ? "" : ", ") + change;
       if (!changed.empty())
         log_.warn("restart: {} differ from the checkpoint's run; the continuation is not the uninterrupted run",
                   changed);

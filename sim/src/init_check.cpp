@@ -31,6 +31,26 @@ void check_initial_state(const SimSpec& spec, const Particles& p, const std::str
   const double tol = spec.io.init_max_overlap;
   const std::string allow = fmt::format("io.init_max_overlap = {:g} of a diameter; raise it to accept more", tol);
   const double d = spec.particles.diameter;
+  // every number finite, every grain of a positive size and inside the silo's bounds: a
+  // grain beyond the side wall does not touch it, so the wall test below would pass it
+  const double H = spec.silo_radius(), zmax = 1e5 * d, zmin = -(spec.run.exit_depth_d + 1.0) * d;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (const double v : {p.x[i], p.y[i], p.z[i], p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i], p.wz[i]})
+      if (!std::isfinite(v)) refuse(path, grain(p, i) + ": a position or velocity that is not a finite number");
+    if (!(p.radius[i] > 0.0 && p.radius[i] < 0.5)) refuse(path, grain(p, i) + ": its diameter must be > 0 and < 1 m");
+    if (!(p.mass[i] > 0.0 && std::isfinite(p.mass[i]))) refuse(path, grain(p, i) + ": its mass must be > 0");
+    if (spec.geometry.kind == GeometryKind::silo) {
+      const double r = spec.geometry.dim == 2 ? std::fabs(p.x[i]) : std::hypot(p.x[i], p.y[i]);
+      if (r > H + p.radius[i])  // (closer, it overlaps the wall: refused below, with the tolerance)
+        refuse(path, fmt::format("{}: outside the silo (its centre {:.3g} m from the axis, geometry.silo_radius_d "
+                                 "= {:g} puts the wall at {:.3g} m)",
+                                 grain(p, i), r, spec.geometry.silo_radius_d, H));
+      if (p.z[i] > zmax || p.z[i] < zmin)
+        refuse(path, fmt::format("{}: its height must be within [{:.3g}, {:.3g}] m (below: run.exit_depth_d; above: "
+                                 "1e5 diameters)",
+                                 grain(p, i), zmin, zmax));
+    }
+  }
   if (spec.geometry.dim == 2)
     for (std::size_t i = 0; i < n; ++i)
       if (std::fabs(p.y[i]) > 1e-6 * d)

@@ -175,7 +175,11 @@ void validate(const SimSpec& s) {
          "must be smaller than geometry.silo_radius_d = " + fmt(g.silo_radius_d) + " (aperture wider than the silo)");
   }
   const auto& p = s.particles;
-  need(p.count >= 0, "particles.count", std::to_string(p.count), "must be >= 0");
+  const bool given_grains = !s.io.init_file.empty() || !s.io.restart_file.empty();
+  need(p.count >= 1 || (given_grains && p.count == 0), "particles.count", std::to_string(p.count),
+       "must be >= 1 (0 only with io.init_file or io.restart_file, which give the grains)");
+  need(s.io.init_file.empty() || s.io.restart_file.empty(), "io.init_file", "\"" + s.io.init_file + "\"",
+       "cannot be given with io.restart_file (the checkpoint holds the grains; give one of them)");
   need(p.diameter > 0.0 && std::isfinite(p.diameter), "particles.diameter", fmt(p.diameter), "must be > 0");
   need(p.polydispersity >= 0.0 && p.polydispersity < 0.5, "particles.polydispersity", fmt(p.polydispersity),
        "must be in [0, 0.5)");

@@ -1,6 +1,7 @@
 #include "siloflow/study/monitor.hpp"
 
 #include <fmt/format.h>
+#define CPPHTTPLIB_LISTEN_BACKLOG 128  // (httplib's 5 refused connections under a burst)
 #include <httplib.h>
 #include <sys/ioctl.h>
 
@@ -215,6 +216,12 @@ HttpMonitor::HttpMonitor(fs::path dir, const std::string& address) : impl_(std::
   // and 64 workers serve at once (the default is 8: eight clients holding half-sent
   // headers blocked every page for as long as they kept sending).
   srv.new_task_queue = [] { return new httplib::ThreadPool(kHttpWorkers); };
+  // SO_REUSEADDR only: httplib's default SO_REUSEPORT let a second monitor bind the same
+  // port, and the kernel then split the requests between the two study directories
+  srv.set_socket_options([](socket_t sock) {
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
   srv.set_read_timeout(1, 0);
   srv.set_write_timeout(5, 0);
   srv.set_keep_alive_timeout(2);

@@ -3,6 +3,7 @@
 // name the key) and the atomic file replacement (a failed write leaves the previous
 // file and no temporary).
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -167,4 +168,21 @@ TEST(TextFile, ADirectoryIsRefusedNamingTheOption) {
     EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
   }
   EXPECT_THROW((void)siloflow::common::read_text_file("/no/such/file.toml"), std::runtime_error);
+}
+
+// A device or a pipe is refused before it is opened: /dev/zero was read without end
+// (memory grew until the kernel killed the sim) and a pipe blocked its open forever.
+TEST(TextFile, ADeviceOrAPipeIsRefusedBeforeItIsRead) {
+  const std::string fifo =
+      (std::filesystem::temp_directory_path() / ("siloflow_fifo_" + std::to_string(::getpid()))).string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& path : {std::string("/dev/zero"), fifo}) {
+    try {
+      (void)siloflow::common::read_text_file(path, "--config");
+      ADD_FAILURE() << path << " was read as a configuration";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("--config " + path + ": not a regular file"), std::string::npos) << e.what();
+    }
+  }
+  std::filesystem::remove(fifo);
 }

@@ -41,7 +41,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     DumpFrame f;
     for (int frames = 0; frames < 64 && reader.next(f); ++frames) (void)conv.convert(std::move(f));
   } catch (const std::runtime_error&) {  // "fuzz.dump:LINE: ...": expected
-  } catch (const std::invalid_argument&) {
-  }
+  } catch (const std::invalid_argument&) {}
   return 0;
 }

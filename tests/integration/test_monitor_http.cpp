@@ -106,3 +106,19 @@ TEST(HttpMonitor, ClientsHoldingHalfSentRequestsDoNotBlockThePage) {
   }
   EXPECT_EQ(closed, 40);
 }
+
+// A second monitor cannot take a port a live one listens on (httplib's default
+// SO_REUSEPORT let it, and the kernel then split the requests between the two studies).
+TEST(HttpMonitor, ASecondMonitorCannotBindALiveOnesPort) {
+  Served s("http_twice");
+  try {
+    HttpMonitor second(s.dir, "127.0.0.1:" + std::to_string(s.port));
+    ADD_FAILURE() << "a second monitor bound port " << s.port;
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot listen there"), std::string::npos) << e.what();
+  }
+  httplib::Client c("127.0.0.1", s.port);
+  const auto r = c.Get("/report.json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}

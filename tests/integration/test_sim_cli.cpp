@@ -5,10 +5,17 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <map>
 #include <sstream>
 #include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "support/process.hpp"
 
 namespace {
 
@@ -166,4 +173,83 @@ TEST(Cli, ListKeysShowsTheValuesTheCommandLineRuns) {
   ASSERT_EQ(builtin.status, 0) << builtin.output;
   EXPECT_EQ(values(builtin.output).at("geometry.dim"), "3");
   EXPECT_EQ(values(builtin.output).at("particles.count"), "123");
+}
+
+// The inputs a hostile-input battery found accepted, or refused only after the work, or
+// with a message that did not say what to fix (2026-12-20): each is now refused before
+// any step, exit status non-zero, in one line naming the key or option.
+TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
+  const std::string tmp = ::testing::TempDir();
+  const std::string bad_section = tmp + "cli_bad_section.toml", file = tmp + "cli_a_file";
+  for (const auto& p : {bad_section, file}) {
+    std::FILE* o = std::fopen(p.c_str(), "w");
+    ASSERT_NE(o, nullptr);
+    std::fputs(p == bad_section ? "[partciles]\n" : "x\n", o);
+    std::fclose(o);
+  }
+  const std::string tiny = "sim --preset quick-2d --set particles.count=50 --set stream.enabled=false ";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"sim --set particles.count=0", "particles.count = 0: must be >= 1"},
+      {tiny + "--set io.checkpoint_file=" + tmp + "ck.csv",
+       "io.checkpoint_file = \"" + tmp + "ck.csv\": the extension"},
+      {tiny + "--set io.state_file=" + tmp + "end.txt", "io.state_file = \"" + tmp + "end.txt\": the extension"},
+      {tiny + "--set io.progress_file=/proc/version", "io.progress_file = \"/proc/version\": cannot make a file"},
+      {tiny + "--set io.init_file=a.csv --set io.restart_file=b.h5", "io.init_file = \"a.csv\": cannot be given with"},
+      {"sim --config " + bad_section, "[partciles]: unknown section"},
+      {"sim --config /dev/zero", "--config /dev/zero: not a regular file"},
+      {tiny + "--set stream.enabled=true --set stream.endpoint=tcp://127.0.0.1:99999", "PORT 0-65535"},
+      {"bench --warmup nan", "--warmup: value nan must be a finite number > 0"},
+      {"bench --steps -5", "--steps: value -5 must be a finite number > 0"},
+      {"analyze --from " + file + " --out " + file, "--out " + file + ": exists and is not a directory"},
+      {"study --out " + file, "--out " + file + ": exists and is not a directory"},
+  };
+  for (const auto& [args, expected] : cases) {
+    const auto r = run(args);
+    EXPECT_NE(r.status, 0) << args << "\n" << r.output;
+    EXPECT_NE(r.output.find(expected), std::string::npos) << args << "\n" << r.output;
+    EXPECT_LE(r.output.size(), 400u) << "one short message: " << args << "\n" << r.output;
+  }
+  std::remove(bad_section.c_str());
+  std::remove(file.c_str());
+}
+
+// A checkpoint continues only its own run: another silo width or another run id is
+// refused naming the key (they used to be warnings: the grains of a 14 d silo ran on in a
+// 12 d one, and a new run id was ignored, the run streamed under the old one).
+TEST(Cli, ACheckpointIsRefusedForAnotherSiloOrRunId) {
+  const std::string ck = ::testing::TempDir() + "cli_restart_ck.h5";
+  std::remove(ck.c_str());
+  const std::string base =
+      "sim --preset quick-2d --set particles.count=60 --set geometry.silo_radius_d=14 --set run.settle_time=0.005 "
+      "--set run.discharge_time=0.002 --set io.progress_seconds=0 --set stream.connect_timeout=0.3 "
+      "--set stream.endpoint=ipc://" +
+      ::testing::TempDir() + "nobody-listens --set stream.required=false ";
+  auto r = run(base + "--set stream.run_id=K5 --set io.checkpoint_file=" + ck);
+  ASSERT_EQ(r.status, 0) << r.output;
+  r = run(base + "--set geometry.silo_radius_d=12 --set io.restart_file=" + ck);
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("geometry.silo_radius_d (14.0 -> 12.0): its grains were made for the checkpoint's value"),
+            std::string::npos)
+      << r.output;
+  r = run(base + "--set stream.run_id=K6 --set io.restart_file=" + ck);
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("stream.run_id = \"K6\": io.restart_file " + ck + " continues run \"K5\""), std::string::npos)
+      << r.output;
+  r = run(base + "--set run.discharge_time=0.004 --set io.restart_file=" + ck);
+  EXPECT_EQ(r.status, 0) << "the same silo continues: " << r.output;
+  std::remove(ck.c_str());
+}
+
+// Ctrl-C while bench prepares its state stops it within a moment, caching nothing, with
+// exit status 130 (SIGINT and SIGTERM were ignored until the preparation ended).
+TEST(Cli, BenchStopsWhilePreparingWhenInterrupted) {
+  siloflow::test::Process b(
+      {"bench", "--dim", "2", "--particles", "400", "--steps", "100", "--warmup", "1000", "--cache", ""},
+      ::testing::TempDir() + "cli_bench_int.log");
+  for (int i = 0; i < 100 && b.output().find("bench: ") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  std::this_thread::sleep_for(std::chrono::seconds(1));  // into the preparation
+  b.signal(SIGINT);
+  EXPECT_EQ(b.wait(20), 130) << b.output();
+  EXPECT_NE(b.output().find("interrupted while preparing the state"), std::string::npos) << b.output();
 }

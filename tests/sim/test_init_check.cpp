@@ -3,6 +3,7 @@
 // accepted when it is a plausible packing (soft overlaps, grains leaving below the plate).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <functional>
 #include <string>
 
@@ -103,4 +104,22 @@ TEST(InitCheck, OverlappingGrainsAreRefusedNamingBoth) {
   Particles twice = lattice();
   twice.add(99, Vec3{twice.x[10], 0, twice.z[10]}, Vec3{}, Vec3{}, r, rho);
   EXPECT_TRUE(contains(refusal(silo(2), twice), "grain id 99"));
+}
+
+// Numbers no state can hold: a grain far above (z = 1e300 ran to completion), entirely
+// beyond the side wall (it touches no wall, so the wall test passed it), or with a
+// position or velocity that is not finite.
+TEST(InitCheck, AGrainOutOfBoundsOrNotFiniteIsRefused) {
+  auto with = [](const Vec3& x, const Vec3& v) {
+    Particles p = lattice();
+    p.add(200, x, v, Vec3{}, r, rho);
+    return p;
+  };
+  const std::string high = refusal(silo(2), with(Vec3{0, 0, 1e300}, Vec3{}));
+  EXPECT_TRUE(contains(high, "grain id 200") && contains(high, "its height must be within")) << high;
+  const std::string out = refusal(silo(3), with(Vec3{0, 0.02, 5e-3}, Vec3{}));
+  EXPECT_TRUE(contains(out, "outside the silo (its centre 0.02 m from the axis")) << out;
+  const std::string nan = refusal(silo(2), with(Vec3{0, 0, 5e-3}, Vec3{0, 0, std::nan("")}));
+  EXPECT_TRUE(contains(nan, "grain id 200") && contains(nan, "not a finite number")) << nan;
+  EXPECT_EQ(refusal(silo(2), with(Vec3{0, 0, 50e-3}, Vec3{0, 0, -1})), "") << "high in the silo, falling: fine";
 }

@@ -26,4 +26,12 @@ void replace_atomically(const std::filesystem::path& path, const std::function<v
 // file when it cannot be written (no permission, disk full).
 void write_text_atomically(const std::filesystem::path& path, std::string_view text);
 
+// Why no file can be made in directory `dir` ("" when one can), found by making and
+// removing one: access(W_OK) says yes to root in /sys or on a read-only mount.
+std::string cannot_make_files_in(const std::filesystem::path& dir);
+
+// An output directory, checked before any work: made (with its parents) when absent, and
+// a file can be made in it. Throws std::invalid_argument "OPTION DIR: why".
+void ensure_output_dir(const std::filesystem::path& dir, const std::string& option);
+
 }  // namespace siloflow::common

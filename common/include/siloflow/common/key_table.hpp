@@ -8,6 +8,7 @@
 // (floats in the shortest form that reads back exactly, strings quoted and escaped).
 #include <toml++/toml.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -170,15 +171,28 @@ inline toml::table parse_toml(std::string_view text, std::string_view origin) {
 }
 
 // Every value of a document of [section] tables (nested tables give dotted names:
-// [material.wall] youngs_modulus is material.wall.youngs_modulus).
+// [material.wall] youngs_modulus is material.wall.youngs_modulus). A section no key lies
+// in is refused even when empty (a misspelt [partciles] used to pass unnoticed).
 template <class Spec>
 void apply_table(const std::vector<ConfigKey<Spec>>& keys, Spec& spec, const toml::table& t, std::string_view origin,
                  std::string_view lister = {}, const std::string& prefix = {}) {
   for (const auto& [k, node] : t) {
     const std::string name = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
-    if (const auto* sub = node.as_table())
+    if (const auto* sub = node.as_table()) {
+      const bool known = std::any_of(keys.begin(), keys.end(), [&](const ConfigKey<Spec>& c) {
+        return c.name.size() > name.size() && c.name.compare(0, name.size(), name) == 0 && c.name[name.size()] == '.';
+      });
+      if (!known) {
+        std::string sections;
+        for (const auto& c : keys) {
+          const std::string sec = c.name.substr(0, c.name.find('.'));
+          if (sections.find("[" + sec + "]") == std::string::npos)
+            sections += (sections.empty() ? "" : ", ") + ("[" + sec + "]");
+        }
+        key_detail::fail(std::string(origin) + ": [" + name + "]: unknown section (known: " + sections + ")");
+      }
       apply_table(keys, spec, *sub, origin, lister, name);
-    else if (prefix.empty())
+    } else if (prefix.empty())
       key_detail::fail(std::string(origin) + ": " + name + ": expected a [section]");
     else
       apply_key(keys, spec, name, node, lister);

@@ -73,7 +73,8 @@ std::string resolve_public_key(const std::string& file_or_z85);
 // XDG_RUNTIME_DIR is set (systemd's /run/user/UID), else /tmp/siloflow-UID. A binder makes
 // the directory (0700); binder and connecter refuse it when it is not this user's or is
 // open to others (another user could have made it first, to listen in), naming it and
-// the fix. Any other endpoint is returned as it is.
+// the fix. A tcp:// endpoint must name a port 0-65535 (or *): ZeroMQ would take 99999 as
+// 34463. Any other endpoint is returned as it is.
 std::string resolve_endpoint(const std::string& endpoint, bool binding);
 inline constexpr std::string_view kPrivateScheme = "private://";
 

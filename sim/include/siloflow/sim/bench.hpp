@@ -23,7 +23,9 @@
 // `shuffle` the grains are first put in random order, the order a long run's
 // re-insertions leave them in, to show what the sorting is worth (shuffle with
 // sort_every = 0: never sorted).
+#include <atomic>
 #include <cstdint>
+#include <stdexcept>
 #include <string>
 
 namespace spdlog {
@@ -53,6 +55,13 @@ struct BenchSpec {
   // `state_warmup_steps` untimed steps at full stiffness build the contact histories.
   std::string state_file;
   std::int64_t state_warmup_steps = 200;
+  // Set (SIGINT/SIGTERM): the preparation stops within 100 steps, caches nothing, and
+  // run_bench throws BenchInterrupted.
+  const std::atomic<bool>* stop = nullptr;
+};
+
+struct BenchInterrupted : std::runtime_error {
+  BenchInterrupted() : std::runtime_error("bench: interrupted while preparing the state (nothing was cached)") {}
 };
 
 struct BenchResult {

@@ -53,10 +53,12 @@ class TerminalView {
 //   /report.json  /fields.json  /status.json   the files (404 until they exist)
 //   /plots/NAME.png                            the figures
 // Only regular files in `dir` itself are served (a symbolic link is a 404). Up to
-// kHttpWorkers clients are served at once; one that sends nothing for 1 s is dropped.
+// kHttpWorkers clients are served at once; one that sends nothing for 1 s is dropped
+// (one that trickles a byte a second holds its worker: kHttpWorkers such clients still
+// hold the page). A second monitor cannot bind the same port.
 // Listens on its own thread from construction until destruction. Throws
 // std::runtime_error naming the address when it cannot listen.
-inline constexpr int kHttpWorkers = 64;
+inline constexpr int kHttpWorkers = 256;
 
 class HttpMonitor {
  public:
