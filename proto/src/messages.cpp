@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -65,7 +66,51 @@ std::vector<double> widened(const ArrayView* a) {
 
 constexpr const char* kRealNames[6] = {"x", "y", "z", "vx", "vy", "vz"};
 
+// Bounds of what a run may hold, generous beyond any real run: they keep forged or broken
+// numbers (NaN, inf, 1e300) out of the recording and of the accumulators' sums and bins.
+constexpr std::int64_t kMaxGrains = 10'000'000'000;          // a run's grains
+constexpr std::int64_t kMaxCrossed = 1'000'000'000'000'000;  // |net crossings| of a run (1e15)
+constexpr double kMaxPosition = 1e6;  // |x|, |y|, |z| [m]: a few of the largest silos (1e5 d, d < 1 m)
+constexpr double kMaxSpeed = 1e6;     // |vx|, |vy|, |vz| [m/s]
+constexpr double kMaxRadius = 1;      // [m]: run_start.d < 1 m
+
+// A number in a message: 6 significant digits (std::to_string shows 1e-9 as 0.000000).
+std::string shown(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// The first index i with v[i] outside [lo, hi] (NaN included), or v.size(). One pass that
+// the compiler vectorises: the check costs about a read of the array.
+std::size_t first_outside(std::span<const double> v, double lo, double hi) {
+  bool bad = false;
+  for (const double x : v) bad |= !(x >= lo && x <= hi);
+  if (!bad) return v.size();
+  std::size_t i = 0;
+  while (v[i] >= lo && v[i] <= hi) ++i;
+  return i;
+}
+
 }  // namespace
+
+void check_snapshot(const SnapshotHeader& h, const SnapshotArrays& a) {
+  if (!std::isfinite(h.time)) throw std::invalid_argument("snapshot.time: must be finite");
+  if (!std::isfinite(h.discharge_time)) throw std::invalid_argument("snapshot.discharge_time: must be finite");
+  if (!std::isfinite(h.crossed_mass)) throw std::invalid_argument("snapshot.crossed_mass: must be finite");
+  if (!(h.crossed >= -kMaxGrains && h.crossed <= kMaxGrains))
+    throw std::invalid_argument("snapshot.crossed = " + std::to_string(h.crossed) + ": must be in [-1e10, 1e10]");
+  const auto within = [](std::span<const double> v, double lo, double hi, const char* name, const char* range) {
+    const std::size_t i = first_outside(v, lo, hi);
+    if (i < v.size())
+      throw std::invalid_argument(std::string("snapshot.") + name + " of grain " + std::to_string(i) + " = " +
+                                  shown(v[i]) + ": must be " + range);
+  };
+  const std::span<const double> real[6] = {a.x, a.y, a.z, a.vx, a.vy, a.vz};
+  for (std::size_t k = 0; k < 3; ++k) within(real[k], -kMaxPosition, kMaxPosition, kRealNames[k], "in [-1e6, 1e6] m");
+  for (std::size_t k = 3; k < 6; ++k) within(real[k], -kMaxSpeed, kMaxSpeed, kRealNames[k], "in [-1e6, 1e6] m/s");
+  within(a.radius, std::numeric_limits<double>::denorm_min(), kMaxRadius, "radius", "in (0, 1] m");
+}
 
 namespace {
 std::string hex(const unsigned char* b, std::size_t n) {
@@ -155,9 +200,15 @@ RunInfo parse_run_info(std::string_view text) {
   if (!(r.aperture_radius >= 0 && r.aperture_radius <= 1e5 * r.d) ||
       !(r.silo_radius >= 0 && r.silo_radius <= 1e5 * r.d))
     throw std::invalid_argument("run_start.aperture_radius and silo_radius: must be in [0, 1e5 d]");
+  if (!(r.aperture_radius < r.silo_radius))
+    throw std::invalid_argument("run_start.aperture_radius = " + shown(r.aperture_radius) +
+                                " m: must be < silo_radius = " + shown(r.silo_radius) + " m");
   if (!std::isfinite(r.gravity) || !std::isfinite(r.dt) || !std::isfinite(r.snapshot_interval) || r.dt < 0 ||
       r.snapshot_interval < 0)
     throw std::invalid_argument("run_start.gravity, dt, snapshot_interval: must be finite, dt and interval >= 0");
+  if (r.snapshot_every < 0) throw std::invalid_argument("run_start.snapshot_every: must be >= 0");
+  if (r.particles < 0 || r.particles > kMaxGrains)
+    throw std::invalid_argument("run_start.particles = " + std::to_string(r.particles) + ": must be in [0, 1e10]");
   return r;
 }
 
@@ -183,6 +234,14 @@ RunEnd parse_run_end(std::string_view text) {
   field(j, "crossed", r.crossed, w);
   field(j, "crossed_mass", r.crossed_mass, w);
   field(j, "discharge_time", r.discharge_time, w);
+  if (r.steps < 0) throw std::invalid_argument("run_end.steps = " + std::to_string(r.steps) + ": must be >= 0");
+  if (r.snapshots < 0)
+    throw std::invalid_argument("run_end.snapshots = " + std::to_string(r.snapshots) + ": must be >= 0");
+  if (!(r.crossed >= -kMaxCrossed && r.crossed <= kMaxCrossed))
+    throw std::invalid_argument("run_end.crossed = " + std::to_string(r.crossed) + ": must be in [-1e15, 1e15]");
+  if (!std::isfinite(r.time)) throw std::invalid_argument("run_end.time: must be finite");
+  if (!std::isfinite(r.crossed_mass)) throw std::invalid_argument("run_end.crossed_mass: must be finite");
+  if (!std::isfinite(r.discharge_time)) throw std::invalid_argument("run_end.discharge_time: must be finite");
   return r;
 }
 
@@ -253,6 +312,7 @@ Snapshot to_snapshot(const MessageView& m) {
   std::vector<double>* out[6] = {&s.x, &s.y, &s.z, &s.vx, &s.vy, &s.vz};
   for (std::size_t k = 0; k < 6; ++k) *out[k] = widened(l.real[k]);
   s.radius = widened(l.radius);
+  check_snapshot(s.header, arrays_of(s));
   return s;
 }
 
@@ -275,6 +335,7 @@ SnapshotRef view_snapshot(const MessageView& m) {
   std::span<const double>* out[6] = {&r.arrays.x, &r.arrays.y, &r.arrays.z, &r.arrays.vx, &r.arrays.vy, &r.arrays.vz};
   for (std::size_t k = 0; k < 6; ++k) *out[k] = l.real[k]->as<double>();
   if (l.radius) r.arrays.radius = l.radius->as<double>();
+  check_snapshot(r.header, r.arrays);
   return r;
 }
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 #include <random>
 
 #include "siloflow/proto/messages.hpp"
@@ -130,6 +131,105 @@ TEST(Codec, EveryBodyKindRoundTrips) {
   EXPECT_EQ(msgs[3].kind, Kind::run_end);
   EXPECT_EQ(msgs[3].seq, 2u);
   for (const auto& m : msgs) EXPECT_EQ(m.run_id, "r1");
+}
+
+// What no run holds is refused as a bad message naming the field (a forged or broken source
+// that owns its run used to get NaN positions, inf times and absurd counts recorded), and
+// what real runs hold passes: grains below the aperture (z < 0), anywhere within a few silo
+// sizes, f32 arrays, radii of polydisperse runs.
+TEST(Codec, UnphysicalValuesAreRefusedNamingTheField) {
+  RunInfo good;
+  good.run_id = "r";
+  good.d = 1e-3;
+  good.aperture_radius = 3e-3;
+  good.silo_radius = 2e-2;
+  good.particles = 1000;
+  EXPECT_NO_THROW(parse_run_info(run_info_json(good)));
+  const auto info_error = [&](auto change) {
+    RunInfo i = good;
+    change(i);
+    try {
+      parse_run_info(run_info_json(i));
+    } catch (const std::invalid_argument& e) { return std::string(e.what()); }
+    return std::string("accepted");
+  };
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(info_error([](RunInfo& i) { i.aperture_radius = 2e-2; }).find("run_start.aperture_radius"),
+            std::string::npos);
+  EXPECT_NE(info_error([](RunInfo& i) { i.aperture_radius = 5e-2; }).find("must be < silo_radius"), std::string::npos);
+  EXPECT_NE(info_error([](RunInfo& i) { i.particles = -1; }).find("run_start.particles"), std::string::npos);
+  EXPECT_NE(info_error([](RunInfo& i) { i.snapshot_every = -5; }).find("run_start.snapshot_every"), std::string::npos);
+  // JSON has no inf or NaN: they travel as null, a wrong type
+  EXPECT_NE(info_error([&](RunInfo& i) { i.gravity = inf; }).find("run_start.gravity"), std::string::npos);
+  EXPECT_NE(info_error([&](RunInfo& i) { i.density = nan; }).find("run_start.density"), std::string::npos);
+
+  RunEnd end{"completed", 1000, 0.5, 50, 12, 1e-4, 0.3};
+  EXPECT_NO_THROW(parse_run_end(run_end_json(end)));
+  const auto end_error = [&](auto change) {
+    RunEnd e = end;
+    change(e);
+    try {
+      parse_run_end(run_end_json(e));
+    } catch (const std::invalid_argument& x) { return std::string(x.what()); }
+    return std::string("accepted");
+  };
+  EXPECT_NE(end_error([](RunEnd& e) { e.steps = -1; }).find("run_end.steps"), std::string::npos);
+  EXPECT_NE(end_error([](RunEnd& e) { e.snapshots = -3; }).find("run_end.snapshots"), std::string::npos);
+  EXPECT_NE(end_error([&](RunEnd& e) { e.crossed_mass = inf; }).find("run_end.crossed_mass"), std::string::npos);
+  EXPECT_NE(end_error([](RunEnd& e) { e.crossed = std::numeric_limits<std::int64_t>::min(); }).find("run_end.crossed"),
+            std::string::npos);
+
+  Snapshot s = make_snapshot(100, 9);  // within [-1, 1] m: below the aperture too
+  s.z[3] = -0.5;
+  s.radius.assign(100, 5e-4);
+  const auto snapshot_error = [&](auto change, bool f32 = false) {
+    Snapshot t = s;
+    change(t);
+    std::string body;
+    MessageView m = snapshot_message(t.run_id, t.header, arrays_of(t), body);
+    std::vector<std::vector<float>> narrow;
+    narrow.reserve(m.arrays.size());  // no reallocation: the views point into them
+    if (f32)                          // the same values sent as f32
+      for (auto& a : m.arrays)
+        if (a.dtype == DType::f64) {
+          const auto* d = static_cast<const double*>(a.data);
+          narrow.emplace_back(d, d + a.count);
+          a = ArrayView::of<float>(a.name, std::span<const float>(narrow.back()));
+        }
+    const Encoded e = encode(m);
+    const auto frames = e.frames();
+    const Decoded dec = decode(frames);
+    EXPECT_TRUE(dec.ok) << dec.error;
+    std::string viewed = "accepted", copied = "accepted";
+    try {
+      (void)view_snapshot(dec.message);
+    } catch (const std::invalid_argument& x) { viewed = x.what(); }
+    try {
+      (void)to_snapshot(dec.message);
+    } catch (const std::invalid_argument& x) { copied = x.what(); }
+    EXPECT_EQ(viewed, copied);
+    return viewed;
+  };
+  EXPECT_EQ(snapshot_error([](Snapshot&) {}), "accepted");
+  EXPECT_EQ(snapshot_error([](Snapshot&) {}, true), "accepted");
+  EXPECT_EQ(snapshot_error([](Snapshot& t) { t.x[0] = 3e5; }), "accepted");  // far out, but a silo can be that large
+  EXPECT_EQ(snapshot_error([&](Snapshot& t) { t.x[7] = nan; }),
+            "snapshot.x of grain 7 = nan: must be in [-1e6, 1e6] m");
+  EXPECT_NE(snapshot_error([&](Snapshot& t) { t.z[99] = -inf; }).find("snapshot.z of grain 99"), std::string::npos);
+  EXPECT_NE(snapshot_error([&](Snapshot& t) { t.vy[5] = inf; }, true).find("snapshot.vy of grain 5"),
+            std::string::npos);
+  EXPECT_NE(snapshot_error([&](Snapshot& t) { t.vz[0] = 1e300; }).find("snapshot.vz"), std::string::npos);
+  EXPECT_NE(snapshot_error([&](Snapshot& t) { t.header.time = nan; }).find("snapshot.time"), std::string::npos);
+  EXPECT_NE(snapshot_error([&](Snapshot& t) { t.header.discharge_time = inf; }).find("snapshot.discharge_time"),
+            std::string::npos);
+  EXPECT_NE(snapshot_error([&](Snapshot& t) { t.header.crossed_mass = nan; }).find("snapshot.crossed_mass"),
+            std::string::npos);
+  EXPECT_NE(snapshot_error([](Snapshot& t) { t.header.crossed = std::int64_t{1} << 62; }).find("snapshot.crossed ="),
+            std::string::npos);
+  for (const double r : {-1e-3, 0.0, 2.0, nan, inf})
+    EXPECT_NE(snapshot_error([&](Snapshot& t) { t.radius[42] = r; }).find("snapshot.radius of grain 42"),
+              std::string::npos)
+        << r;
 }
 
 std::string error_of(const Encoded& e) {

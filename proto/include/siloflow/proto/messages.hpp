@@ -106,8 +106,14 @@ inline constexpr std::uint32_t kAckRefused = 3;
 bool valid_run_id(std::string_view id);
 
 std::string run_info_json(const RunInfo& r);
-RunInfo parse_run_info(std::string_view json);  // throws std::invalid_argument naming the field
+// Throws std::invalid_argument naming the field for a wrong type or a value no run has:
+// dim 2 or 3, 0 < d < 1 m, density > 0, 0 <= aperture_radius < silo_radius <= 1e5 d,
+// gravity, dt, snapshot_interval finite (dt, interval >= 0), snapshot_every >= 0,
+// particles in [0, 1e10].
+RunInfo parse_run_info(std::string_view json);
 std::string run_end_json(const RunEnd& r);
+// Throws std::invalid_argument naming the field: steps and snapshots >= 0, |crossed| <= 1e15,
+// time, crossed_mass and discharge_time finite.
 RunEnd parse_run_end(std::string_view json);
 
 // Body encoders / decoders for the binary kinds.
@@ -127,6 +133,14 @@ struct SnapshotArrays {
 };
 SnapshotArrays arrays_of(const Snapshot& s);
 
+// The values of a snapshot within what a run can hold (to_snapshot and view_snapshot check
+// them; a source may check what it is about to send): time, discharge_time, crossed_mass
+// finite, |crossed| <= 1e10, positions within 1e6 m, speeds within 1e6 m/s (NaN and inf
+// refused), radius (when sent) in (0, 1] m. Generous: grains below the aperture have
+// z < 0, and a grain may be anywhere within a few silo sizes. One pass over the arrays.
+// Throws std::invalid_argument naming the field and the grain's index.
+void check_snapshot(const SnapshotHeader& h, const SnapshotArrays& a);
+
 // A snapshot message over `a` (which must outlive it); `body` receives the body bytes.
 MessageView snapshot_message(std::string run_id, const SnapshotHeader& h, const SnapshotArrays& a, std::string& body);
 // The arrays of a snapshot message checked against its header: `id` (i64) and
@@ -142,7 +156,8 @@ struct SnapshotLayout {
 SnapshotLayout snapshot_layout(const MessageView& m);
 
 // A decoded snapshot message into owned arrays (f32 widened to f64); throws
-// std::invalid_argument naming the array that is missing or has a wrong length.
+// std::invalid_argument naming the array that is missing or has a wrong length, or the
+// field holding a value no run has (check_snapshot).
 Snapshot to_snapshot(const MessageView& m);
 
 // A decoded snapshot message without copying: the arrays are views into the
