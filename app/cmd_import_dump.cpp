@@ -4,6 +4,7 @@
 #include <spdlog/logger.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -54,6 +55,18 @@ void add_dump_run_options(CLI::App& app, DumpRunOptions& o) {
                  "the same file may continue the run after a collector restart, and no one else may; without it "
                  "the token is new each time");
   add_source_options(app, o.source);
+}
+
+// The options both commands share, checked before any work (a file opened, a child started):
+// throws std::invalid_argument naming the option and its allowed range.
+void check_dump_run_options(DumpRunOptions& o) {
+  o.dump.center = {o.center[0], o.center[1], o.center[2]};
+  (void)collector::DumpConverter(o.dump);  // --dim --d --R --H --density --gravity --dt --center --reinsert-jump
+  if (!(o.source.rate >= 0 && std::isfinite(o.source.rate)))
+    throw std::invalid_argument("--rate: must be >= 0 and finite (snapshots per second; 0: as fast as taken)");
+  if (!proto::valid_run_id(o.run_id))
+    throw std::invalid_argument("--run-id '" + o.run_id.substr(0, 60) +
+                                "': must be 1 to 128 printable characters without spaces");
 }
 
 void add_follow_options(CLI::App& app, collector::FollowOptions& f, const char* when) {
@@ -218,8 +231,9 @@ Command add_import_dump(CLI::App& app) {
                "follow a dump while the code writes it: a growing file, a named pipe, or per-frame files as they "
                "appear; a frame is taken once whole, the import ends when the writer is gone");
   add_follow_options(app, o->follow, "with --follow: ");
-  app.add_option("--writer-pid", o->follow.writer_pid,
-                 "with --follow: the writing process; the import ends once it has exited and its last frames are read");
+  CLI::Option* writer_pid = app.add_option(
+      "--writer-pid", o->follow.writer_pid,
+      "with --follow: the writing process; the import ends once it has exited and its last frames are read");
   add_dump_run_options(app, *o);
   app.footer(
       "Examples:\n"
@@ -228,7 +242,11 @@ Command add_import_dump(CLI::App& app) {
       "  siloflow import-dump --follow 'post/dump.*.txt' --dim 3 --R 5e-3 --H 3e-2 --dt 5e-7   # quoted: the files "
       "are yet to come\n"
       "docs/external-engines.md has more (named pipes, LIGGGHTS, LAMMPS).\n");
-  return [o](Env& env) {
+  return [o, writer_pid](Env& env) {
+    check_dump_run_options(*o);
+    if (writer_pid->count() > 0 && o->follow.writer_pid <= 0)
+      throw std::invalid_argument("--writer-pid " + std::to_string(o->follow.writer_pid) +
+                                  ": must be a process id > 0");
     std::unique_ptr<collector::FrameSource> source;
     if (o->follow_growing) {
       if (o->files.size() != 1)
@@ -283,6 +301,7 @@ Command add_attach(CLI::App& app) {
       "  siloflow attach --dump dump.silo --dim 3 --R 5e-3 --H 3e-2 --dt 5e-7 --run-id R5 -- mpirun -np 2 liggghts "
       "-in in.silo\n");
   return [o](Env& env) {
+    check_dump_run_options(*o);
     if (o->log.empty()) o->log = o->run_id + ".log";
     if (!o->workdir.empty() && !std::filesystem::is_directory(o->workdir))
       throw std::invalid_argument("--workdir " + o->workdir + ": no such directory");

@@ -216,7 +216,12 @@ bool ends_with(const std::string& s, const std::string& tail) {
 
 }  // namespace
 
-DumpFiles::DumpFiles(std::vector<std::string> paths) : paths_(std::move(paths)) {}
+DumpFiles::DumpFiles(std::vector<std::string> paths) : paths_(std::move(paths)) {
+  for (const auto& p : paths_) {
+    std::error_code ec;
+    if (fs::is_directory(p, ec)) throw std::invalid_argument(p + ": a directory, not a dump file");
+  }
+}
 
 bool DumpFiles::next(DumpFrame& f) {
   for (;;) {

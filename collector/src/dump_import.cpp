@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
@@ -15,7 +16,10 @@ namespace {
 // A file read to its end through zlib, which reads gzip and plain files alike.
 class GzLines final : public LineSource {
  public:
-  explicit GzLines(const std::string& path) : f_(gzopen(path.c_str(), "rb")) {
+  explicit GzLines(const std::string& path) : f_(nullptr) {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path + ": a directory, not a dump file");
+    f_ = gzopen(path.c_str(), "rb");
     if (!f_) throw std::runtime_error(path + ": cannot open the dump file");
     gzbuffer(f_, 1 << 17);
   }
@@ -61,6 +65,28 @@ bool parse_double(std::string_view w, double& v) {
   const auto r = std::from_chars(w.data(), w.data() + w.size(), v);
   return r.ec == std::errc() && r.ptr == w.data() + w.size() && std::isfinite(v);
 }
+// Dump text for an error message, in quotes: bytes that are not printable ASCII as \xNN
+// (a binary file given as a dump must not reach the terminal raw), cut after 60 characters.
+std::string echoed(std::string_view text) {
+  constexpr std::size_t kShown = 60;
+  std::string q = "'";
+  for (std::size_t i = 0; i < text.size() && i < kShown; ++i) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c >= 0x20 && c < 0x7f) {
+      q += static_cast<char>(c);
+    } else {
+      static constexpr char digits[] = "0123456789abcdef";
+      q += "\\x";
+      q += digits[c >> 4];
+      q += digits[c & 15];
+    }
+  }
+  q += "'";
+  if (text.size() > kShown)
+    q += " (cut at " + std::to_string(kShown) + " of " + std::to_string(text.size()) + " bytes)";
+  return q;
+}
+
 bool parse_int(std::string_view w, std::int64_t& v) {
   const auto r = std::from_chars(w.data(), w.data() + w.size(), v);
   return r.ec == std::errc() && r.ptr == w.data() + w.size();
@@ -97,7 +123,7 @@ bool DumpReader::next(DumpFrame& f) {
   } while (words(l).empty());
   auto expect_item = [&](std::string_view item) {
     if (l.rfind("ITEM: " + std::string(item), 0) != 0)
-      fail("expected 'ITEM: " + std::string(item) + "', found '" + l + "'");
+      fail("expected 'ITEM: " + std::string(item) + "', found " + echoed(l));
   };
   auto need_line = [&](const char* what) {
     if (!line(l)) fail(std::string("the file ends inside a frame (expected ") + what + ")");
@@ -107,7 +133,7 @@ bool DumpReader::next(DumpFrame& f) {
   need_line("the timestep");
   {
     const auto w = words(l);
-    if (w.size() != 1 || !parse_int(w[0], f.timestep)) fail("timestep '" + l + "' is not an integer");
+    if (w.size() != 1 || !parse_int(w[0], f.timestep)) fail("timestep " + echoed(l) + " is not an integer");
   }
   need_line("ITEM: NUMBER OF ATOMS");
   expect_item("NUMBER OF ATOMS");
@@ -115,7 +141,7 @@ bool DumpReader::next(DumpFrame& f) {
   std::int64_t n = 0;
   {
     const auto w = words(l);
-    if (w.size() != 1 || !parse_int(w[0], n) || n < 0) fail("number of atoms '" + l + "' is not a count");
+    if (w.size() != 1 || !parse_int(w[0], n) || n < 0) fail("number of atoms " + echoed(l) + " is not a count");
     if (n > 1'000'000'000) fail("number of atoms " + std::to_string(n) + " is beyond what siloflow reads (1e9)");
     if (n == 0) fail("a frame of 0 atoms (timestep " + std::to_string(f.timestep) + "): nothing to average; remove it");
   }
@@ -150,7 +176,7 @@ bool DumpReader::next(DumpFrame& f) {
     else if (n_ == "mass")
       c_m = c;
     else if (n_ == "xs" || n_ == "xu" || n_ == "xsu")
-      fail("column " + std::string(n_) + ": only unscaled, wrapped coordinates x y z are read (dump custom ... x y z)");
+      fail("column " + echoed(n_) + ": only unscaled, wrapped coordinates x y z are read (dump custom ... x y z)");
   }
   std::string missing;
   for (auto [name, c] :
@@ -167,39 +193,49 @@ bool DumpReader::next(DumpFrame& f) {
     const auto w = words(l);
     if (w.size() != ncols)
       fail("atom line has " + std::to_string(w.size()) + " values, ITEM: ATOMS names " + std::to_string(ncols));
-    if (!parse_int(w[c_id], f.id[i])) fail("id '" + std::string(w[c_id]) + "' is not an integer");
-    auto num = [&](int c, double& out, const char* name) {
-      if (!parse_double(w[c], out)) fail(std::string(name) + " '" + std::string(w[c]) + "' is not a finite number");
+    if (!parse_int(w[c_id], f.id[i])) fail("id " + echoed(w[c_id]) + " is not an integer");
+    // a number within (lo, hi) (lo < v < hi; the bounds: kDumpBounds in dump_import.hpp)
+    auto num = [&](int c, double& out, const char* name, double lo, double hi, const char* range) {
+      if (!parse_double(w[c], out)) fail(std::string(name) + " " + echoed(w[c]) + " is not a finite number");
+      if (!(out > lo && out < hi)) fail(std::string(name) + " " + echoed(w[c]) + ": must be " + range);
     };
-    num(c_x, f.x[i], "x");
-    num(c_y, f.y[i], "y");
-    num(c_z, f.z[i], "z");
-    num(c_vx, f.vx[i], "vx");
-    num(c_vy, f.vy[i], "vy");
-    num(c_vz, f.vz[i], "vz");
-    if (c_r >= 0)
-      num(c_r, f.radius[i], "radius");
-    else if (c_d >= 0) {
-      num(c_d, f.radius[i], "diameter");
+    const double x_max = kDumpMaxPosition, v_max = kDumpMaxSpeed;
+    num(c_x, f.x[i], "x", -x_max, x_max, "within 1e5 m");
+    num(c_y, f.y[i], "y", -x_max, x_max, "within 1e5 m");
+    num(c_z, f.z[i], "z", -x_max, x_max, "within 1e5 m");
+    num(c_vx, f.vx[i], "vx", -v_max, v_max, "within 1e5 m/s");
+    num(c_vy, f.vy[i], "vy", -v_max, v_max, "within 1e5 m/s");
+    num(c_vz, f.vz[i], "vz", -v_max, v_max, "within 1e5 m/s");
+    if (c_r >= 0) {
+      num(c_r, f.radius[i], "radius", 0, kDumpMaxRadius, "in (0, 1) m");
+    } else if (c_d >= 0) {
+      num(c_d, f.radius[i], "diameter", 0, 2 * kDumpMaxRadius, "in (0, 2) m");
       f.radius[i] *= 0.5;
     }
-    if (c_m >= 0) {
-      num(c_m, f.mass[i], "mass");
-      if (!(f.mass[i] > 0)) fail("mass '" + std::string(w[c_m]) + "' is not positive");
-    }
+    if (c_m >= 0) num(c_m, f.mass[i], "mass", 0, kDumpMaxMass, "in (0, 1e6) kg");
   }
   return true;
 }
 
 DumpConverter::DumpConverter(DumpImportOptions o) : o_(o) {
   if (o_.dim != 2 && o_.dim != 3) throw std::invalid_argument("--dim " + std::to_string(o_.dim) + ": must be 2 or 3");
-  if (!(o_.d > 0)) throw std::invalid_argument("--d: the grain diameter must be > 0 (metres)");
-  if (!(o_.aperture_radius > 0)) throw std::invalid_argument("--R: the aperture radius must be > 0 (metres)");
-  if (!(o_.silo_radius > o_.aperture_radius))
-    throw std::invalid_argument("--H: the silo radius must be larger than the aperture radius (metres)");
-  if (!(o_.density > 0)) throw std::invalid_argument("--density: must be > 0");
-  if (!(o_.dt >= 0)) throw std::invalid_argument("--dt: must be >= 0");
-  if (o_.reinsert_jump <= 0) o_.reinsert_jump = 10 * o_.d;
+  if (!(o_.d > 0 && o_.d < 1)) throw std::invalid_argument("--d: the grain diameter must be in (0, 1) m");
+  if (!(o_.aperture_radius > 0 && std::isfinite(o_.aperture_radius)))
+    throw std::invalid_argument("--R: the aperture radius must be > 0 and finite (metres)");
+  if (!(o_.silo_radius > o_.aperture_radius && o_.silo_radius <= 1e5 * o_.d))
+    throw std::invalid_argument(
+        "--H: the silo radius must be larger than the aperture radius and at most 1e5 d (metres)");
+  if (!(o_.density > 0 && std::isfinite(o_.density)))
+    throw std::invalid_argument("--density: must be > 0 and finite (kg/m^3)");
+  if (!(o_.gravity > 0 && std::isfinite(o_.gravity)))
+    throw std::invalid_argument("--gravity: must be > 0 and finite (m/s^2)");
+  if (!(o_.dt >= 0 && std::isfinite(o_.dt))) throw std::invalid_argument("--dt: must be >= 0 and finite (seconds)");
+  for (const double c : o_.center)
+    if (!(std::abs(c) < kDumpMaxPosition))
+      throw std::invalid_argument("--center: each coordinate must be finite, within 1e5 m");
+  if (!(o_.reinsert_jump >= 0 && std::isfinite(o_.reinsert_jump)))
+    throw std::invalid_argument("--reinsert-jump: must be >= 0 and finite (metres; 0 = 10 d)");
+  if (o_.reinsert_jump == 0) o_.reinsert_jump = 10 * o_.d;
 }
 
 proto::Snapshot DumpConverter::convert(DumpFrame f) {
@@ -272,6 +308,14 @@ proto::Snapshot DumpConverter::convert(DumpFrame f) {
   s.header.count = n;
   s.header.crossed = crossed;
   s.header.crossed_mass = crossed_mass;
+  // what the collector would refuse, said here with the frame's line (not sent, then refused for ever)
+  try {
+    if (!std::isfinite(crossed_mass_ + crossed_mass))
+      throw std::invalid_argument("the crossed mass is not finite (too large masses, or --density?)");
+    proto::check_snapshot(s.header, proto::arrays_of(s));
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(f.where + ": dump timestep " + std::to_string(f.timestep) + ": " + e.what());
+  }
   last_step_ = f.timestep;
   ++frames_;
   crossed_ += crossed;

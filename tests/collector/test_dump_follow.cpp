@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -269,6 +270,128 @@ TEST(DumpConverter, PerGrainMassesFromTheDumpCountInTheFlowRate) {
   const proto::Snapshot s = conv.convert(below);  // both below it
   EXPECT_EQ(s.header.crossed, 2);
   EXPECT_NEAR(s.header.crossed_mass, 3e-6, 1e-18);  // not twice the density's 1.3e-6 kg
+}
+
+// A frame of two atoms with the columns `columns` and the second atom's line `atom2`.
+std::string frame_with(const std::string& columns, const std::string& atom2, const std::string& atom1) {
+  return "ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n-1 1\n-1 1\n-1 1\nITEM: ATOMS " +
+         columns + "\n" + atom1 + "\n" + atom2 + "\n";
+}
+
+std::string read_error(const TempDir& dir, const std::string& text) {
+  std::filesystem::remove(dir.file("v.txt"));
+  append(dir.file("v.txt"), text);
+  return error_of([&] {
+    DumpFiles files({dir.file("v.txt")});
+    DumpFrame f;
+    while (files.next(f)) {}
+  });
+}
+
+// Values no grain has are refused where they are read, naming the file and line (a dump of
+// 1e300 radii made the crossed mass inf, which JSON carries as null: the collector refused
+// every run_end of the import, which sent it again for ever).
+TEST(DumpReader, ValuesNoGrainHasAreRefusedNamingTheLine) {
+  TempDir dir;
+  const std::string ok = "1 0 0 0.01 0 0 -0.1 5e-4 1e-6";
+  const std::string cols = "id x y z vx vy vz radius mass";
+  EXPECT_EQ(read_error(dir, frame_with(cols, "2 0 0 0.02 0 0 -0.1 5e-4 1e-6", ok)), "");
+  const auto expect_error = [&](const std::string& atom2, const std::string& message) {
+    const std::string e = read_error(dir, frame_with(cols, atom2, ok));
+    EXPECT_EQ(e, dir.file("v.txt") + ":11: " + message) << atom2;
+  };
+  expect_error("2 0 0 0.02 0 0 -0.1 1e300 1e-6", "radius '1e300': must be in (0, 1) m");
+  expect_error("2 0 0 0.02 0 0 -0.1 0 1e-6", "radius '0': must be in (0, 1) m");
+  expect_error("2 0 0 0.02 0 0 -0.1 -5e-4 1e-6", "radius '-5e-4': must be in (0, 1) m");
+  expect_error("2 0 0 0.02 0 0 -0.1 5e-4 0", "mass '0': must be in (0, 1e6) kg");
+  expect_error("2 0 0 0.02 0 0 -0.1 5e-4 1e300", "mass '1e300': must be in (0, 1e6) kg");
+  expect_error("2 2e5 0 0.02 0 0 -0.1 5e-4 1e-6", "x '2e5': must be within 1e5 m");
+  expect_error("2 0 0 -1e300 0 0 -0.1 5e-4 1e-6", "z '-1e300': must be within 1e5 m");
+  expect_error("2 0 0 0.02 0 0 1e9 5e-4 1e-6", "vz '1e9': must be within 1e5 m/s");
+  expect_error("2 0 0 0.02 0 0 inf 5e-4 1e-6", "vz 'inf' is not a finite number");
+  const std::string d =
+      read_error(dir, frame_with("id x y z vx vy vz diameter", "2 0 0 0.02 0 0 -0.1 2.5", "1 0 0 0.01 0 0 -0.1 1e-3"));
+  EXPECT_EQ(d, dir.file("v.txt") + ":11: diameter '2.5': must be in (0, 2) m");
+}
+
+// Dump text in an error is quoted with its control and binary bytes escaped and cut after
+// 60 characters: a binary file given as a dump does not write raw bytes to the terminal.
+TEST(DumpReader, EchoedDumpTextIsEscapedAndCut) {
+  TempDir dir;
+  std::string binary = "ITEM: TIMESTEP\n";
+  binary += std::string("\x01\x1b[31m") + "\x7f" + "\xff" + "7\n";
+  const std::string e = read_error(dir, binary);
+  EXPECT_EQ(e, dir.file("v.txt") + ":2: timestep '\\x01\\x1b[31m\\x7f\\xff7' is not an integer");
+  const std::string long_line = "ITEM: " + std::string(200, 'A') + "\n";
+  const std::string l = read_error(dir, long_line);
+  EXPECT_EQ(l, dir.file("v.txt") + ":1: expected 'ITEM: TIMESTEP', found 'ITEM: " + std::string(54, 'A') +
+                   "' (cut at 60 of 206 bytes)");
+}
+
+TEST(DumpFiles, ADirectoryIsRefusedAtOnceNamingIt) {
+  TempDir dir;
+  const std::string d = dir.file("frames");
+  std::filesystem::create_directories(d);
+  EXPECT_EQ(error_of([&] { DumpFiles files({d}); }), d + ": a directory, not a dump file");
+  EXPECT_EQ(error_of([&] { DumpReader r(d); }), d + ": a directory, not a dump file");
+}
+
+// Each option out of its range is refused naming it, before any frame is read.
+TEST(DumpConverter, OptionsOutOfRangeAreRefusedNamingTheOption) {
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  DumpImportOptions good;
+  good.aperture_radius = 3e-3;
+  good.silo_radius = 0.02;
+  EXPECT_EQ(error_of([&] { DumpConverter c(good); }), "");
+  const auto refused = [&](const std::function<void(DumpImportOptions&)>& change, const std::string& option) {
+    DumpImportOptions o = good;
+    change(o);
+    const std::string e = error_of([&] { DumpConverter c(o); });
+    EXPECT_EQ(e.rfind(option + ":", 0), 0u) << e;
+  };
+  refused([&](DumpImportOptions& o) { o.center = {0, inf, 0}; }, "--center");
+  refused([&](DumpImportOptions& o) { o.center = {nan, 0, 0}; }, "--center");
+  refused([&](DumpImportOptions& o) { o.reinsert_jump = -1; }, "--reinsert-jump");
+  refused([&](DumpImportOptions& o) { o.reinsert_jump = inf; }, "--reinsert-jump");
+  refused([&](DumpImportOptions& o) { o.d = inf; }, "--d");
+  refused([&](DumpImportOptions& o) { o.d = 0; }, "--d");
+  refused([&](DumpImportOptions& o) { o.gravity = 0; }, "--gravity");
+  refused([&](DumpImportOptions& o) { o.gravity = nan; }, "--gravity");
+  refused([&](DumpImportOptions& o) { o.density = inf; }, "--density");
+  refused([&](DumpImportOptions& o) { o.dt = inf; }, "--dt");
+  refused([&](DumpImportOptions& o) { o.dt = -1; }, "--dt");
+  refused([&](DumpImportOptions& o) { o.aperture_radius = inf; }, "--R");
+  refused([&](DumpImportOptions& o) { o.silo_radius = inf; }, "--H");
+}
+
+// What the collector would refuse is refused by the converter, naming the frame: a crossed
+// mass that overflows (a huge density), a time that overflows (a huge --dt).
+TEST(DumpConverter, ASnapshotTheCollectorWouldRefuseIsAnErrorNamingTheFrame) {
+  DumpImportOptions o;
+  o.aperture_radius = 3e-3;
+  o.silo_radius = 0.02;
+  o.density = 1e308;
+  DumpFrame above;
+  above.where = "d.txt:1";
+  above.timestep = 1;
+  above.id = {1};
+  above.x = above.y = above.vx = above.vy = above.vz = {0};
+  above.z = {0.01};
+  above.radius = {0.9};
+  DumpFrame below = above;
+  below.where = "d.txt:12";
+  below.timestep = 2;
+  below.z = {-0.01};
+  DumpConverter conv(o);
+  (void)conv.convert(above);
+  const std::string e = error_of([&] { (void)conv.convert(below); });
+  EXPECT_EQ(e.rfind("d.txt:12: dump timestep 2: the crossed mass is not finite", 0), 0u) << e;
+  o.density = 2500;
+  o.dt = 1e300;
+  DumpConverter slow(o);
+  above.timestep = 1'000'000'000;
+  const std::string t = error_of([&] { (void)slow.convert(above); });
+  EXPECT_EQ(t.rfind("d.txt:1: dump timestep 1000000000: snapshot.time: must be finite", 0), 0u) << t;
 }
 
 }  // namespace

@@ -41,7 +41,7 @@ class FrameSource {
 
 class DumpFiles final : public FrameSource {
  public:
-  explicit DumpFiles(std::vector<std::string> paths);
+  explicit DumpFiles(std::vector<std::string> paths);  // throws std::invalid_argument for a directory
   bool next(DumpFrame& f) override;
   std::string describe() const override;
 

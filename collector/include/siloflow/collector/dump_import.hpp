@@ -20,6 +20,14 @@
 // that is above it in the next frame, without such a jump, counts -1. The
 // first frame is therefore only the reference: `siloflow import-dump` streams
 // the frames after it.
+//
+// Values no grain has are refused where they are read, "file:line: ..." (a dump of
+// 1e300 radii used to make the run's crossed mass inf, which JSON cannot carry, and the
+// collector then refused every run_end of the import, which sent it again for ever):
+// positions within 1e5 m, velocities within 1e5 m/s, radius in (0, 1) m (diameter in
+// (0, 2) m), mass in (0, 1e6) kg. After the shift to the aperture centre every snapshot
+// is checked like the collector checks it (proto::check_snapshot), so an import never
+// sends what the collector would drop.
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -30,6 +38,12 @@
 #include "siloflow/proto/messages.hpp"
 
 namespace siloflow::collector {
+
+// The bounds of a dump's per-atom values (SI; exclusive).
+inline constexpr double kDumpMaxPosition = 1e5;  // |x|, |y|, |z| [m]
+inline constexpr double kDumpMaxSpeed = 1e5;     // |vx|, |vy|, |vz| [m/s]
+inline constexpr double kDumpMaxRadius = 1;      // [m] (run_start.d < 1 m)
+inline constexpr double kDumpMaxMass = 1e6;      // [kg]
 
 struct DumpFrame {
   std::string where;  // "file:line" of its ITEM: TIMESTEP, for errors found after reading
@@ -81,8 +95,13 @@ struct DumpImportOptions {
 // Turns successive frames into snapshots: shifts, sorts by id, counts crossings.
 class DumpConverter {
  public:
+  // Throws std::invalid_argument naming the option (--dim, --d, --R, --H, --density,
+  // --gravity, --dt, --center, --reinsert-jump) and its allowed range.
   explicit DumpConverter(DumpImportOptions o);
-  proto::Snapshot convert(DumpFrame f);  // throws for a frame whose timestep does not increase, or a repeated id
+  // Throws "file:line: ..." for a frame whose timestep does not increase, a repeated id, or
+  // a snapshot the collector would refuse (a time or crossed mass that is not finite, a
+  // shifted position beyond proto's bounds).
+  proto::Snapshot convert(DumpFrame f);
   proto::RunInfo run_info(const std::string& run_id, std::int64_t particles, double interval) const;
   std::int64_t crossed() const { return crossed_; }  // totals over the frames so far
   double crossed_mass() const { return crossed_mass_; }
