@@ -8,6 +8,7 @@
 #include "list_keys.hpp"
 #include "siloflow/collector/collector.hpp"
 #include "siloflow/collector/config.hpp"
+#include "siloflow/collector/recording.hpp"
 #include "siloflow/common/text_file.hpp"
 
 namespace siloflow::app {
@@ -58,6 +59,7 @@ Command add_collect(CLI::App& app) {
       return 0;
     }
     if (o->no_record) spec.recording.clear();
+    collector::prepare_recording_process();  // a full disk: a clean error exit, not a signal
     const auto st = collector::run_collector(env.zmq, spec, env.log, env.stop);
     env.log.info(
         "collector: {} messages, {} snapshots ({} grains binned), {} runs ({} ended), {} field updates, "

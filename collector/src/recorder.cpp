@@ -51,6 +51,7 @@
 #include <bit>
 #include <cerrno>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -876,9 +877,33 @@ struct Recorder::Impl {
     fd = -1;
     closed = true;
   }
+
+  // After a failed write: the file is left as the failure left it (readable, as after a
+  // SIGKILL: a write that fails part-way is a writer stopped part-way), and HDF5's state of
+  // it is dropped without another byte reaching it: the file driver's descriptor is pointed
+  // at /dev/null before the handles are closed, which flushes what HDF5 still holds. That
+  // close can still fail (its last step truncates the file, which /dev/null refuses); HDF5
+  // then keeps the file registered half destroyed and would crash closing it again at the
+  // process's exit (SIGSEGV in H5F__close_cb): prepare_recording_process() keeps it from that.
+  void abandon() {
+    void* handle = nullptr;
+    if (file && H5Fget_vfd_handle(file.get(), H5P_DEFAULT, &handle) >= 0 && handle) {
+      const int null = ::open("/dev/null", O_RDWR | O_CLOEXEC);
+      if (null >= 0) {
+        ::dup2(null, *static_cast<int*>(handle));  // the sec2 driver's handle is its descriptor
+        ::close(null);
+      }
+    }
+    release();  // may fail (the close truncates, which /dev/null refuses): nothing to do about it
+  }
 };
 
 // ---------------------------------------------------------------------------
+
+void prepare_recording_process() {
+  std::signal(SIGXFSZ, SIG_IGN);
+  H5dont_atexit();  // fails, harmlessly, when HDF5 is in use already
+}
 
 Recorder::Recorder(std::string path, RecordingOptions options) : impl_(std::make_unique<Impl>()) {
   impl_->path = std::move(path);
@@ -947,7 +972,7 @@ void Recorder::close() {
   if (impl_->closed) return;
   const QuietHdf5 quiet;
   if (!impl_->failed.empty()) {
-    impl_->release();
+    impl_->abandon();
     return;
   }
   try {

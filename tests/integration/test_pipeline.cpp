@@ -11,6 +11,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <iterator>
 #include <map>
 #include <random>
 #include <sstream>
@@ -867,6 +869,134 @@ TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   collector::RecordingReader rec2(p.path("rec2.h5"));
   EXPECT_FALSE(rec2.has_run("run-stranger"));
   EXPECT_TRUE(rec2.run_end("run-listed").has_value());
+}
+
+// A client on a raw DEALER socket that speaks the ingest protocol itself: for messages the
+// real sources never send (forged, unphysical), and to know exactly what was acknowledged.
+class RawSource {
+ public:
+  RawSource(zmq::context_t& ctx, const std::string& endpoint) : s_(ctx, zmq::socket_type::dealer) {
+    s_.set(zmq::sockopt::linger, 0);
+    s_.connect(endpoint);
+  }
+  void send(proto::MessageView m) { ASSERT_TRUE(proto::send(s_, m)); }
+  void run_start(const proto::RunInfo& info) {
+    const std::string body = proto::run_info_json(info);
+    send(proto::body_message(proto::Kind::run_start, info.run_id, body));
+  }
+  // Acks received within `seconds` (until `until` holds for one of them).
+  std::vector<proto::Ack> acks(double seconds, const std::function<bool(const proto::Ack&)>& until = {}) {
+    std::vector<proto::Ack> out;
+    for (const auto& [id, a] :
+         acks_by_run(seconds, [&](const std::string&, const proto::Ack& a) { return until && until(a); }))
+      out.push_back(a);
+    return out;
+  }
+  using RunAck = std::pair<std::string, proto::Ack>;
+  std::vector<RunAck> acks_by_run(double seconds,
+                                  const std::function<bool(const std::string&, const proto::Ack&)>& until) {
+    std::vector<RunAck> out;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < end) {
+      zmq::pollitem_t it{s_.handle(), 0, ZMQ_POLLIN, 0};
+      if (zmq::poll(&it, 1, std::chrono::milliseconds(20)) <= 0) continue;
+      proto::Received r;
+      while (proto::receive(s_, r, false, true))
+        if (r.ok() && r.message().kind == proto::Kind::ack) {
+          out.emplace_back(r.message().run_id, proto::parse_ack_body(r.message().body));
+          if (until(out.back().first, out.back().second)) return out;
+        }
+    }
+    return out;
+  }
+
+ private:
+  zmq::socket_t s_;
+};
+
+proto::RunInfo raw_info(const std::string& id) {
+  proto::RunInfo info;
+  info.run_id = id;
+  info.d = 1e-3;
+  info.aperture_radius = 3e-3;
+  info.silo_radius = 1e-2;
+  info.snapshot_interval = 0.01;
+  info.particles = 1000;
+  info.token = proto::make_run_token();
+  return info;
+}
+
+// Snapshot `seq` of n grains with values that do not compress (a full disk comes soon).
+struct RawSnapshot {
+  std::vector<std::int64_t> id;
+  std::vector<double> x, y, z, vx, vy, vz;
+  proto::SnapshotHeader h;
+  std::string body;
+  RawSnapshot(std::uint64_t seq, std::size_t n) : id(n), x(n), y(n), z(n), vx(n), vy(n), vz(n) {
+    std::mt19937_64 rng(seq);
+    std::uniform_real_distribution<double> u(-0.01, 0.01);
+    for (std::size_t i = 0; i < n; ++i) {
+      id[i] = static_cast<std::int64_t>(i + 1);
+      x[i] = u(rng), y[i] = u(rng), z[i] = u(rng), vx[i] = u(rng), vy[i] = u(rng), vz[i] = u(rng);
+    }
+    h.count = n;
+    h.step = static_cast<std::int64_t>(seq);
+    h.time = 0.01 * static_cast<double>(seq);
+  }
+  proto::MessageView message(const std::string& run_id, std::uint64_t seq) {
+    proto::MessageView m = proto::snapshot_message(run_id, h, {id, x, y, z, vx, vy, vz, {}}, body);
+    m.seq = seq;
+    return m;
+  }
+};
+
+// The collector's recording on a full disk (its file size limited with RLIMIT_FSIZE, as
+// `ulimit -f` does: writes past it fail with EFBIG, and the collector ignores the SIGXFSZ
+// that would otherwise kill it): one error line naming the failed write, a clean exit with
+// status 1 (it used to crash with SIGSEGV inside HDF5 after the failed flush), and a
+// readable recording holding every snapshot it acknowledged.
+TEST(Pipeline, ACollectorOnAFullDiskExitsCleanlyKeepingWhatItAcknowledged) {
+  Place p("fulldisk");
+  zmq::context_t ctx;
+  const std::string recording = p.path("rec.h5");
+  std::string command = "ulimit -f 1000; exec " SILOFLOW_BINARY;  // 1000 blocks of 1 kB
+  for (const auto& a : p.collect_args(recording)) command += " '" + a + "'";
+  std::ofstream(p.path("collect.log"), std::ios::trunc);
+  study::ChildProcess col({"-c", command}, p.path("collect.log"), "/bin/bash");
+  const auto output = [&] {
+    std::ifstream in(p.path("collect.log"));
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << output();
+  RawSource src(ctx, p.listen);
+  src.run_start(raw_info("full"));
+  ASSERT_FALSE(src.acks(10, [](const proto::Ack& a) { return a.status == proto::kAckOk; }).empty()) << output();
+  // 4 snapshots in flight, as a sim's window; 56 kB each: the limit comes after ~15
+  std::uint64_t acked = 0, sent = 0;
+  while (col.running() && sent < 200) {
+    while (sent < acked + 4) {
+      RawSnapshot snap(sent + 1, 1000);
+      src.send(snap.message("full", ++sent));
+    }
+    for (const auto& a : src.acks(0.5)) {
+      ASSERT_EQ(a.status, proto::kAckOk);
+      acked = std::max<std::uint64_t>(acked, a.seq);
+    }
+  }
+  const int status = col.wait(30);
+  const std::string log = output();
+  EXPECT_EQ(status, 1) << log;  // an error exit, not 128 + a signal
+  EXPECT_GE(acked, 3u) << log;
+  const auto at = log.find("write failed (disk full? File too large)");
+  EXPECT_NE(at, std::string::npos) << log;
+  EXPECT_EQ(log.find("write failed", at + 1), std::string::npos) << "one error line:\n" << log;
+  collector::RecordingReader rec(recording);
+  EXPECT_GE(rec.snapshots("full"), acked);
+  expect_contiguous(rec, "full");
+  for (std::uint64_t k = 0; k < acked; ++k) {
+    RawSnapshot want(k + 1, 1000);
+    ASSERT_EQ(rec.snapshot("full", k).x, want.x) << "snapshot " << k + 1;
+  }
 }
 
 }  // namespace

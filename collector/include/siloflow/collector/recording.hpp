@@ -84,7 +84,9 @@ class Recorder final : public proto::Sink {
   void write_fields(const proto::Fields& fields);
   // Makes everything written so far durable (see the header comment).
   void flush() override;
-  // Flushes and closes the file; later writes throw. Idempotent.
+  // Flushes and closes the file; later writes throw. Idempotent. After a failed write (a
+  // full disk) nothing more reaches the file: it stays as the failure left it, readable,
+  // with every snapshot flushed before the failure.
   void close();
 
   // The runs in the file, including what was written but not yet flushed.
@@ -96,6 +98,13 @@ class Recorder final : public proto::Sink {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// What a process that records for its whole life (siloflow collect) does first, before any
+// HDF5 call: SIGXFSZ ignored, so that a file size limit (ulimit -f) makes the write fail
+// like a full disk instead of killing the process mid-write; and HDF5 not shut down at the
+// process's exit, which after a failed write would close the failed file again (the HDF5
+// 1.10 library crashed there with SIGSEGV). The recorder closes its files itself.
+void prepare_recording_process();
 
 // Read-only access to a recording: works on a file being written (SWMR read)
 // and on one left by a killed writer. It sees the file as it was when opened
