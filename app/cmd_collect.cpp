@@ -39,6 +39,8 @@ Command add_collect(CLI::App& app) {
   app.add_option("--curve-key", s.curve_key, "CURVE key file (siloflow keygen), needed to bind beyond this machine");
   app.add_option("--curve-clients", s.curve_clients,
                  "with --curve-key: admit only clients whose public key (*.pub) is in this directory");
+  app.add_option("--max-runs", s.max_runs, "runs this collector holds; a run_start of a new run beyond them is refused")
+      ->capture_default_str();
   app.add_option("--exit-after-runs", s.exit_after_runs, "exit once this many runs have ended (0: until Ctrl-C)")
       ->capture_default_str();
   app.add_option("--exit-when-idle", s.exit_when_idle, "exit after this many seconds without a message (0: never)")

@@ -218,7 +218,10 @@ class Service {
       try {
         if (RunState* r = handle(msg)) touched[msg.message().run_id] = r;
       } catch (const std::invalid_argument& e) {
-        bad(std::string(proto::kind_name(msg.message().kind)) + " of run " + msg.message().run_id + ": " + e.what());
+        const proto::MessageView& m = msg.message();
+        bad(std::string(proto::kind_name(m.kind)) + " of run " + m.run_id + ": " + e.what());
+        // its sender stops and says "refused" rather than waiting for an answer that never comes
+        if (m.kind == proto::Kind::run_start && proto::valid_run_id(m.run_id)) refused_ack(msg);
       }
     }
     if (touched.empty()) return;
@@ -245,13 +248,18 @@ class Service {
     return r.sim && r.sim->size() == peer.size() && std::memcmp(r.sim->data(), peer.data(), peer.size()) == 0;
   }
 
-  // A run_start for a run that another sim owns: refused, and that sim told (it stops streaming).
+  // Tells the sender of `msg` that its run is refused (it stops streaming it).
+  void refused_ack(const proto::Received& msg) {
+    const std::string body = proto::ack_body({0, proto::kAckRefused, 0});
+    proto::send_to(ingest_, *msg.routing_id, proto::body_message(proto::Kind::ack, msg.message().run_id, body));
+  }
+
+  // A run_start for a run that another sim owns, or beyond --max-runs: refused, and that sim told.
   void refuse(const proto::Received& msg, const std::string& why) {
     ++stats_.refused;
     if (worth_logging(stats_.refused))
       log_.warn("collector: refused run_start of run {} ({} so far): {}", msg.message().run_id, stats_.refused, why);
-    const std::string body = proto::ack_body({0, proto::kAckRefused, 0});
-    proto::send_to(ingest_, *msg.routing_id, proto::body_message(proto::Kind::ack, msg.message().run_id, body));
+    refused_ack(msg);
   }
 
   // Returns the run whose state changed (to be acknowledged), or nullptr.
@@ -288,6 +296,11 @@ class Service {
             proto::token_digest(token) != it->second.token_digest) {
           // a resumed run: only the sim or import that started it (its checkpoint's or token file's token)
           refuse(msg, "the recording holds this run from another sim or import (its token's digest differs)");
+          return nullptr;
+        }
+        if (it == runs_.end() && static_cast<std::int64_t>(runs_.size()) >= spec_.max_runs) {
+          refuse(msg, "this collector holds " + std::to_string(runs_.size()) + " runs, its --max-runs (give a " +
+                          "larger --max-runs, or another recording)");
           return nullptr;
         }
         if (it == runs_.end()) {
@@ -436,7 +449,8 @@ class Service {
                 stats_.bad_messages, stats_.out_of_order, stats_.gaps);
     if (stats_.refused || stats_.foreign)
       log_.warn(
-          "collector: {} run_starts refused (a run of another sim), {} messages from clients that had not "
+          "collector: {} run_starts refused (a run of another sim, or beyond --max-runs), {} messages from clients "
+          "that had not "
           "announced their run (not recorded)",
           stats_.refused, stats_.foreign);
   }
@@ -463,6 +477,8 @@ void validate(const CollectorSpec& s) {
     throw std::invalid_argument("collect.compression = " + std::to_string(s.compression) + ": must be in [0, 9]");
   if (s.batch < 1) throw std::invalid_argument("collect.batch = " + std::to_string(s.batch) + ": must be >= 1");
   if (s.exit_after_runs < 0) throw std::invalid_argument("--exit-after-runs: must be >= 0");
+  if (s.max_runs < 1)
+    throw std::invalid_argument("--max-runs = " + std::to_string(s.max_runs) + ": must be >= 1 (default 256)");
   if (s.exit_when_idle < 0) throw std::invalid_argument("--exit-when-idle: must be >= 0");
 }
 

@@ -40,6 +40,7 @@ const std::vector<CollectorKey>& collector_keys() {
         common::config_key<CollectorSpec>("collect.curve_key", "-", "CURVE key file (siloflow keygen) to bind beyond this machine", [](CollectorSpec& s) -> auto& { return s.curve_key; }),
         common::config_key<CollectorSpec>("collect.curve_clients", "-", "directory of allowed client public keys (*.pub); empty = any client holding the server key", [](CollectorSpec& s) -> auto& { return s.curve_clients; }),
         common::config_key<CollectorSpec>("collect.batch", "-", "messages taken between flushes of the recording and acknowledgements", [](CollectorSpec& s) -> auto& { return s.batch; }),
+        common::config_key<CollectorSpec>("collect.max_runs", "-", "runs this collector holds; a new run beyond them is refused", [](CollectorSpec& s) -> auto& { return s.max_runs; }),
         common::config_key<CollectorSpec>("collect.exit_after_runs", "-", "exit once this many runs have ended; 0 = run until stopped", [](CollectorSpec& s) -> auto& { return s.exit_after_runs; }),
         common::config_key<CollectorSpec>("collect.exit_when_idle", "s", "exit when no message came for this long; 0 = never", [](CollectorSpec& s) -> auto& { return s.exit_when_idle; }),
         common::config_key<CollectorSpec>("collect.status_seconds", "s", "wall-clock seconds between status lines; 0 = none", [](CollectorSpec& s) -> auto& { return s.status_seconds; }),

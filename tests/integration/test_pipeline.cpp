@@ -999,5 +999,61 @@ TEST(Pipeline, ACollectorOnAFullDiskExitsCleanlyKeepingWhatItAcknowledged) {
   }
 }
 
+// What no run holds is a bad message (docs/protocol.md): a run_start with the aperture wider
+// than the silo is dropped and answered "refused", so its sender stops instead of sending it
+// again for ever; a snapshot with NaN positions from the run's own source is not recorded.
+// A collector holds at most --max-runs runs: a client announcing runs by the thousand used
+// to grow it ~1 MB a run and slow it to a crawl; beyond the limit run_starts are refused
+// (an import says so, instead of "no collector answered"), and the runs within it go on.
+TEST(Pipeline, UnphysicalRunStartsAndRunsBeyondMaxRunsAreRefusedSayingSo) {
+  Place p("refuse");
+  zmq::context_t ctx;
+  auto args = p.collect_args(p.path("rec.h5"));
+  args.insert(args.end(), {"--max-runs", "3"});
+  Process col(args, p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  RawSource src(ctx, p.listen);
+  proto::RunInfo wide = raw_info("wide");
+  wide.aperture_radius = 2 * wide.silo_radius;
+  src.run_start(wide);
+  for (const char* id : {"r1", "r2", "r3", "r4", "r5"}) src.run_start(raw_info(id));
+  std::map<std::string, std::uint32_t> status;
+  src.acks_by_run(20, [&](const std::string& id, const proto::Ack& a) {
+    status[id] = a.status;
+    return status.size() == 6;
+  });
+  EXPECT_EQ(status["wide"], proto::kAckRefused);
+  for (const char* id : {"r1", "r2", "r3"}) EXPECT_EQ(status[id], proto::kAckOk) << id;
+  for (const char* id : {"r4", "r5"}) EXPECT_EQ(status[id], proto::kAckRefused) << id;
+  // a NaN position in r1's snapshot 1: dropped; the good snapshot 1 after it is recorded
+  RawSnapshot snap(1, 10);
+  snap.x[4] = std::numeric_limits<double>::quiet_NaN();
+  src.send(snap.message("r1", 1));
+  RawSnapshot good(1, 10);
+  src.send(good.message("r1", 1));
+  EXPECT_FALSE(src.acks(20, [](const proto::Ack& a) { return a.seq == 1; }).empty()) << col.output();
+  const std::string dump = p.path("dump.txt");
+  write_dump(dump, false);
+  Process imp({"import-dump", dump, "--R", "3e-3", "--H", "0.02", "--run-id", "r6", "--to", p.listen},
+              p.path("import.log"));
+  EXPECT_EQ(imp.wait(60), 1) << imp.output();
+  EXPECT_NE(imp.output().find("refused run r6"), std::string::npos) << imp.output();
+  col.signal(SIGINT);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  const std::string log = col.output();
+  EXPECT_NE(log.find("run_start of run wide: run_start.aperture_radius = 0.02 m: must be < silo_radius = 0.01 m"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("snapshot.x of grain 4 = nan"), std::string::npos) << log;
+  EXPECT_NE(log.find("refused run_start of run r4"), std::string::npos) << log;
+  EXPECT_NE(log.find("--max-runs"), std::string::npos) << log;
+  collector::RecordingReader rec(p.path("rec.h5"));
+  EXPECT_EQ(rec.runs().size(), 3u);
+  EXPECT_FALSE(rec.has_run("wide"));
+  EXPECT_FALSE(rec.has_run("r6"));
+  ASSERT_EQ(rec.snapshots("r1"), 1u);
+  EXPECT_EQ(rec.snapshot("r1", 0).x, good.x);
+}
+
 }  // namespace
 }  // namespace siloflow

@@ -55,8 +55,12 @@ struct CollectorSpec {
   BinningSpec binning;
   int batch = 64;                    // messages taken between flushes and acks
   std::int64_t exit_after_runs = 0;  // exit once this many runs have ended (0: run until stopped)
-  double exit_when_idle = 0;         // [s] exit when no message came for this long (0: never)
-  double status_seconds = 10;        // wall seconds between status lines (0: none)
+  // Runs one collector holds (resumed ones included): a run_start of a new run beyond it is
+  // refused (ack status 3), so a client announcing runs by the thousand cannot grow the
+  // recording and the collector's memory without bound. A study has at most ~30 runs.
+  std::int64_t max_runs = 256;
+  double exit_when_idle = 0;   // [s] exit when no message came for this long (0: never)
+  double status_seconds = 10;  // wall seconds between status lines (0: none)
 };
 void validate(const CollectorSpec& s);
 
@@ -65,9 +69,10 @@ struct CollectorStats {
   std::int64_t snapshots = 0;
   std::int64_t bad_messages = 0;  // failed decoding or validation; counted and dropped
   std::int64_t duplicates = 0;
-  std::int64_t out_of_order = 0;      // messages after a lost one: not recorded, the sim sends again from the loss
-  std::int64_t gaps = 0;              // sequence numbers the sim no longer had: missing from the recording
-  std::int64_t refused = 0;           // run_starts for a run that belongs to another sim (its token differs)
+  std::int64_t out_of_order = 0;  // messages after a lost one: not recorded, the sim sends again from the loss
+  std::int64_t gaps = 0;          // sequence numbers the sim no longer had: missing from the recording
+  std::int64_t refused =
+      0;  // run_starts refused: a run that belongs to another sim (its token differs), beyond max_runs
   std::int64_t foreign = 0;           // messages for a run from a client that has not announced it: not recorded
   std::int64_t controls_refused = 0;  // controls without this collector's control key: not passed on
   std::int64_t runs = 0;
