@@ -1055,5 +1055,74 @@ TEST(Pipeline, UnphysicalRunStartsAndRunsBeyondMaxRunsAreRefusedSayingSo) {
   EXPECT_EQ(rec.snapshot("r1", 0).x, good.x);
 }
 
+// import-dump checks its options at start, before it opens a dump or waits for a collector
+// (none listens here: a check made after that would say "no collector answered" after 5 s),
+// one line naming the option.
+TEST(Pipeline, ImportDumpOptionsAreCheckedBeforeAnyWork) {
+  Place p("dumpopts");
+  const std::string dump = p.path("dump.txt");
+  write_dump(dump, false);
+  const std::vector<std::string> base{"import-dump",       dump, "--R", "3e-3", "--H", "0.02", "--to", p.listen,
+                                      "--connect-timeout", "5"};
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases{
+      {{"--center", "0", "inf", "0"}, "--center"},
+      {{"--rate", "-1"}, "--rate"},
+      {{"--rate", "nan"}, "--rate"},
+      {{"--reinsert-jump", "-1"}, "--reinsert-jump"},
+      {{"--d", "inf"}, "--d"},
+      {{"--gravity", "0"}, "--gravity"},
+      {{"--density", "-5"}, "--density"},
+      {{"--dt", "1e999"}, "--dt"},
+      {{"--run-id", "a b"}, "--run-id"},
+      {{"--follow", "--writer-pid", "0"}, "--writer-pid"},
+  };
+  for (const auto& [extra, option] : cases) {
+    auto args = base;
+    args.insert(args.end(), extra.begin(), extra.end());
+    Process imp(args, p.path("import.log"));
+    ASSERT_EQ(imp.wait(4), 1) << option << ": " << imp.output();
+    const std::string out = imp.output();
+    EXPECT_TRUE(out.find("error: " + option + ":") != std::string::npos ||
+                out.find("error: " + option + " ") != std::string::npos)
+        << out;
+  }
+  Process dir({"import-dump", p.dir.string(), "--R", "3e-3", "--H", "0.02", "--to", p.listen}, p.path("dir.log"));
+  ASSERT_EQ(dir.wait(4), 1) << dir.output();
+  EXPECT_NE(dir.output().find(p.dir.string() + ": a directory, not a dump file"), std::string::npos) << dir.output();
+}
+
+// A dump whose radius column holds 1e300 in its third frame: the import fails at once
+// naming the line, and its run ends as failed. (Its crossed mass used to be inf, sent as
+// JSON null: the collector dropped every run_end and the import sent it again for ever.)
+TEST(Pipeline, AnImportOfAbsurdRadiiFailsAtOnceNamingTheLine) {
+  Place p("radii");
+  zmq::context_t ctx;
+  const std::string dump = p.path("radii.txt");
+  {
+    std::ofstream o(dump);
+    for (int f = 0; f < 3; ++f) {
+      o << "ITEM: TIMESTEP\n"
+        << 1000 * (f + 1) << "\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n-0.1 0.1\n-0.1 0.1\n"
+        << "ITEM: ATOMS id x y z vx vy vz radius\n";
+      for (int i = 0; i < 2; ++i)
+        o << i + 1 << " " << 0.001 * i << " 0 " << 0.01 - 0.006 * f << " 0 0 -0.1 " << (f < 2 ? "5e-4" : "1e300")
+          << "\n";
+    }
+  }
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process imp({"import-dump", dump, "--R", "3e-3", "--H", "0.02", "--run-id", "radii", "--to", p.listen},
+              p.path("import.log"));
+  ASSERT_EQ(imp.wait(60), 1) << imp.output();
+  // frame 3 starts at line 23 (11 lines a frame); its first atom is on line 32
+  EXPECT_NE(imp.output().find("radii.txt:32: radius '1e300': must be in (0, 1) m"), std::string::npos) << imp.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_TRUE(rec.run_end("radii").has_value());
+  EXPECT_EQ(rec.run_end("radii")->reason, "failed");
+  EXPECT_EQ(rec.snapshots("radii"), 1u);  // frame 2 (the first is the crossings' reference)
+}
+
 }  // namespace
 }  // namespace siloflow
