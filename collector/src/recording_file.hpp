@@ -18,6 +18,24 @@ namespace siloflow::collector::recording_file {
 
 using namespace common::hdf5;
 
+// check() and own() with the message made only on failure, after the cause is taken
+// (a later HDF5 call clears it). Messages here name objects with H5Iget_name, which for an
+// object not linked yet (a recording builds its objects unlinked, then links them) searches
+// the whole file for a path to it: made eagerly, every new run or fields group cost a walk
+// over all the runs already recorded (2,000 runs: more than a minute at a collector's exit).
+template <class What> void check_or(herr_t status, const What& what) {
+  if (status >= 0) return;
+  Cause cause = hdf5_cause();
+  throw Hdf5Error(what(), std::move(cause));
+}
+template <class What> Hid own_or(hid_t id, Hid::Close close, const What& what) {
+  if (id < 0) {
+    Cause cause = hdf5_cause();
+    throw Hdf5Error(what(), std::move(cause));
+  }
+  return Hid(id, close);
+}
+
 inline std::vector<char> padded(const std::string& text, std::size_t size) {
   std::vector<char> buf(std::max<std::size_t>(1, size), '\0');
   std::copy(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(std::min(size, text.size())), buf.begin());
@@ -25,22 +43,22 @@ inline std::vector<char> padded(const std::string& text, std::size_t size) {
 }
 
 template <class T> void write_attribute(hid_t loc, const char* name, T value) {
-  const std::string what = attribute_what(loc, name);
-  const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what);
-  const Hid attr = own(H5Acreate2(loc, name, H5Type<T>::file(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
-                       "cannot create " + what);
-  check(H5Awrite(attr.get(), H5Type<T>::memory(), &value), "cannot write " + what);
+  const auto what = [&](const char* verb) { return [=] { return verb + attribute_what(loc, name); }; };
+  const Hid space = own_or(H5Screate(H5S_SCALAR), H5Sclose, what("cannot make the dataspace of "));
+  const Hid attr = own_or(H5Acreate2(loc, name, H5Type<T>::file(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+                          what("cannot create "));
+  check_or(H5Awrite(attr.get(), H5Type<T>::memory(), &value), what("cannot write "));
 }
 
 // A variable-length UTF-8 string attribute (h5py reads it as str).
 inline void write_text_attribute(hid_t loc, const char* name, const std::string& text) {
-  const std::string what = attribute_what(loc, name);
+  const auto what = [&](const char* verb) { return [=] { return verb + attribute_what(loc, name); }; };
   const Hid type = variable_string_type(H5T_CSET_UTF8);
-  const Hid space = own(H5Screate(H5S_SCALAR), H5Sclose, "cannot make the dataspace of " + what);
-  const Hid attr =
-      own(H5Acreate2(loc, name, type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose, "cannot create " + what);
+  const Hid space = own_or(H5Screate(H5S_SCALAR), H5Sclose, what("cannot make the dataspace of "));
+  const Hid attr = own_or(H5Acreate2(loc, name, type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+                          what("cannot create "));
   const char* data = text.c_str();
-  check(H5Awrite(attr.get(), type.get(), &data), "cannot write " + what);
+  check_or(H5Awrite(attr.get(), type.get(), &data), what("cannot write "));
 }
 
 inline void describe(hid_t loc, const char* units, const char* description) {
@@ -80,11 +98,11 @@ inline Hid create_text(hid_t file, const std::string& text, std::size_t size, co
 // Links an unlinked object into `parent` as `name`, replacing a link of that name.
 inline void link(hid_t object, hid_t parent, const std::string& name) {
   if (has_link(parent, name))
-    check(H5Ldelete(parent, name.c_str(), H5P_DEFAULT), "cannot unlink " + name_of(parent) + "/" + name);
+    check_or(H5Ldelete(parent, name.c_str(), H5P_DEFAULT), [&] { return "cannot unlink " + path_of(parent, name); });
   const Hid lcpl = own(H5Pcreate(H5P_LINK_CREATE), H5Pclose, "cannot make a link creation property list");
   check(H5Pset_char_encoding(lcpl.get(), H5T_CSET_UTF8), "cannot set the link encoding");
-  check(H5Olink(object, parent, name.c_str(), lcpl.get(), H5P_DEFAULT),
-        "cannot link " + name + " into " + name_of(parent));
+  check_or(H5Olink(object, parent, name.c_str(), lcpl.get(), H5P_DEFAULT),
+           [&] { return "cannot link " + name + " into " + name_of(parent); });
 }
 
 // Group creation properties: links (and attributes) stored in the group's own

@@ -929,6 +929,43 @@ TEST(Recording, SurvivesSigkillsInARunOf10000Snapshots) {
               static_cast<unsigned long long>(recorded), s);
 }
 
+// Seconds to add `count` runs (a run_start, a snapshot, its fields, a flush each) to `rec`.
+double seconds_to_add_runs(Recorder& rec, int first, int count) {
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int k = first; k < first + count; ++k) {
+    const std::string id = "run-" + std::to_string(k);
+    send_run_start(rec, make_info(id, 3e-3));
+    send_snapshot(rec, make_snapshot(id, 1, 10));
+    rec.write_fields(make_fields(id, 4, 4, 1));
+    rec.flush();
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Many runs, each with its fields. Error messages named objects with H5Iget_name, made
+// whether or not a call failed; for an object not linked yet (runs, datasets and fields are
+// built unlinked, then linked) HDF5 searches the whole file for it (H5G_get_name_by_addr),
+// so each new run cost a walk over every run before it (2,000 runs announced by one client:
+// more than a minute in that search at the collector's exit), and at run 54 such a search
+// broke the file's metadata cache ("cannot write dataset run-54/id: duplicate entry in
+// cache"). A new run still reopens every run's handles (restructure): linear in the runs,
+// which collect --max-runs bounds.
+TEST(Recording, ManyRunsWithTheirFieldsAreRecorded) {
+  TempDir dir;
+  Recorder rec(dir.file("many.h5"));
+  const double early = seconds_to_add_runs(rec, 0, 10);
+  (void)seconds_to_add_runs(rec, 10, 70);
+  const double late = seconds_to_add_runs(rec, 80, 10);
+  std::printf("[ many runs ] 10 new runs in a file of 0: %.3f s, of 80: %.3f s\n", early, late);
+  rec.close();
+  const RecordingReader reader(dir.file("many.h5"));
+  ASSERT_EQ(reader.runs().size(), 90u);
+  for (const auto& r : reader.runs()) {
+    EXPECT_EQ(r.snapshots, 1u) << r.run_id;
+    EXPECT_TRUE(reader.fields(r.run_id).has_value()) << r.run_id;
+  }
+}
+
 TEST(Recording, DiskFullGivesAClearErrorAndKeepsWhatWasFlushed) {
   TempDir dir;
   disk_full_case(dir.file("full0.h5"), 0);
