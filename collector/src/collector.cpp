@@ -284,6 +284,7 @@ class Service {
     switch (m.kind) {
       case proto::Kind::run_start: {
         proto::RunInfo info = proto::parse_run_info(m.body);
+        proto::check_run_geometry(info);
         if (info.run_id != m.run_id) throw std::invalid_argument("run_start names run " + info.run_id);
         const std::string token = std::move(info.token);
         info.token.clear();         // never recorded nor published

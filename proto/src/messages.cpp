@@ -200,9 +200,6 @@ RunInfo parse_run_info(std::string_view text) {
   if (!(r.aperture_radius >= 0 && r.aperture_radius <= 1e5 * r.d) ||
       !(r.silo_radius >= 0 && r.silo_radius <= 1e5 * r.d))
     throw std::invalid_argument("run_start.aperture_radius and silo_radius: must be in [0, 1e5 d]");
-  if (!(r.aperture_radius < r.silo_radius))
-    throw std::invalid_argument("run_start.aperture_radius = " + shown(r.aperture_radius) +
-                                " m: must be < silo_radius = " + shown(r.silo_radius) + " m");
   if (!std::isfinite(r.gravity) || !std::isfinite(r.dt) || !std::isfinite(r.snapshot_interval) || r.dt < 0 ||
       r.snapshot_interval < 0)
     throw std::invalid_argument("run_start.gravity, dt, snapshot_interval: must be finite, dt and interval >= 0");
@@ -210,6 +207,12 @@ RunInfo parse_run_info(std::string_view text) {
   if (r.particles < 0 || r.particles > kMaxGrains)
     throw std::invalid_argument("run_start.particles = " + std::to_string(r.particles) + ": must be in [0, 1e10]");
   return r;
+}
+
+void check_run_geometry(const RunInfo& r) {
+  if (!(r.aperture_radius < r.silo_radius))
+    throw std::invalid_argument("run_start.aperture_radius = " + shown(r.aperture_radius) +
+                                " m: must be < silo_radius = " + shown(r.silo_radius) + " m");
 }
 
 std::string run_end_json(const RunEnd& r) {

@@ -154,9 +154,21 @@ TEST(Codec, UnphysicalValuesAreRefusedNamingTheField) {
     return std::string("accepted");
   };
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_NE(info_error([](RunInfo& i) { i.aperture_radius = 2e-2; }).find("run_start.aperture_radius"),
-            std::string::npos);
-  EXPECT_NE(info_error([](RunInfo& i) { i.aperture_radius = 5e-2; }).find("must be < silo_radius"), std::string::npos);
+  EXPECT_NO_THROW(check_run_geometry(good));
+  for (const double R : {2e-2, 5e-2}) {
+    RunInfo wide = good;
+    wide.aperture_radius = R;
+    try {
+      check_run_geometry(wide);
+      ADD_FAILURE() << "R = " << R << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("run_start.aperture_radius"), std::string::npos) << e.what();
+    }
+  }
+  RunInfo unset = good;  // no silo given: parse_run_info takes it (a field update's RunInfo), a collector not
+  unset.silo_radius = 0;
+  EXPECT_NO_THROW(parse_run_info(run_info_json(unset)));
+  EXPECT_THROW(check_run_geometry(unset), std::invalid_argument);
   EXPECT_NE(info_error([](RunInfo& i) { i.particles = -1; }).find("run_start.particles"), std::string::npos);
   EXPECT_NE(info_error([](RunInfo& i) { i.snapshot_every = -5; }).find("run_start.snapshot_every"), std::string::npos);
   // JSON has no inf or NaN: they travel as null, a wrong type

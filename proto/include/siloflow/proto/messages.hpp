@@ -107,10 +107,14 @@ bool valid_run_id(std::string_view id);
 
 std::string run_info_json(const RunInfo& r);
 // Throws std::invalid_argument naming the field for a wrong type or a value no run has:
-// dim 2 or 3, 0 < d < 1 m, density > 0, 0 <= aperture_radius < silo_radius <= 1e5 d,
+// dim 2 or 3, 0 < d < 1 m, density > 0, aperture_radius and silo_radius in [0, 1e5 d],
 // gravity, dt, snapshot_interval finite (dt, interval >= 0), snapshot_every >= 0,
 // particles in [0, 1e10].
 RunInfo parse_run_info(std::string_view json);
+// A silo a run can have: aperture_radius < silo_radius; throws std::invalid_argument naming
+// the field. The collector requires it of every run_start it records; parse_run_info does
+// not (the RunInfo inside a field update or a test's message may leave the silo unset).
+void check_run_geometry(const RunInfo& r);
 std::string run_end_json(const RunEnd& r);
 // Throws std::invalid_argument naming the field: steps and snapshots >= 0, |crossed| <= 1e15,
 // time, crossed_mass and discharge_time finite.
