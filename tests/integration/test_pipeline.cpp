@@ -11,6 +11,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <iterator>
 #include <map>
 #include <random>
 #include <sstream>
@@ -867,6 +869,259 @@ TEST(Pipeline, RemoteBindNeedsCurveKeys) {
   collector::RecordingReader rec2(p.path("rec2.h5"));
   EXPECT_FALSE(rec2.has_run("run-stranger"));
   EXPECT_TRUE(rec2.run_end("run-listed").has_value());
+}
+
+// A client on a raw DEALER socket that speaks the ingest protocol itself: for messages the
+// real sources never send (forged, unphysical), and to know exactly what was acknowledged.
+class RawSource {
+ public:
+  RawSource(zmq::context_t& ctx, const std::string& endpoint) : s_(ctx, zmq::socket_type::dealer) {
+    s_.set(zmq::sockopt::linger, 0);
+    s_.connect(endpoint);
+  }
+  void send(proto::MessageView m) { ASSERT_TRUE(proto::send(s_, m)); }
+  void run_start(const proto::RunInfo& info) {
+    const std::string body = proto::run_info_json(info);
+    send(proto::body_message(proto::Kind::run_start, info.run_id, body));
+  }
+  // Acks received within `seconds` (until `until` holds for one of them).
+  std::vector<proto::Ack> acks(double seconds, const std::function<bool(const proto::Ack&)>& until = {}) {
+    std::vector<proto::Ack> out;
+    for (const auto& [id, a] :
+         acks_by_run(seconds, [&](const std::string&, const proto::Ack& a) { return until && until(a); }))
+      out.push_back(a);
+    return out;
+  }
+  using RunAck = std::pair<std::string, proto::Ack>;
+  std::vector<RunAck> acks_by_run(double seconds,
+                                  const std::function<bool(const std::string&, const proto::Ack&)>& until) {
+    std::vector<RunAck> out;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < end) {
+      zmq::pollitem_t it{s_.handle(), 0, ZMQ_POLLIN, 0};
+      if (zmq::poll(&it, 1, std::chrono::milliseconds(20)) <= 0) continue;
+      proto::Received r;
+      while (proto::receive(s_, r, false, true))
+        if (r.ok() && r.message().kind == proto::Kind::ack) {
+          out.emplace_back(r.message().run_id, proto::parse_ack_body(r.message().body));
+          if (until(out.back().first, out.back().second)) return out;
+        }
+    }
+    return out;
+  }
+
+ private:
+  zmq::socket_t s_;
+};
+
+proto::RunInfo raw_info(const std::string& id) {
+  proto::RunInfo info;
+  info.run_id = id;
+  info.d = 1e-3;
+  info.aperture_radius = 3e-3;
+  info.silo_radius = 1e-2;
+  info.snapshot_interval = 0.01;
+  info.particles = 1000;
+  info.token = proto::make_run_token();
+  return info;
+}
+
+// Snapshot `seq` of n grains with values that do not compress (a full disk comes soon).
+struct RawSnapshot {
+  std::vector<std::int64_t> id;
+  std::vector<double> x, y, z, vx, vy, vz;
+  proto::SnapshotHeader h;
+  std::string body;
+  RawSnapshot(std::uint64_t seq, std::size_t n) : id(n), x(n), y(n), z(n), vx(n), vy(n), vz(n) {
+    std::mt19937_64 rng(seq);
+    std::uniform_real_distribution<double> u(-0.01, 0.01);
+    for (std::size_t i = 0; i < n; ++i) {
+      id[i] = static_cast<std::int64_t>(i + 1);
+      x[i] = u(rng), y[i] = u(rng), z[i] = u(rng), vx[i] = u(rng), vy[i] = u(rng), vz[i] = u(rng);
+    }
+    h.count = n;
+    h.step = static_cast<std::int64_t>(seq);
+    h.time = 0.01 * static_cast<double>(seq);
+  }
+  proto::MessageView message(const std::string& run_id, std::uint64_t seq) {
+    proto::MessageView m = proto::snapshot_message(run_id, h, {id, x, y, z, vx, vy, vz, {}}, body);
+    m.seq = seq;
+    return m;
+  }
+};
+
+// The collector's recording on a full disk (its file size limited with RLIMIT_FSIZE, as
+// `ulimit -f` does: writes past it fail with EFBIG, and the collector ignores the SIGXFSZ
+// that would otherwise kill it): one error line naming the failed write, a clean exit with
+// status 1 (it used to crash with SIGSEGV inside HDF5 after the failed flush), and a
+// readable recording holding every snapshot it acknowledged.
+TEST(Pipeline, ACollectorOnAFullDiskExitsCleanlyKeepingWhatItAcknowledged) {
+  Place p("fulldisk");
+  zmq::context_t ctx;
+  const std::string recording = p.path("rec.h5");
+  std::string command = "ulimit -f 1000; exec " SILOFLOW_BINARY;  // 1000 blocks of 1 kB
+  for (const auto& a : p.collect_args(recording)) command += " '" + a + "'";
+  std::ofstream(p.path("collect.log"), std::ios::trunc);
+  study::ChildProcess col({"-c", command}, p.path("collect.log"), "/bin/bash");
+  const auto output = [&] {
+    std::ifstream in(p.path("collect.log"));
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << output();
+  RawSource src(ctx, p.listen);
+  src.run_start(raw_info("full"));
+  ASSERT_FALSE(src.acks(10, [](const proto::Ack& a) { return a.status == proto::kAckOk; }).empty()) << output();
+  // 4 snapshots in flight, as a sim's window; 56 kB each: the limit comes after ~15
+  std::uint64_t acked = 0, sent = 0;
+  while (col.running() && sent < 200) {
+    while (sent < acked + 4) {
+      RawSnapshot snap(sent + 1, 1000);
+      src.send(snap.message("full", ++sent));
+    }
+    for (const auto& a : src.acks(0.5)) {
+      ASSERT_EQ(a.status, proto::kAckOk);
+      acked = std::max<std::uint64_t>(acked, a.seq);
+    }
+  }
+  const int status = col.wait(30);
+  const std::string log = output();
+  EXPECT_EQ(status, 1) << log;  // an error exit, not 128 + a signal
+  EXPECT_GE(acked, 3u) << log;
+  const auto at = log.find("write failed (disk full? File too large)");
+  EXPECT_NE(at, std::string::npos) << log;
+  EXPECT_EQ(log.find("write failed", at + 1), std::string::npos) << "one error line:\n" << log;
+  collector::RecordingReader rec(recording);
+  EXPECT_GE(rec.snapshots("full"), acked);
+  expect_contiguous(rec, "full");
+  for (std::uint64_t k = 0; k < acked; ++k) {
+    RawSnapshot want(k + 1, 1000);
+    ASSERT_EQ(rec.snapshot("full", k).x, want.x) << "snapshot " << k + 1;
+  }
+}
+
+// What no run holds is a bad message (docs/protocol.md): a run_start with the aperture wider
+// than the silo is dropped and answered "refused", so its sender stops instead of sending it
+// again for ever; a snapshot with NaN positions from the run's own source is not recorded.
+// A collector holds at most --max-runs runs: a client announcing runs by the thousand used
+// to grow it ~1 MB a run and slow it to a crawl; beyond the limit run_starts are refused
+// (an import says so, instead of "no collector answered"), and the runs within it go on.
+TEST(Pipeline, UnphysicalRunStartsAndRunsBeyondMaxRunsAreRefusedSayingSo) {
+  Place p("refuse");
+  zmq::context_t ctx;
+  auto args = p.collect_args(p.path("rec.h5"));
+  args.insert(args.end(), {"--max-runs", "3"});
+  Process col(args, p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  RawSource src(ctx, p.listen);
+  proto::RunInfo wide = raw_info("wide");
+  wide.aperture_radius = 2 * wide.silo_radius;
+  src.run_start(wide);
+  for (const char* id : {"r1", "r2", "r3", "r4", "r5"}) src.run_start(raw_info(id));
+  std::map<std::string, std::uint32_t> status;
+  src.acks_by_run(20, [&](const std::string& id, const proto::Ack& a) {
+    status[id] = a.status;
+    return status.size() == 6;
+  });
+  EXPECT_EQ(status["wide"], proto::kAckRefused);
+  for (const char* id : {"r1", "r2", "r3"}) EXPECT_EQ(status[id], proto::kAckOk) << id;
+  for (const char* id : {"r4", "r5"}) EXPECT_EQ(status[id], proto::kAckRefused) << id;
+  // a NaN position in r1's snapshot 1: dropped; the good snapshot 1 after it is recorded
+  RawSnapshot snap(1, 10);
+  snap.x[4] = std::numeric_limits<double>::quiet_NaN();
+  src.send(snap.message("r1", 1));
+  RawSnapshot good(1, 10);
+  src.send(good.message("r1", 1));
+  EXPECT_FALSE(src.acks(20, [](const proto::Ack& a) { return a.seq == 1; }).empty()) << col.output();
+  const std::string dump = p.path("dump.txt");
+  write_dump(dump, false);
+  Process imp({"import-dump", dump, "--R", "3e-3", "--H", "0.02", "--run-id", "r6", "--to", p.listen},
+              p.path("import.log"));
+  EXPECT_EQ(imp.wait(60), 1) << imp.output();
+  EXPECT_NE(imp.output().find("refused run r6"), std::string::npos) << imp.output();
+  col.signal(SIGINT);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  const std::string log = col.output();
+  EXPECT_NE(log.find("run_start of run wide: run_start.aperture_radius = 0.02 m: must be < silo_radius = 0.01 m"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("snapshot.x of grain 4 = nan"), std::string::npos) << log;
+  EXPECT_NE(log.find("refused run_start of run r4"), std::string::npos) << log;
+  EXPECT_NE(log.find("--max-runs"), std::string::npos) << log;
+  collector::RecordingReader rec(p.path("rec.h5"));
+  EXPECT_EQ(rec.runs().size(), 3u);
+  EXPECT_FALSE(rec.has_run("wide"));
+  EXPECT_FALSE(rec.has_run("r6"));
+  ASSERT_EQ(rec.snapshots("r1"), 1u);
+  EXPECT_EQ(rec.snapshot("r1", 0).x, good.x);
+}
+
+// import-dump checks its options at start, before it opens a dump or waits for a collector
+// (none listens here: a check made after that would say "no collector answered" after 5 s),
+// one line naming the option.
+TEST(Pipeline, ImportDumpOptionsAreCheckedBeforeAnyWork) {
+  Place p("dumpopts");
+  const std::string dump = p.path("dump.txt");
+  write_dump(dump, false);
+  const std::vector<std::string> base{"import-dump",       dump, "--R", "3e-3", "--H", "0.02", "--to", p.listen,
+                                      "--connect-timeout", "5"};
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases{
+      {{"--center", "0", "inf", "0"}, "--center"},
+      {{"--rate", "-1"}, "--rate"},
+      {{"--rate", "nan"}, "--rate"},
+      {{"--reinsert-jump", "-1"}, "--reinsert-jump"},
+      {{"--d", "inf"}, "--d"},
+      {{"--gravity", "0"}, "--gravity"},
+      {{"--density", "-5"}, "--density"},
+      {{"--dt", "1e999"}, "--dt"},
+      {{"--run-id", "a b"}, "--run-id"},
+      {{"--follow", "--writer-pid", "0"}, "--writer-pid"},
+  };
+  for (const auto& [extra, option] : cases) {
+    auto args = base;
+    args.insert(args.end(), extra.begin(), extra.end());
+    Process imp(args, p.path("import.log"));
+    ASSERT_EQ(imp.wait(4), 1) << option << ": " << imp.output();
+    const std::string out = imp.output();
+    EXPECT_TRUE(out.find("error: " + option + ":") != std::string::npos ||
+                out.find("error: " + option + " ") != std::string::npos)
+        << out;
+  }
+  Process dir({"import-dump", p.dir.string(), "--R", "3e-3", "--H", "0.02", "--to", p.listen}, p.path("dir.log"));
+  ASSERT_EQ(dir.wait(4), 1) << dir.output();
+  EXPECT_NE(dir.output().find(p.dir.string() + ": a directory, not a dump file"), std::string::npos) << dir.output();
+}
+
+// A dump whose radius column holds 1e300 in its third frame: the import fails at once
+// naming the line, and its run ends as failed. (Its crossed mass used to be inf, sent as
+// JSON null: the collector dropped every run_end and the import sent it again for ever.)
+TEST(Pipeline, AnImportOfAbsurdRadiiFailsAtOnceNamingTheLine) {
+  Place p("radii");
+  zmq::context_t ctx;
+  const std::string dump = p.path("radii.txt");
+  {
+    std::ofstream o(dump);
+    for (int f = 0; f < 3; ++f) {
+      o << "ITEM: TIMESTEP\n"
+        << 1000 * (f + 1) << "\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n-0.1 0.1\n-0.1 0.1\n-0.1 0.1\n"
+        << "ITEM: ATOMS id x y z vx vy vz radius\n";
+      for (int i = 0; i < 2; ++i)
+        o << i + 1 << " " << 0.001 * i << " 0 " << 0.01 - 0.006 * f << " 0 0 -0.1 " << (f < 2 ? "5e-4" : "1e300")
+          << "\n";
+    }
+  }
+  Process col(p.collect_args(p.path("rec.h5")), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  Process imp({"import-dump", dump, "--R", "3e-3", "--H", "0.02", "--run-id", "radii", "--to", p.listen},
+              p.path("import.log"));
+  ASSERT_EQ(imp.wait(60), 1) << imp.output();
+  // frame 3 starts at line 23 (11 lines a frame); its first atom is on line 32
+  EXPECT_NE(imp.output().find("radii.txt:32: radius '1e300': must be in (0, 1) m"), std::string::npos) << imp.output();
+  col.signal(SIGTERM);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  collector::RecordingReader rec(p.path("rec.h5"));
+  ASSERT_TRUE(rec.run_end("radii").has_value());
+  EXPECT_EQ(rec.run_end("radii")->reason, "failed");
+  EXPECT_EQ(rec.snapshots("radii"), 1u);  // frame 2 (the first is the crossings' reference)
 }
 
 }  // namespace
