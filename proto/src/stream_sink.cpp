@@ -96,7 +96,8 @@ void StreamSink::pump(std::chrono::milliseconds wait) {
     }
     if (a.status == kAckRefused) {
       give_up("the collector at " + opt_.endpoint + " refused run " + m.run_id +
-              ": another sim or import owns a run of that id (" + opt_.refused_hint + ")");
+              ": another sim or import owns a run of that id (" + opt_.refused_hint +
+              "), or the collector found the run_start not acceptable or holds its --max-runs (its log says which)");
       return;
     }
     acknowledged_once_ = true;
