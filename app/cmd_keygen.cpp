@@ -1,6 +1,8 @@
 // `siloflow keygen`: a CURVE key pair for endpoints beyond this machine (docs/deploy.md).
 #include <spdlog/logger.h>
 
+#include <filesystem>
+
 #include "commands.hpp"
 #include "siloflow/proto/zmq_io.hpp"
 
@@ -10,7 +12,12 @@ Command add_keygen(CLI::App& app) {
   auto out = std::make_shared<std::string>("siloflow-curve");
   app.add_option("--out", *out, "writes OUT.key (the pair; keep it secret) and OUT.pub (give it to clients)")
       ->capture_default_str();
-  return [out](Env& env) {
+  auto force = std::make_shared<bool>(false);
+  app.add_flag("--force", *force, "replace an existing OUT.key (its clients then need the new OUT.pub)");
+  return [out, force](Env& env) {
+    if (!*force && std::filesystem::exists(*out + ".key"))
+      throw std::invalid_argument("--out " + *out + ": " + *out +
+                                  ".key exists (a key pair in use would be lost); give another --out, or --force");
     const auto keys = proto::generate_curve_keys();
     proto::write_curve_keys(*out, keys);
     env.log.info(

@@ -7,6 +7,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -480,7 +481,16 @@ void validate(const CollectorSpec& s) {
   if (s.exit_after_runs < 0) throw std::invalid_argument("--exit-after-runs: must be >= 0");
   if (s.max_runs < 1)
     throw std::invalid_argument("--max-runs = " + std::to_string(s.max_runs) + ": must be >= 1 (default 256)");
-  if (s.exit_when_idle < 0) throw std::invalid_argument("--exit-when-idle: must be >= 0");
+  if (!(s.exit_when_idle >= 0 && std::isfinite(s.exit_when_idle)))
+    throw std::invalid_argument("--exit-when-idle: must be a finite number >= 0 (0 = never)");
+  if (!s.recording.empty()) {
+    const std::string ext = std::filesystem::path(s.recording).extension().string();
+    if (ext != ".h5" && ext != ".hdf5")
+      throw std::invalid_argument("--record " + s.recording + ": the extension must be .h5 or .hdf5 (it is HDF5)");
+  }
+  // the endpoints' form (a tcp port beyond 65535, a bad private:// name) before the
+  // recording or the control key is made
+  for (const std::string* e : {&s.listen, &s.fields, &s.requests}) (void)proto::resolve_endpoint(*e, false);
 }
 
 CollectorStats run_collector(zmq::context_t& ctx, const CollectorSpec& spec, spdlog::logger& log,

@@ -174,7 +174,15 @@ class Run {
       if (!is_dir && fs::is_directory(p, ec))
         throw std::invalid_argument(std::string(key) + " = \"" + path + "\": is a directory, not a file");
       const fs::path dir = is_dir ? p : (p.has_parent_path() ? p.parent_path() : fs::path("."));
-      if (is_dir && !fs::exists(dir, ec)) return;  // made by the run (create_directories)
+      if (is_dir && !fs::exists(dir, ec)) {  // made by the run (create_directories): in its nearest existing parent
+        fs::path up = dir.parent_path();
+        while (!up.empty() && !fs::exists(up, ec)) up = up.parent_path();
+        if (up.empty()) up = ".";
+        if (const std::string why = common::cannot_make_files_in(up); !why.empty())
+          throw std::invalid_argument(std::string(key) + " = \"" + path + "\": cannot make it in " + up.string() +
+                                      " (" + why + ")");
+        return;
+      }
       if (!fs::is_directory(dir, ec))
         throw std::invalid_argument(std::string(key) + " = \"" + path + "\": the directory " + dir.string() +
                                     " does not exist");

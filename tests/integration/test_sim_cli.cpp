@@ -2,12 +2,14 @@
 // status for bad input, the time-step warning with the safe value, a real run.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <fstream>
 #include <map>
 #include <sstream>
 #include <string>
@@ -197,6 +199,10 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
       {tiny + "--set io.init_file=a.csv --set io.restart_file=b.h5", "io.init_file = \"a.csv\": cannot be given with"},
       {"sim --config " + bad_section, "[partciles]: unknown section"},
       {"sim --config /dev/zero", "--config /dev/zero: not a regular file"},
+      {tiny + "--set io.vtk_dir=/proc/x --set io.vtk_every=100", "io.vtk_dir = \"/proc/x\": cannot make it in /proc"},
+      {"collect --record " + tmp + "rec.txt", "--record " + tmp + "rec.txt: the extension must be .h5 or .hdf5"},
+      {"collect --exit-when-idle nan", "--exit-when-idle: must be a finite number >= 0"},
+      {"collect --listen tcp://127.0.0.1:99999 --record " + tmp + "never.h5", "PORT 0-65535"},
       {tiny + "--set stream.enabled=true --set stream.endpoint=tcp://127.0.0.1:99999", "PORT 0-65535"},
       {"bench --warmup nan", "--warmup: value nan must be a finite number > 0"},
       {"bench --steps -5", "--steps: value -5 must be a finite number > 0"},
@@ -209,6 +215,15 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
     EXPECT_NE(r.output.find(expected), std::string::npos) << args << "\n" << r.output;
     EXPECT_LE(r.output.size(), 400u) << "one short message: " << args << "\n" << r.output;
   }
+  EXPECT_FALSE(std::ifstream(tmp + "never.h5").good()) << "a refused collector makes no recording";
+  const std::string key = tmp + "cli_keygen_" + std::to_string(::getpid());
+  ASSERT_EQ(run("keygen --out " + key).status, 0);
+  const auto again = run("keygen --out " + key);
+  EXPECT_NE(again.status, 0) << "a key pair in use is not replaced";
+  EXPECT_NE(again.output.find(".key exists"), std::string::npos) << again.output;
+  EXPECT_EQ(run("keygen --force --out " + key).status, 0);
+  std::remove((key + ".key").c_str());
+  std::remove((key + ".pub").c_str());
   std::remove(bad_section.c_str());
   std::remove(file.c_str());
 }
