@@ -1,15 +1,18 @@
 #include "siloflow/collector/collector.hpp"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <spdlog/logger.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -37,9 +40,10 @@ struct RunState {
   RunState(proto::RunInfo i, const BinningSpec& b) : info(std::move(i)), acc(b, info) {}
   proto::RunInfo info;
   RunAccumulator acc;
-  std::uint64_t last_seq = 0;  // last recorded sequence number
-  bool started = false;        // run_start recorded (seq 0)
-  bool end_is_last = false;    // the last recorded message is the run_end (superseded if the run goes on)
+  std::uint64_t last_seq = 0;                                   // last recorded sequence number
+  double last_time = -std::numeric_limits<double>::infinity();  // time of the last recorded snapshot
+  bool started = false;                                         // run_start recorded (seq 0)
+  bool end_is_last = false;  // the last recorded message is the run_end (superseded if the run goes on)
   bool ended = false;
   std::int64_t since_update = 0;
   std::optional<zmq::message_t> sim;  // routing id of the sim that feeds it (acks, controls): its owner
@@ -137,6 +141,7 @@ class Service {
         for (std::uint64_t i = 0; i < rec.snapshots; ++i) {
           const proto::Snapshot s = reader.snapshot(id, i);
           r.acc.add(s.seq, s.header, proto::arrays_of(s));
+          r.last_time = std::max(r.last_time, s.header.time);
         }
         r.last_seq = rec.last_seq;
         // an interrupted run is resumable: it counts as going on until its sim says otherwise
@@ -375,7 +380,12 @@ class Service {
         }
         if (m.kind == proto::Kind::snapshot) {
           const proto::SnapshotRef s = proto::view_snapshot(m);  // throws for inconsistent arrays: nothing recorded
+          if (s.header.time < r.last_time)                       // a run's time does not go back: nothing recorded
+            throw std::invalid_argument(fmt::format(
+                "snapshot {} of run {} at t = {:.9g} s: before the run's last recorded snapshot (t = {:.9g} s)", m.seq,
+                m.run_id, s.header.time, r.last_time));
           if (recorder_) recorder_->write(m);
+          r.last_time = s.header.time;
           r.acc.add(m.seq, s.header, s.arrays);
           r.end_is_last = false;
           ++r.since_update;

@@ -189,7 +189,9 @@ RunInfo parse_run_info(std::string_view text) {
   field(j, "particles", r.particles, w);
   field(j, "config_toml", r.config_toml, w);
   field(j, "token", r.token, w);
-  if (r.token.size() > 64) throw std::invalid_argument("run_start.token: at most 64 characters");
+  if (!r.token.empty() && (r.token.size() < 32 || r.token.size() > 64 ||
+                           r.token.find_first_not_of("0123456789abcdef") != std::string::npos))
+    throw std::invalid_argument("run_start.token: must be 32-64 hex digits (or absent)");
   field(j, "token_digest", r.token_digest, w);
   if (r.token_digest.size() > 64) throw std::invalid_argument("run_start.token_digest: at most 64 characters");
   if (r.dim != 2 && r.dim != 3)

@@ -496,6 +496,47 @@ TEST(Pipeline, AfterACollectorRestartOnlyTheRunsOwnSourceContinuesIt) {
   EXPECT_EQ(start.find("\"token\""), std::string::npos) << start;
 }
 
+// A run's time does not go back: a snapshot of the run (from its own source, with its
+// token) earlier than the last recorded one is a bad message, not recorded.
+TEST(Pipeline, ASnapshotEarlierThanTheRunsLastIsNotRecorded) {
+  Place p("backwards");
+  zmq::context_t ctx;
+  const std::string rec_path = p.path("rec.h5"), token = proto::make_run_token();
+  Process col(p.collect_args(rec_path), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  ASSERT_EQ(stream_as(ctx, p, "run-b", token, 1, 3, false), "");  // t = 0.01, 0.02, 0.03 s
+  {
+    proto::StreamOptions o;
+    o.endpoint = p.listen;
+    o.connect_timeout = 10;
+    o.wait_limit = 3;  // the bad snapshot is never acknowledged
+    proto::StreamSink sink(ctx, o, *spdlog::default_logger());
+    proto::RunStream rs(sink, "run-b", 4);
+    proto::RunInfo info;
+    info.run_id = "run-b";
+    info.d = 1e-3;
+    info.aperture_radius = 3e-3;
+    info.silo_radius = 1e-2;
+    info.snapshot_interval = 0.01;
+    info.particles = 1;
+    info.token = token;
+    rs.start(info);
+    const std::vector<std::int64_t> ids{1};
+    const std::vector<double> v{0.0};
+    proto::SnapshotHeader h;
+    h.count = 1;
+    h.step = 4;
+    h.time = 0.005;  // before t = 0.03 s
+    rs.snapshot(h, {ids, v, v, v, v, v, v, {}});
+    sink.flush();
+  }
+  col.signal(SIGINT);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  EXPECT_NE(col.output().find("before the run's last recorded snapshot"), std::string::npos) << col.output();
+  collector::RecordingReader rec(rec_path);
+  EXPECT_EQ(rec.snapshots("run-b"), 3u);
+}
+
 // import-dump --token-file: the import keeps its run's token in the file (made 0600), so
 // the same import continues (here: re-sends, as duplicates) its run in a recording a
 // restarted collector resumed; an import without it is refused, saying what to give;

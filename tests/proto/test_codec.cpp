@@ -314,6 +314,11 @@ TEST(RunToken, IsRandomAndItsDigestIsBlake2b256) {
   EXPECT_TRUE(back.token.empty());
   info.token_digest = std::string(65, 'a');
   EXPECT_THROW(parse_run_info(run_info_json(info)), std::invalid_argument);
+  info.token_digest.clear();
+  info.token = "x";  // a token anyone could guess
+  EXPECT_THROW(parse_run_info(run_info_json(info)), std::invalid_argument);
+  info.token = a;
+  EXPECT_EQ(parse_run_info(run_info_json(info)).token, a);
 }
 
 TEST(Codec, FuzzDamagedMessagesAreRejected) {
