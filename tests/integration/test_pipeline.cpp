@@ -426,6 +426,19 @@ TEST(Pipeline, ForgedMessagesForALiveRunAreRefusedAndTheRunStaysWhole) {
 
 void write_dump(const std::string& path, bool malformed);  // below
 
+// The run_start of a one-grain test run `id` holding `token`.
+proto::RunInfo one_grain_run(const std::string& id, const std::string& token) {
+  proto::RunInfo info;
+  info.run_id = id;
+  info.d = 1e-3;
+  info.aperture_radius = 3e-3;
+  info.silo_radius = 1e-2;
+  info.snapshot_interval = 0.01;
+  info.particles = 1;
+  info.token = token;
+  return info;
+}
+
 // Streams snapshots `from`..`to` of run `id` as a source holding `token` (announcing the
 // run first); returns why the collector stopped taking them ("" if it took them all).
 std::string stream_as(zmq::context_t& ctx, const Place& p, const std::string& id, const std::string& token,
@@ -435,15 +448,7 @@ std::string stream_as(zmq::context_t& ctx, const Place& p, const std::string& id
   o.connect_timeout = 10;
   proto::StreamSink sink(ctx, o, *spdlog::default_logger());
   proto::RunStream rs(sink, id, from);
-  proto::RunInfo info;
-  info.run_id = id;
-  info.d = 1e-3;
-  info.aperture_radius = 3e-3;
-  info.silo_radius = 1e-2;
-  info.snapshot_interval = 0.01;
-  info.particles = 1;
-  info.token = token;
-  rs.start(info);
+  rs.start(one_grain_run(id, token));
   const std::vector<std::int64_t> ids{1};
   const std::vector<double> v{0.0};
   for (std::uint64_t k = from; k <= to; ++k) {
@@ -512,15 +517,7 @@ TEST(Pipeline, ASnapshotEarlierThanTheRunsLastIsNotRecorded) {
     o.wait_limit = 3;  // the bad snapshot is never acknowledged
     proto::StreamSink sink(ctx, o, *spdlog::default_logger());
     proto::RunStream rs(sink, "run-b", 4);
-    proto::RunInfo info;
-    info.run_id = "run-b";
-    info.d = 1e-3;
-    info.aperture_radius = 3e-3;
-    info.silo_radius = 1e-2;
-    info.snapshot_interval = 0.01;
-    info.particles = 1;
-    info.token = token;
-    rs.start(info);
+    rs.start(one_grain_run("run-b", token));
     const std::vector<std::int64_t> ids{1};
     const std::vector<double> v{0.0};
     proto::SnapshotHeader h;
