@@ -10,6 +10,7 @@
 #include "siloflow/collector/bench.hpp"
 #include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/sim/bench.hpp"
+#include "siloflow/sim/contact_batch.hpp"
 
 namespace siloflow::app {
 namespace {
@@ -41,6 +42,9 @@ Command add_bench(CLI::App& app) {
       ->capture_default_str();
   app.add_flag("--shuffle", b->shuffle,
                "put the grains in random order before timing (as a long run's re-insertions leave them)");
+  app.add_flag("!--scalar", b->simd,
+               "the scalar pair loop instead of the Hertz-Mindlin law in SIMD lanes (the same results bit for bit; "
+               "for comparing the two)");
   app.add_option("--state", b->state_file,
                  "time these grains (a state file, .csv or .h5, e.g. LIGGGHTS's steady state through "
                  "bench/liggghts/dump2state.py) in the silo --particles names, instead of a prepared state")
@@ -77,7 +81,10 @@ Command add_bench(CLI::App& app) {
                        {"law_contacts_per_second", r.law_contacts_per_second},
                        {"law_slip_fraction", r.slip_fraction},
                        {"pair_loop_contacts_per_second", r.pair_loop_contacts_per_second},
-                       {"pair_loop_contacts", r.pair_loop_contacts}};
+                       {"pair_loop_contacts", r.pair_loop_contacts},
+                       {"simd_law_contacts_per_second", r.simd_law_contacts_per_second},
+                       {"simd_pair_loop_contacts_per_second", r.simd_pair_loop_contacts_per_second},
+                       {"contact_kernel", sim::contact_kernel_target()}};
       std::printf("%s\n", j.dump().c_str());
       return 0;
     }
@@ -137,6 +144,8 @@ Command add_bench(CLI::App& app) {
                      {"snapshots", r.snapshots},
                      {"sort_every", b->sort_every},
                      {"shuffled", b->shuffle},
+                     {"simd", b->simd},
+                     {"contact_kernel", b->simd ? sim::contact_kernel_target() : "scalar"},
                      {"snapshot_every", b->snapshot_every},
                      // peak memory of the whole run (preparation included), and per grain
                      // over what the process held before the grains were made

@@ -16,7 +16,7 @@ for a in "$@"; do
 done
 
 packages=(cmake g++ make pkg-config
-          libhdf5-dev hdf5-tools zlib1g-dev libzmq3-dev cppzmq-dev libsodium-dev libxxhash-dev libeigen3-dev
+          libhdf5-dev hdf5-tools zlib1g-dev libzmq3-dev cppzmq-dev libsodium-dev libxxhash-dev libeigen3-dev libhwy-dev
           libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
           libgtest-dev libgmock-dev
           libcpp-httplib-dev

@@ -8,12 +8,14 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <numbers>
 #include <numeric>
 #include <random>
 #include <string>
 
 #include "siloflow/proto/run_stream.hpp"
+#include "siloflow/sim/contact_batch.hpp"
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/forces.hpp"
 #include "siloflow/sim/init_check.hpp"
@@ -47,6 +49,7 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
   // softer stages: their own safe step, never below the benchmark's
   s.run.dt = std::max(b.dt, safe_time_step(s));
   s.run.sort_every = b.sort_every;
+  s.run.simd = b.simd;
   s.io.progress_seconds = 0;
   return s;
 }
@@ -307,6 +310,40 @@ KernelBenchResult run_kernel_bench(double seconds) {
     detail::pair_loop(law, p, list, dt, 0, p.size(), direct, [](std::size_t) {});
   });
   out.pair_loop_contacts_per_second = loop_passes * static_cast<double>(list.entries());
+
+  // the SIMD law alone over the cluster's contacts, batched once; then the batched loop
+  for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
+  std::vector<std::unique_ptr<ContactBatch>> batches;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::uint32_t k = list.begin(i); k < list.end(i); ++k) {
+      if (batches.empty() || batches.back()->n == ContactBatch::kCapacity) {
+        batches.push_back(std::make_unique<ContactBatch>());
+        batches.back()->n = 0;
+      }
+      ContactBatch& cb = *batches.back();
+      const std::uint32_t j = list.partner(k);
+      const std::size_t c = cb.n++;
+      cb.i[c] = static_cast<std::int32_t>(i);
+      cb.j[c] = static_cast<std::int32_t>(j);
+      cb.k[c] = static_cast<std::int32_t>(k);
+      cb.dx[c] = p.x[i] - p.x[j];
+      cb.dy[c] = p.y[i] - p.y[j];
+      cb.dz[c] = p.z[i] - p.z[j];
+      cb.d2[c] = cb.dx[c] * cb.dx[c] + cb.dy[c] * cb.dy[c] + cb.dz[c] * cb.dz[c];
+    }
+  const double simd_law_passes = time_passes([&] {
+    for (auto& cb : batches) {
+      hertz_mindlin_batch(law, p, list.histories(), *cb, dt);
+      sink += cb->fz[0];
+    }
+  });
+  out.simd_law_contacts_per_second = simd_law_passes * static_cast<double>(list.entries());
+  auto batch = std::make_unique<ContactBatch>();
+  const double simd_loop_passes = time_passes([&] {
+    for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
+    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, [](std::size_t) {});
+  });
+  out.simd_pair_loop_contacts_per_second = simd_loop_passes * static_cast<double>(list.entries());
   if (sink == 12345.678) out.slip_fraction += 0;  // keeps the law's results alive
   return out;
 }

@@ -129,10 +129,13 @@ void Simulation::compute_forces(bool zeroed, bool kick) {
         const auto& wall = std::get<std::decay_t<decltype(pair)>>(wall_law_);
         const std::uint8_t* near = near_wall_.data();
         // per grain once its pair force is complete: walls (only grains near one), then the kick
-        add_pair_forces(pair, p_, list_, dt_, buffers_, threads_, [&](std::size_t i) {
-          if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
-          if (kick) half_kick(i, h, g, q2);
-        });
+        add_pair_forces(
+            pair, p_, list_, dt_, buffers_, threads_,
+            [&](std::size_t i) {
+              if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
+              if (kick) half_kick(i, h, g, q2);
+            },
+            spec_.run.simd);
       },
       pair_law_);
 }

@@ -95,6 +95,7 @@ const std::vector<SimKey>& key_rows() {
       key("run.threads", "-", "OpenMP threads; 0 = all cores", [](SimSpec& s) -> auto& { return s.run.threads; }),
       key("run.skin_d", "d", "Verlet-list skin; the list is rebuilt when a grain moved skin/2", [](SimSpec& s) -> auto& { return s.run.skin_d; }),
       key("run.sort_every", "builds", "re-order the grains along a Morton curve every this many list builds (speed only; 0 = never)", [](SimSpec& s) -> auto& { return s.run.sort_every; }),
+      key("run.simd", "-", "the Hertz-Mindlin law between grains in SIMD lanes, the widest the processor has (speed only; false: the scalar loop, whose results are the same bit for bit)", [](SimSpec& s) -> auto& { return s.run.simd; }),
       key("io.init_file", "-", "initial state, CSV or HDF5 (x y z vx vy vz wx wy wz d); skips fill and settle", [](SimSpec& s) -> auto& { return s.io.init_file; }),
       key("io.init_max_overlap", "-", "refuse an io.init_file whose grains overlap a wall or each other by more than this fraction of a diameter (checked before any step)", [](SimSpec& s) -> auto& { return s.io.init_max_overlap; }),
       key("io.progress_file", "-", "also write the progress (phase, simulated time, ETA) as JSON to this file, replaced atomically at each progress line and at the end (study views read it)", [](SimSpec& s) -> auto& { return s.io.progress_file; }),

@@ -46,6 +46,7 @@ struct BenchSpec {
   double warmup_time = 0.005;  // [s] of discharge at full stiffness before timing
   int sort_every = 10;         // run.sort_every of the timed run (0: never sorted)
   bool shuffle = false;        // grains in random order before timing (see above)
+  bool simd = true;            // run.simd of the timed run (false: the scalar pair loop)
   std::uint64_t seed = 1;
   std::string cache_dir;            // empty: no cache
   std::int64_t snapshot_every = 0;  // with a sink: a snapshot every this many timed steps
@@ -86,10 +87,15 @@ struct BenchResult {
 //    scatter of both forces) over a face-centred cubic cluster of 1,372 grains
 //    pressed 0.1 % together, so every list entry is a contact (12 per grain, 6 in the
 //    half list), about 0.3 MB: in L2.
+//  - the same two with the law in SIMD lanes (contact_batch.hpp): the kernel alone over
+//    the cluster's contacts batched once (its gathers of both grains included), and
+//    detail::batched_pair_loop over the cluster.
 // One thread, the paper's material and time step, `seconds` of timing per part.
 struct KernelBenchResult {
   double law_contacts_per_second = 0.0;
   double pair_loop_contacts_per_second = 0.0;
+  double simd_law_contacts_per_second = 0.0;
+  double simd_pair_loop_contacts_per_second = 0.0;
   std::int64_t pair_loop_contacts = 0;  // entries of the cluster's half list
   double slip_fraction = 0.0;           // of the law's made-up contacts, first pass
 };

@@ -16,12 +16,15 @@
 // A pair whose overlap has ended has its history reset to zero. A law with a rolling
 // torque (Law::kRolling, rolling.hpp) adds T_r to i and -T_r to j (w_rel = w_i - w_j).
 #include <cstddef>
+#include <memory>
+#include <type_traits>
 #include <vector>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
 
 #include "siloflow/sim/contact/hertz_mindlin.hpp"
+#include "siloflow/sim/contact_batch.hpp"
 #include "siloflow/sim/neighbor_list.hpp"
 #include "siloflow/sim/particles.hpp"
 #include "siloflow/sim/walls.hpp"
@@ -34,10 +37,16 @@ struct ForeignForce {
   double f[6];  // fx fy fz tx ty tz
 };
 
-// Per-thread lists of the forces owed across ranges (owned by the Simulation,
-// reused every step: they only grow).
+// Per-thread lists of the forces owed across ranges and contact batches (owned by the
+// Simulation, reused every step: they only grow).
 struct ForceBuffers {
-  std::vector<std::vector<ForeignForce>> foreign;  // per thread
+  std::vector<std::vector<ForeignForce>> foreign;      // per thread
+  std::vector<std::unique_ptr<ContactBatch>> batches;  // per thread (batched_pair_loop)
+  ContactBatch& batch(int t) {
+    if (batches.size() <= static_cast<std::size_t>(t)) batches.resize(t + 1);
+    if (!batches[t]) batches[t] = std::make_unique<ContactBatch>();
+    return *batches[t];
+  }
 };
 
 namespace detail {
@@ -124,6 +133,73 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
   }
 }
 
+// The pair loop of the plain Hertz-Mindlin law with the law in SIMD lanes
+// (contact_batch.hpp): each entry's distance test appends it to the batch without a
+// branch on the outcome (only a touching pair advances the count); a full batch goes
+// through the kernel and its forces are added in list order, then `done` runs for the
+// owners whose rows were complete before it. Bit for bit the results of pair_loop.
+template <class Sink, class Done>
+void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, NeighborList& list, double dt,
+                       std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, Done&& done) {
+  const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *rad = p.radius.data();
+  std::size_t pending = lo;  // owners from here on still wait for their done()
+  auto flush = [&] {
+    hertz_mindlin_batch(law, p, list.histories(), b, dt);
+    for (std::size_t c = 0; c < b.n; ++c) {
+      const Vec3 F{b.fx[c], b.fy[c], b.fz[c]};
+      sink.add(static_cast<std::size_t>(b.i[c]), F, Vec3{b.tix[c], b.tiy[c], b.tiz[c]});
+      sink.add_partner(static_cast<std::size_t>(b.j[c]), -F, Vec3{b.tjx[c], b.tjy[c], b.tjz[c]});
+      list.history(static_cast<std::uint32_t>(b.k[c])) = Vec3{b.xix[c], b.xiy[c], b.xiz[c]};
+    }
+    b.n = 0;
+  };
+  b.n = 0;
+  for (std::size_t i = lo; i < hi; ++i) {
+    const std::uint32_t kend = list.end(i);
+    const double xi_ = x[i], yi = y[i], zi = z[i], ri = rad[i];
+    for (std::uint32_t k = list.begin(i); k < kend; ++k) {
+      const std::uint32_t j = list.partner(k);
+      const double dx = xi_ - x[j], dy = yi - y[j], dz = zi - z[j];
+      const double rsum = ri + rad[j];
+      const double d2 = dx * dx + dy * dy + dz * dz;
+      const std::size_t c = b.n;
+      b.i[c] = static_cast<std::int32_t>(i);
+      b.j[c] = static_cast<std::int32_t>(j);
+      b.k[c] = static_cast<std::int32_t>(k);
+      b.dx[c] = dx;
+      b.dy[c] = dy;
+      b.dz[c] = dz;
+      b.d2[c] = d2;
+      const bool touching = d2 < rsum * rsum;
+      list.release_unless(k, touching);
+      b.n = c + touching;
+      if (b.n == ContactBatch::kCapacity) {
+        flush();
+        for (; pending < i; ++pending) done(pending);
+      }
+    }
+  }
+  flush();
+  for (; pending < hi; ++pending) done(pending);
+}
+
+// The rows [lo, hi): batched_pair_loop for the plain Hertz-Mindlin law when `simd`,
+// pair_loop otherwise (and for every other law).
+template <class Law, class Sink, class Done>
+void rows(const Law& law, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
+          const Sink& sink, bool simd, ForceBuffers& buffers, int t, Done&& done) {
+  if constexpr (std::is_same_v<Law, contact::HertzMindlin>) {
+    if (simd) {
+      batched_pair_loop(law, p, list, dt, lo, hi, sink, buffers.batch(t), done);
+      return;
+    }
+  }
+  (void)buffers;
+  (void)t;
+  (void)simd;
+  pair_loop(law, p, list, dt, lo, hi, sink, done);
+}
+
 }  // namespace detail
 
 // Adds grain i's wall forces; wall_xi holds Walls::kSlots history vectors per grain,
@@ -165,16 +241,20 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 // clear and sum. Sums are in a fixed order for a given thread count (own rows in list
 // order, then the owed forces by thread), so runs are deterministic and race-free
 // without atomics.
+// `simd`: the plain Hertz-Mindlin law runs in SIMD lanes (batched_pair_loop; the same
+// results bit for bit).
 template <class Law, class Finish>
 void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers, int threads,
-                     Finish&& finish) {
+                     Finish&& finish, bool simd = true) {
   const std::size_t n = p.size();
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   if (threads <= 1) {
-    detail::pair_loop(law, p, list, dt, 0, n, direct, finish);
+    detail::rows(law, p, list, dt, 0, n, direct, simd, buffers, 0, finish);
     return;
   }
   if (buffers.foreign.size() != static_cast<std::size_t>(threads)) buffers.foreign.assign(threads, {});
+  if (simd)
+    for (int t = 0; t < threads; ++t) buffers.batch(t);  // made here, not inside the parallel region
   const std::vector<std::uint64_t>& work = list.work(p);
 #pragma omp parallel num_threads(threads)
   {
@@ -198,7 +278,7 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     const std::size_t lo = split(t), hi = split(t + 1);
     auto& mine = buffers.foreign[t];
     mine.clear();
-    detail::pair_loop(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, [](std::size_t) {});
+    detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, buffers, t, [](std::size_t) {});
 #pragma omp barrier
     // what the threads before this one owe its grains, in thread order (deterministic)
     for (int u = 0; u < t; ++u)

@@ -55,6 +55,16 @@ class NeighborList {
       xi_[k] = Vec3{};
     }
   }
+  // release(k) when the entry does not touch, without a branch on `touching` itself (the
+  // batched pair loop's test; an entry whose contact just ended is the rare case)
+  void release_unless(std::uint32_t k, bool touching) {
+    if (!touching & (held_[k] == Held::maybe)) {
+      held_[k] = Held::no;
+      xi_[k] = Vec3{};
+    }
+  }
+  // Every entry's history, for the SIMD contact kernel (contact_batch.hpp), which reads them.
+  const Vec3* histories() const { return xi_.data(); }
   std::size_t entries() const { return partner_.size(); }
   // The work of the rows, for splitting them over threads: work[i] = the summed cost of
   // rows 0 .. i-1, a listed pair costing 1 and a touching one (at the build positions)

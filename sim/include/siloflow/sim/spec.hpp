@@ -61,6 +61,7 @@ struct RunSpec {
   int threads = 0;      // 0 = OpenMP default (all cores)
   double skin_d = 0.2;  // Verlet skin / d
   int sort_every = 10;  // list builds between re-orderings of the grains along a Morton curve; 0 = never
+  bool simd = true;     // the Hertz-Mindlin pair law in SIMD lanes (contact_batch.hpp); the same results bit for bit
 };
 
 struct IoSpec {
