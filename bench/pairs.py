@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Interleaved pairs: siloflow against LIGGGHTS 3.8 on the reference silo, per core.
 
-    /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE] [--siloflow BINARY]
+    /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE] [--siloflow BINARY] [--scalar-too]
 
 The reference silo (3D, H = 10 d, R = 3 d, ~20,000 grains, paper material, dt = 5e-7 s,
 steadily discharging), both codes from the same grains: LIGGGHTS's cached steady state
@@ -51,8 +51,10 @@ def shared_state():
                    check=True)
 
 
-def siloflow(threads, steps, own_state=False):
+def siloflow(threads, steps, own_state=False, scalar=False):
     cmd = [SILOFLOW, "bench", "--dim", "3", "--particles", "20000", "--steps", str(steps), "--threads", str(threads)]
+    if scalar:
+        cmd += ["--scalar"]
     if not own_state:
         cmd += ["--state", str(STATE)]
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -84,6 +86,8 @@ def main():
     ap.add_argument("--siloflow", default=SILOFLOW, help="the siloflow binary (default: build/siloflow)")
     ap.add_argument("--own-state", action="store_true",
                     help="siloflow times its own prepared state, not LIGGGHTS's grains")
+    ap.add_argument("--scalar-too", action="store_true",
+                    help="each pair also times siloflow's scalar pair loop (bench --scalar): the SIMD law's gain")
     a = ap.parse_args()
     globals()["SILOFLOW"] = a.siloflow
     if not (LIG / "cache" / "flowing.restart").exists():
@@ -96,7 +100,9 @@ def main():
             jobs = [("siloflow", lambda: siloflow(t, a.steps, a.own_state)),
                     ("liggghts-bare", lambda: liggghts("in.bare", t, a.steps)),
                     ("liggghts-reinsert", lambda: liggghts("in.bench", t, a.steps))]
-            jobs = jobs[k % 3:] + jobs[:k % 3]
+            if a.scalar_too:
+                jobs.append(("siloflow-scalar", lambda: siloflow(t, a.steps, a.own_state, scalar=True)))
+            jobs = jobs[k % len(jobs):] + jobs[:k % len(jobs)]
             got = {}
             for name, f in jobs:
                 got[name] = f()
@@ -112,6 +118,13 @@ def main():
         print(f"| {t} | {', '.join(f'{x:.2f}' for x in bare)} | **{statistics.median(bare):.2f}** | "
               f"{', '.join(f'{x:.2f}' for x in rein)} | **{statistics.median(rein):.2f}** | "
               f"{statistics.median(r['siloflow'] for r in rs):.3g} |")
+    if a.scalar_too:
+        for t in a.threads:
+            sv = [r["siloflow"] / r["siloflow-scalar"] for r in runs if r["threads"] == t]
+            sl = [r["siloflow-scalar"] / r["liggghts-bare"] for r in runs if r["threads"] == t]
+            print(f"\nthreads {t}: SIMD / scalar pair loop {', '.join(f'{x:.2f}' for x in sv)}, median "
+                  f"{statistics.median(sv):.2f}; scalar / LIGGGHTS bare {', '.join(f'{x:.2f}' for x in sl)}, median "
+                  f"{statistics.median(sl):.2f}")
     if len(a.threads) >= 2 and 1 in a.threads:
         one = {r["pair"]: r["siloflow"] for r in runs if r["threads"] == 1}
         for t in a.threads:

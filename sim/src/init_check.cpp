@@ -32,8 +32,11 @@ void check_initial_state(const SimSpec& spec, const Particles& p, const std::str
   const std::string allow = fmt::format("io.init_max_overlap = {:g} of a diameter; raise it to accept more", tol);
   const double d = spec.particles.diameter;
   // every number finite, every grain of a positive size and inside the silo's bounds: a
-  // grain beyond the side wall does not touch it, so the wall test below would pass it
-  const double H = spec.silo_radius(), zmax = 1e5 * d, zmin = -(spec.run.exit_depth_d + 1.0) * d;
+  // grain beyond the side wall does not touch it, so the wall test below would pass it.
+  // Below the plate, grains that left a flowing silo (another code's state holds them
+  // down to its box, LIGGGHTS's reference input 5 d) are re-inserted at the first step;
+  // further than 10 d below the exit is no silo's state.
+  const double H = spec.silo_radius(), zmax = 1e5 * d, zmin = -(spec.run.exit_depth_d + 10.0) * d;
   for (std::size_t i = 0; i < n; ++i) {
     for (const double v : {p.x[i], p.y[i], p.z[i], p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i], p.wz[i]})
       if (!std::isfinite(v)) refuse(path, grain(p, i) + ": a position or velocity that is not a finite number");
@@ -46,8 +49,8 @@ void check_initial_state(const SimSpec& spec, const Particles& p, const std::str
                                  "= {:g} puts the wall at {:.3g} m)",
                                  grain(p, i), r, spec.geometry.silo_radius_d, H));
       if (p.z[i] > zmax || p.z[i] < zmin)
-        refuse(path, fmt::format("{}: its height must be within [{:.3g}, {:.3g}] m (below: run.exit_depth_d; above: "
-                                 "1e5 diameters)",
+        refuse(path, fmt::format("{}: its height must be within [{:.3g}, {:.3g}] m (below: run.exit_depth_d + 10 "
+                                 "diameters; above: 1e5 diameters)",
                                  grain(p, i), zmin, zmax));
     }
   }

@@ -122,4 +122,8 @@ TEST(InitCheck, AGrainOutOfBoundsOrNotFiniteIsRefused) {
   const std::string nan = refusal(silo(2), with(Vec3{0, 0, 5e-3}, Vec3{0, 0, std::nan("")}));
   EXPECT_TRUE(contains(nan, "grain id 200") && contains(nan, "not a finite number")) << nan;
   EXPECT_EQ(refusal(silo(2), with(Vec3{0, 0, 50e-3}, Vec3{0, 0, -1})), "") << "high in the silo, falling: fine";
+  // one that left a flowing silo, 5 d below the plate (LIGGGHTS's box): re-inserted, fine
+  EXPECT_EQ(refusal(silo(2), with(Vec3{0, 0, -5e-3}, Vec3{0, 0, -1})), "");
+  const std::string low = refusal(silo(2), with(Vec3{0, 0, -1e300}, Vec3{}));
+  EXPECT_TRUE(contains(low, "grain id 200") && contains(low, "its height must be within")) << low;
 }

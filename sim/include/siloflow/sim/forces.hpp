@@ -141,7 +141,6 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
 template <class Sink, class Done>
 void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, NeighborList& list, double dt,
                        std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, Done&& done) {
-  const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *rad = p.radius.data();
   std::size_t pending = lo;  // owners from here on still wait for their done()
   auto flush = [&] {
     hertz_mindlin_batch(law, p, list.histories(), b, dt);
@@ -154,32 +153,13 @@ void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, Nei
     b.n = 0;
   };
   b.n = 0;
-  for (std::size_t i = lo; i < hi; ++i) {
-    const std::uint32_t kend = list.end(i);
-    const double xi_ = x[i], yi = y[i], zi = z[i], ri = rad[i];
-    for (std::uint32_t k = list.begin(i); k < kend; ++k) {
-      const std::uint32_t j = list.partner(k);
-      const double dx = xi_ - x[j], dy = yi - y[j], dz = zi - z[j];
-      const double rsum = ri + rad[j];
-      const double d2 = dx * dx + dy * dy + dz * dz;
-      const std::size_t c = b.n;
-      b.i[c] = static_cast<std::int32_t>(i);
-      b.j[c] = static_cast<std::int32_t>(j);
-      b.k[c] = static_cast<std::int32_t>(k);
-      b.dx[c] = dx;
-      b.dy[c] = dy;
-      b.dz[c] = dz;
-      b.d2[c] = d2;
-      const bool touching = d2 < rsum * rsum;
-      list.release_unless(k, touching);
-      b.n = c + touching;
-      if (b.n == ContactBatch::kCapacity) {
-        flush();
-        for (; pending < i; ++pending) done(pending);
-      }
-    }
+  std::size_t i = lo;
+  std::uint32_t k = lo < hi ? list.begin(lo) : 0;
+  while (i < hi) {
+    i = list.gather_touching(p, i, k, hi, b);  // until the batch is full or the rows end
+    flush();
+    for (; pending < i; ++pending) done(pending);  // rows before i are complete
   }
-  flush();
   for (; pending < hi; ++pending) done(pending);
 }
 
