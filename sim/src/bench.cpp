@@ -323,9 +323,9 @@ KernelBenchResult run_kernel_bench(double seconds) {
       ContactBatch& cb = *batches.back();
       const std::uint32_t j = list.partner(k);
       const std::size_t c = cb.n++;
-      cb.i[c] = static_cast<std::int32_t>(i);
-      cb.j[c] = static_cast<std::int32_t>(j);
-      cb.k[c] = static_cast<std::int32_t>(k);
+      cb.i[c] = static_cast<std::int64_t>(i);
+      cb.j[c] = static_cast<std::int64_t>(j);
+      cb.k[c] = static_cast<std::int64_t>(k);
       cb.dx[c] = p.x[i] - p.x[j];
       cb.dy[c] = p.y[i] - p.y[j];
       cb.dz[c] = p.z[i] - p.z[j];

@@ -5,6 +5,12 @@
 // compiled with -ffp-contract=off so no multiply and add fuse into one rounding.
 #include "siloflow/sim/contact_batch.hpp"
 
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <type_traits>
+
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "src/contact_batch.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -16,11 +22,117 @@ namespace hn = hwy::HWY_NAMESPACE;
 
 std::int64_t KernelTarget() { return HWY_TARGET; }
 
+// The lanes of v where m is set, moved to the front. Highway 1.0.3's Compress of 64-bit
+// lanes on AVX-512 and AVX2 rebuilds its permutation table on the stack at every call
+// (GCC copies the local constexpr array: 2 KB, 3x slower than the scalar loop), so:
+// AVX-512's vcompress instruction, and on AVX2 a permutation from a table built once.
+#if HWY_TARGET == HWY_AVX2
+struct Compress4Table {
+  alignas(32) std::int32_t idx[16][8];  // for each 4-lane mask: the 32-bit halves of the set lanes first
+  constexpr Compress4Table() : idx{} {
+    for (int m = 0; m < 16; ++m) {
+      int out = 0;
+      for (int pass = 0; pass < 2; ++pass)
+        for (int q = 0; q < 4; ++q)
+          if (((m >> q) & 1) == (pass == 0 ? 1 : 0)) {
+            idx[m][2 * out] = 2 * q;
+            idx[m][2 * out + 1] = 2 * q + 1;
+            ++out;
+          }
+    }
+  }
+};
+inline constexpr Compress4Table kCompress4{};
+#endif
+template <class V, class M> HWY_INLINE V compress(V v, M m) {
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+  if constexpr (std::is_same_v<hn::TFromV<V>, double>)
+    return V{_mm512_maskz_compress_pd(m.raw, v.raw)};
+  else
+    return V{_mm512_maskz_compress_epi64(m.raw, v.raw)};
+#elif HWY_TARGET == HWY_AVX2
+  if constexpr (std::is_same_v<hn::TFromV<V>, double>) {
+    const int bits = _mm256_movemask_pd(m.raw);
+    const __m256i idx = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress4.idx[bits]));
+    return V{_mm256_castsi256_pd(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(v.raw), idx))};
+  } else {
+    const int bits = _mm256_movemask_pd(_mm256_castsi256_pd(m.raw));
+    const __m256i idx = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress4.idx[bits]));
+    return V{_mm256_permutevar8x32_epi32(v.raw, idx)};
+  }
+#else
+  return hn::Compress(v, m);
+#endif
+}
+
+std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k_io, std::size_t hi,
+                           ContactBatch& b) {
+  const hn::ScalableTag<double> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const hn::Rebind<std::int32_t, decltype(d)> d32;
+  using V = hn::Vec<decltype(d)>;
+  const std::size_t L = hn::Lanes(d);
+  const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *rad = p.radius.data();
+  const std::uint32_t* off = rows.offsets;
+  std::size_t n = b.n;
+  std::uint32_t k = k_io;
+  alignas(64) std::int32_t tail[64] = {};  // the last entries of the list, padded with grain 0
+  for (; i < hi; ++i) {
+    const std::uint32_t kend = off[i + 1];
+    if (k >= kend) continue;
+    const V xo = hn::Set(d, x[i]), yo = hn::Set(d, y[i]), zo = hn::Set(d, z[i]), ro = hn::Set(d, rad[i]);
+    const auto owner = hn::Set(di, static_cast<std::int64_t>(i));
+    while (k < kend) {
+      if (n + L > ContactBatch::kCapacity) {
+        b.n = n;
+        k_io = k;
+        return i;
+      }
+      const std::size_t cnt = std::min<std::size_t>(L, kend - k);
+      const auto valid = hn::FirstN(d, cnt);
+      const std::int32_t* src = reinterpret_cast<const std::int32_t*>(rows.partner + k);
+      if (k + L > rows.entries) {  // a load of L entries would run past the list's end
+        for (std::size_t q = 0; q < L; ++q) tail[q] = q < cnt ? src[q] : 0;
+        src = tail;
+      }
+      const auto jj = hn::IfThenElseZero(hn::RebindMask(di, valid), hn::PromoteTo(di, hn::LoadU(d32, src)));
+      const V dx = hn::Sub(xo, hn::GatherIndex(d, x, jj));
+      const V dy = hn::Sub(yo, hn::GatherIndex(d, y, jj));
+      const V dz = hn::Sub(zo, hn::GatherIndex(d, z, jj));
+      const V rsum = hn::Add(ro, hn::GatherIndex(d, rad, jj));
+      const V d2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
+      const auto touch = hn::And(hn::Lt(d2, hn::Mul(rsum, rsum)), valid);
+      // entries that stopped touching while their history may be nonzero: the rare case
+      std::uint8_t bits[8] = {};
+      hn::StoreMaskBits(d, touch, bits);
+      std::uint32_t held = 0;
+      for (std::size_t q = 0; q < cnt; ++q) held |= static_cast<std::uint32_t>(rows.held[k + q]) << q;
+      for (std::uint32_t rel = held & ~static_cast<std::uint32_t>(bits[0]); rel != 0; rel &= rel - 1) {
+        const std::uint32_t e = k + static_cast<std::uint32_t>(__builtin_ctz(rel));
+        rows.held[e] = 0;
+        rows.histories[e] = Vec3{};
+      }
+      const auto itouch = hn::RebindMask(di, touch);
+      hn::StoreU(compress(dx, touch), d, b.dx + n);
+      hn::StoreU(compress(dy, touch), d, b.dy + n);
+      hn::StoreU(compress(dz, touch), d, b.dz + n);
+      hn::StoreU(compress(d2, touch), d, b.d2 + n);
+      hn::StoreU(compress(jj, itouch), di, b.j + n);
+      hn::StoreU(compress(hn::Iota(di, static_cast<std::int64_t>(k)), itouch), di, b.k + n);
+      hn::StoreU(owner, di, b.i + n);
+      n += hn::CountTrue(d, touch);
+      k += static_cast<std::uint32_t>(cnt);
+    }
+  }
+  b.n = n;
+  k_io = k;
+  return i;
+}
+
 void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
                        double dt) {
   const hn::ScalableTag<double> d;
   const hn::RebindToSigned<decltype(d)> di;
-  const hn::Rebind<std::int32_t, decltype(d)> d32;
   using V = hn::Vec<decltype(d)>;
   const std::size_t L = hn::Lanes(d);
   // the last lanes repeat the last pair (their results are not read)
@@ -51,9 +163,9 @@ void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, con
     return hn::Add(hn::Add(hn::Mul(ax, bx), hn::Mul(ay, by)), hn::Mul(az, bz));
   };
   for (std::size_t c = 0; c < b.n; c += L) {
-    const auto ii = hn::PromoteTo(di, hn::LoadU(d32, b.i + c));
-    const auto jj = hn::PromoteTo(di, hn::LoadU(d32, b.j + c));
-    const auto k1 = hn::PromoteTo(di, hn::LoadU(d32, b.k + c));
+    const auto ii = hn::LoadU(di, b.i + c);
+    const auto jj = hn::LoadU(di, b.j + c);
+    const auto k1 = hn::LoadU(di, b.k + c);
     const auto k3 = hn::Add(k1, hn::Add(k1, k1));
     const V ri = hn::GatherIndex(d, rad, ii), rj = hn::GatherIndex(d, rad, jj);
     const V dx = hn::LoadU(d, b.dx + c), dy = hn::LoadU(d, b.dy + c), dz = hn::LoadU(d, b.dz + c);
@@ -144,17 +256,54 @@ HWY_AFTER_NAMESPACE();
 namespace siloflow::sim {
 
 HWY_EXPORT(HertzMindlinBatch);
+HWY_EXPORT(GatherTouching);
 HWY_EXPORT(KernelTarget);
+
+namespace {
+// SILOFLOW_SIMD=avx2, sse4 or scalar caps the instruction set (valgrind, for one, runs
+// no AVX-512); applied once, before the first dispatch.
+bool cap_from_environment() {
+  const char* cap = std::getenv("SILOFLOW_SIMD");
+  if (cap == nullptr || *cap == '\0') return false;
+  const std::string c = cap;
+  if (c != "avx2" && c != "sse4" && c != "scalar") {
+    std::fprintf(stderr, "siloflow: SILOFLOW_SIMD=%s is not one of avx2, sse4, scalar: ignored\n", cap);
+    return false;
+  }
+  std::int64_t off = HWY_AVX3 | HWY_AVX3_DL;
+  if (c != "avx2") off |= HWY_AVX2;
+  if (c == "scalar") off |= HWY_SSE4 | HWY_SSSE3;
+  hwy::DisableTargets(off);
+  return true;
+}
+void cap_once() {
+  static const bool capped = cap_from_environment();
+  (void)capped;
+}
+}  // namespace
+
+std::size_t gather_touching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k, std::size_t hi,
+                            ContactBatch& b) {
+  cap_once();
+  return HWY_DYNAMIC_DISPATCH(GatherTouching)(p, rows, i, k, hi, b);
+}
 
 void hertz_mindlin_batch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
                          double dt) {
   if (b.n == 0) return;
+  cap_once();
   HWY_DYNAMIC_DISPATCH(HertzMindlinBatch)(law, p, histories, b, dt);
 }
 
-const char* contact_kernel_target() { return hwy::TargetName(HWY_DYNAMIC_DISPATCH(KernelTarget)()); }
+const char* contact_kernel_target() {
+  cap_once();
+  return hwy::TargetName(HWY_DYNAMIC_DISPATCH(KernelTarget)());
+}
 
-std::vector<std::int64_t> contact_kernel_targets() { return hwy::SupportedAndGeneratedTargets(); }
+std::vector<std::int64_t> contact_kernel_targets() {
+  cap_once();
+  return hwy::SupportedAndGeneratedTargets();
+}
 
 const char* contact_kernel_target_name(std::int64_t target) { return hwy::TargetName(target); }
 

@@ -226,46 +226,12 @@ void NeighborList::restore(State s) {
   builds_ = s.builds;
 }
 
-std::size_t NeighborList::gather_touching(const Particles& p, std::size_t i, std::uint32_t& k_io, std::size_t hi,
+std::size_t NeighborList::gather_touching(const Particles& p, std::size_t i, std::uint32_t& k, std::size_t hi,
                                           ContactBatch& b) {
-  const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *rad = p.radius.data();
-  const std::uint32_t* off = offsets_.data();
-  const std::uint32_t* partner = partner_.data();
-  Held* held = held_.data();
-  std::size_t n = b.n;
-  std::uint32_t k = k_io;
-  for (; i < hi; ++i) {
-    const std::uint32_t kend = off[i + 1];
-    const double xo = x[i], yo = y[i], zo = z[i], ro = rad[i];
-    for (; k < kend; ++k) {
-      const std::uint32_t j = partner[k];
-      const double dx = xo - x[j], dy = yo - y[j], dz = zo - z[j];
-      const double rsum = ro + rad[j];
-      const double d2 = dx * dx + dy * dy + dz * dz;
-      b.i[n] = static_cast<std::int32_t>(i);
-      b.j[n] = static_cast<std::int32_t>(j);
-      b.k[n] = static_cast<std::int32_t>(k);
-      b.dx[n] = dx;
-      b.dy[n] = dy;
-      b.dz[n] = dz;
-      b.d2[n] = d2;
-      const bool touching = d2 < rsum * rsum;
-      if (!touching & (held[k] == Held::maybe)) {  // a contact that just ended: the rare case
-        held[k] = Held::no;
-        xi_[k] = Vec3{};
-      }
-      n += touching;
-      if (n == ContactBatch::kCapacity) {
-        ++k;
-        b.n = n;
-        k_io = k;
-        return k == kend ? i + 1 : i;
-      }
-    }
-  }
-  b.n = n;
-  k_io = k;
-  return i;
+  static_assert(sizeof(Held) == 1 && static_cast<int>(Held::maybe) == 1);
+  const ListRows rows{offsets_.data(), partner_.data(), partner_.size(), reinterpret_cast<std::uint8_t*>(held_.data()),
+                      xi_.data()};
+  return siloflow::sim::gather_touching(p, rows, i, k, hi, b);
 }
 
 }  // namespace siloflow::sim

@@ -73,7 +73,7 @@ TEST(ContactBatch, EachContactIsTheScalarLawBitForBitOnEveryInstructionSet) {
     const double dist = p.radius[i] + p.radius[j] - 0.02 * d * u01(rng);
     b.i[c] = i;
     b.j[c] = j == i ? (j + 1) % grains : j;
-    b.k[c] = static_cast<std::int32_t>(c);
+    b.k[c] = static_cast<std::int64_t>(c);
     b.dx[c] = dist * nrm.x;
     b.dy[c] = dist * nrm.y;
     b.dz[c] = dist * nrm.z;

@@ -4,9 +4,8 @@
 // instruction set the processor has, chosen at run time: AVX-512, AVX2, SSE4 or
 // plain scalar lanes).
 //
-// The pair loop (forces.hpp, batched_pair_loop) tests each list entry's distance
-// without a branch on the outcome and appends the entry; only a touching one
-// advances the count, so the batch holds the touching pairs in list order. When the
+// The pair loop (forces.hpp, batched_pair_loop) tests the list entries' distances in
+// SIMD lanes too and appends the touching ones (compressed, in list order) to the batch. When the
 // batch is full (or the rows end) the kernel computes, for every pair at once, the
 // same formulas as contact::HertzMindlin::force and the pair loop's lever arms,
 // operation for operation and in the same order (separate multiplies and adds,
@@ -34,9 +33,9 @@ struct ContactBatch {
   std::size_t n = 0;  // touching pairs held
   // inputs: the grains (owner i, partner j), the list entry k, and i - j as the
   // distance test computed it
-  alignas(64) std::int32_t i[kSlots];
-  alignas(64) std::int32_t j[kSlots];
-  alignas(64) std::int32_t k[kSlots];
+  alignas(64) std::int64_t i[kSlots];
+  alignas(64) std::int64_t j[kSlots];
+  alignas(64) std::int64_t k[kSlots];
   alignas(64) double dx[kSlots];
   alignas(64) double dy[kSlots];
   alignas(64) double dz[kSlots];
@@ -55,6 +54,24 @@ struct ContactBatch {
   alignas(64) double xiy[kSlots];
   alignas(64) double xiz[kSlots];
 };
+
+// What the distance tests read and write of a Verlet list (NeighborList's arrays).
+struct ListRows {
+  const std::uint32_t* offsets;  // row i: entries [offsets[i], offsets[i + 1])
+  const std::uint32_t* partner;
+  std::size_t entries;
+  std::uint8_t* held;  // 1: the entry's history may be nonzero
+  Vec3* histories;
+};
+
+// The distance tests in SIMD lanes, from entry k of row i on: appends every entry whose
+// grains touch to `b` (owner, partner, entry, x_i - x_j and its square, in list order)
+// and releases the others (held and history cleared where held), until b is too full
+// for another vector of entries or row hi is reached. Returns the row to go on with
+// (every row before it is done) and leaves k at the next entry. The same comparisons
+// and sums as the scalar pair loop.
+std::size_t gather_touching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k, std::size_t hi,
+                            ContactBatch& b);
 
 // Runs the law over pairs [0, b.n) of the batch: reads the grains' radii, masses,
 // velocities and spins from p and each pair's history from histories[b.k[c]] (not
