@@ -26,13 +26,13 @@ add_library(siloflow_sim
   src/bench.cpp
   src/contact_batch.cpp
   ${SILOFLOW_PRESETS_HPP})
-# the SIMD contact kernel: Highway compiles it per instruction set (it includes itself
-# as "src/contact_batch.cpp"); no fused multiply-add, so each lane is the scalar law bit for bit
-pkg_check_modules(HWY REQUIRED IMPORTED_TARGET libhwy)
+# the SIMD contact kernel: Highway (headers only) compiles it per instruction set (it
+# includes itself as "src/contact_batch.cpp"); no fused multiply-add, so each lane is the
+# scalar law bit for bit
 set_source_files_properties(src/contact_batch.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 target_include_directories(siloflow_sim PUBLIC include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(siloflow_sim
   PUBLIC siloflow_common OpenMP::OpenMP_CXX spdlog::spdlog siloflow_proto
-  PRIVATE PkgConfig::HWY tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
+  PRIVATE tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(siloflow_sim PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_compile_definitions(siloflow_sim PRIVATE SILOFLOW_VERSION="${PROJECT_VERSION}")

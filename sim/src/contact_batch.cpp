@@ -6,11 +6,20 @@
 #include "siloflow/sim/contact_batch.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 #include <type_traits>
 
+// The instruction sets compiled (x86-64; elsewhere the baseline only). Dispatch is
+// ours (below), not libhwy's: the library's start-up code reads the time-stamp counter
+// with an instruction valgrind cannot run, which would end callgrind profiling.
+#if defined(__x86_64__)
+#ifndef HWY_TARGETS
+#define HWY_TARGETS (HWY_AVX3 | HWY_AVX2 | HWY_SSE4 | HWY_SCALAR)
+#endif
+#endif
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "src/contact_batch.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -19,8 +28,6 @@
 HWY_BEFORE_NAMESPACE();
 namespace siloflow::sim::HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
-
-std::int64_t KernelTarget() { return HWY_TARGET; }
 
 // The lanes of v where m is set, moved to the front. Highway 1.0.3's Compress of 64-bit
 // lanes on AVX-512 and AVX2 rebuilds its permutation table on the stack at every call
@@ -46,10 +53,15 @@ inline constexpr Compress4Table kCompress4{};
 #endif
 template <class V, class M> HWY_INLINE V compress(V v, M m) {
 #if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
-  if constexpr (std::is_same_v<hn::TFromV<V>, double>)
+  constexpr bool wide = sizeof(v.raw) == 64, real = std::is_same_v<hn::TFromV<V>, double>;
+  if constexpr (wide && real)
     return V{_mm512_maskz_compress_pd(m.raw, v.raw)};
-  else
+  else if constexpr (wide)
     return V{_mm512_maskz_compress_epi64(m.raw, v.raw)};
+  else if constexpr (real)
+    return V{_mm256_maskz_compress_pd(m.raw, v.raw)};
+  else
+    return V{_mm256_maskz_compress_epi64(m.raw, v.raw)};
 #elif HWY_TARGET == HWY_AVX2
   if constexpr (std::is_same_v<hn::TFromV<V>, double>) {
     const int bits = _mm256_movemask_pd(m.raw);
@@ -254,60 +266,78 @@ HWY_AFTER_NAMESPACE();
 
 #if HWY_ONCE
 namespace siloflow::sim {
-
-HWY_EXPORT(HertzMindlinBatch);
-HWY_EXPORT(GatherTouching);
-HWY_EXPORT(KernelTarget);
-
 namespace {
-// SILOFLOW_SIMD=avx2, sse4 or scalar caps the instruction set (valgrind, for one, runs
-// no AVX-512); applied once, before the first dispatch.
-bool cap_from_environment() {
-  const char* cap = std::getenv("SILOFLOW_SIMD");
-  if (cap == nullptr || *cap == '\0') return false;
-  const std::string c = cap;
-  if (c != "avx2" && c != "sse4" && c != "scalar") {
-    std::fprintf(stderr, "siloflow: SILOFLOW_SIMD=%s is not one of avx2, sse4, scalar: ignored\n", cap);
-    return false;
-  }
-  std::int64_t off = HWY_AVX3 | HWY_AVX3_DL;
-  if (c != "avx2") off |= HWY_AVX2;
-  if (c == "scalar") off |= HWY_SSE4 | HWY_SSSE3;
-  hwy::DisableTargets(off);
-  return true;
+
+// One compiled instruction set: its Highway target bit and its two kernels.
+struct Kernels {
+  std::int64_t target;
+  std::size_t (*scan)(const Particles&, const ListRows&, std::size_t, std::uint32_t&, std::size_t, ContactBatch&);
+  void (*law)(const contact::HertzMindlin&, const Particles&, const Vec3*, ContactBatch&, double);
+};
+
+// What the processor runs, best first (Highway's own requirements for each target).
+std::vector<Kernels> supported_kernels() {
+  std::vector<Kernels> k;
+#if defined(__x86_64__)
+  __builtin_cpu_init();
+  const bool sse4 = __builtin_cpu_supports("sse4.2") && __builtin_cpu_supports("pclmul") &&
+                    __builtin_cpu_supports("aes") && __builtin_cpu_supports("ssse3");
+  const bool avx2 = sse4 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+                    __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("f16c");
+  const bool avx3 = avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                    __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512bw");
+  // SILOFLOW_SIMD=avx2, sse4 or scalar caps the instruction set (profiling, comparisons)
+  std::string cap;
+  if (const char* c = std::getenv("SILOFLOW_SIMD"); c != nullptr) cap = c;
+  if (!cap.empty() && cap != "avx2" && cap != "sse4" && cap != "scalar")
+    std::fprintf(stderr, "siloflow: SILOFLOW_SIMD=%s is not one of avx2, sse4, scalar: ignored\n", cap.c_str());
+  const bool allow3 = cap != "avx2" && cap != "sse4" && cap != "scalar", allow2 = cap != "sse4" && cap != "scalar";
+  if (avx3 && allow3) k.push_back({HWY_AVX3, &N_AVX3::GatherTouching, &N_AVX3::HertzMindlinBatch});
+  if (avx2 && allow2) k.push_back({HWY_AVX2, &N_AVX2::GatherTouching, &N_AVX2::HertzMindlinBatch});
+  if (sse4 && cap != "scalar") k.push_back({HWY_SSE4, &N_SSE4::GatherTouching, &N_SSE4::HertzMindlinBatch});
+  k.push_back({HWY_SCALAR, &N_SCALAR::GatherTouching, &N_SCALAR::HertzMindlinBatch});
+#else
+  k.push_back({HWY_STATIC_TARGET, &HWY_STATIC_DISPATCH(GatherTouching), &HWY_STATIC_DISPATCH(HertzMindlinBatch)});
+#endif
+  return k;
 }
-void cap_once() {
-  static const bool capped = cap_from_environment();
-  (void)capped;
+
+const std::vector<Kernels>& kernels() {
+  static const std::vector<Kernels> k = supported_kernels();
+  return k;
 }
+std::atomic<std::size_t> chosen{0};  // index into kernels(): the best unless a test forced another
+const Kernels& current() { return kernels()[chosen.load(std::memory_order_relaxed)]; }
+
 }  // namespace
 
 std::size_t gather_touching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k, std::size_t hi,
                             ContactBatch& b) {
-  cap_once();
-  return HWY_DYNAMIC_DISPATCH(GatherTouching)(p, rows, i, k, hi, b);
+  return current().scan(p, rows, i, k, hi, b);
 }
 
 void hertz_mindlin_batch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
                          double dt) {
   if (b.n == 0) return;
-  cap_once();
-  HWY_DYNAMIC_DISPATCH(HertzMindlinBatch)(law, p, histories, b, dt);
+  current().law(law, p, histories, b, dt);
 }
 
-const char* contact_kernel_target() {
-  cap_once();
-  return hwy::TargetName(HWY_DYNAMIC_DISPATCH(KernelTarget)());
-}
+const char* contact_kernel_target() { return hwy::TargetName(current().target); }
 
 std::vector<std::int64_t> contact_kernel_targets() {
-  cap_once();
-  return hwy::SupportedAndGeneratedTargets();
+  std::vector<std::int64_t> t;
+  for (const Kernels& k : kernels()) t.push_back(k.target);
+  return t;
 }
 
 const char* contact_kernel_target_name(std::int64_t target) { return hwy::TargetName(target); }
 
-void force_contact_kernel_target(std::int64_t target) { hwy::SetSupportedTargetsForTest(target); }
+void force_contact_kernel_target(std::int64_t target) {
+  std::size_t at = 0;
+  for (std::size_t q = 0; q < kernels().size(); ++q)
+    if (kernels()[q].target == target) at = q;
+  chosen.store(at, std::memory_order_relaxed);
+}
 
 }  // namespace siloflow::sim
 #endif
