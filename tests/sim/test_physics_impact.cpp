@@ -112,6 +112,14 @@ SimSpec impact_spec(const Grain& g, Target t, double e, double mu, double v_n, c
   return s;
 }
 
+// The same impact at the time step production runs take when run.dt = 0: 20 % of the
+// Rayleigh time (safe_time_step), far fewer steps per contact than t_c / 200.
+SimSpec at_production_step(SimSpec s) {
+  s.run.dt = siloflow::sim::safe_time_step(s);
+  siloflow::sim::validate(s);
+  return s;
+}
+
 // One impact, followed step by step. Sphere-sphere: two spheres approach along z
 // with relative speed v (each at v/2); sphere-wall: one sphere falls on the
 // floor z = 0 at v. `v_t` adds a tangential (x) velocity to the (first) sphere.
@@ -212,6 +220,22 @@ TEST_P(ElasticNormalImpact, DurationOverlapAndForceMatchHertz) {
   EXPECT_NEAR(-rec.v_after.z / rec.v_before.z, 1.0, 1e-3);
 }
 
+// At the production step (17 to 52 steps per contact at these speeds; measured
+// 2026-12-20: duration, overlap and force within 0.25 % of Hertz, the rebound within 5e-4).
+TEST_P(ElasticNormalImpact, AtTheProductionTimeStepToo) {
+  const auto& c = GetParam();
+  const contact::Material wall = wall_of(c.grain, c.wall_stiffer);
+  const Effective eff = effective(c.grain, c.target, wall);
+  const SimSpec spec = at_production_step(impact_spec(c.grain, c.target, 1.0, 0.0, c.v, "restitution", 200.0, wall));
+  const ImpactRecord rec = run_impact(spec, c.target, c.v, 0.0, 0.0);
+  const double t_c = hertz_contact_time(eff, c.v);
+  ASSERT_GT(rec.contact_steps, 10) << "dt = " << spec.run.dt << " s against t_c = " << t_c << " s";
+  EXPECT_NEAR(rec.t_contact / t_c, 1.0, 0.01) << "contact duration " << rec.t_contact << " s vs Hertz " << t_c;
+  EXPECT_NEAR(rec.delta_max / hertz_max_overlap(eff, c.v), 1.0, 0.01);
+  EXPECT_NEAR(rec.F_max / hertz_max_force(eff, c.v), 1.0, 0.01);
+  EXPECT_NEAR(-rec.v_after.z / rec.v_before.z, 1.0, 1e-3);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     ChungOoi, ElasticNormalImpact,
     ::testing::Values(ElasticCase{kGlass, Target::sphere, 0.1, 1.0}, ElasticCase{kGlass, Target::sphere, 1.0, 1.0},
@@ -250,6 +274,21 @@ TEST_P(CalibratedRestitution, MeasuredEqualsConfiguredAtEverySpeed) {
     // no tangential motion without tangential velocity
     EXPECT_EQ(rec.v_after.x, 0.0);
     EXPECT_EQ(rec.v_after.y, 0.0);
+  }
+}
+
+// At the production step (31 to 95 steps per contact; measured 2026-12-20: e within 0.23 %).
+TEST_P(CalibratedRestitution, AtTheProductionTimeStepToo) {
+  const auto& c = GetParam();
+  for (const double v : {0.01, 0.1, 1.0}) {
+    const SimSpec spec =
+        at_production_step(impact_spec(kPaper, c.target, c.e, 0.0, v, "restitution", 200.0, wall_of(kPaper)));
+    const ImpactRecord rec = run_impact(spec, c.target, v, 0.0, 0.0);
+    ASSERT_GT(rec.t_contact, 0.0) << "no complete impact at v = " << v;
+    const double e_measured = -rec.v_after.z / rec.v_before.z;
+    EXPECT_NEAR(e_measured / c.e, 1.0, 0.005)
+        << "v = " << v << " m/s, dt = " << spec.run.dt << " s: measured restitution " << e_measured << ", configured "
+        << c.e;
   }
 }
 
@@ -376,6 +415,21 @@ TEST_P(ObliqueGrossSliding, ReboundAndSpinMatchRigidImpulseTheory) {
   EXPECT_NEAR(o.rec.v_after.z / v_n, 1.0, 1e-3) << "normal rebound of an elastic impact";
   EXPECT_NEAR(o.J_ratio, 1.0, 1e-3) << "|J_t| / (mu J_n)";
   EXPECT_NEAR(o.psi2, o.psi1 - 3.5, 0.01 * o.psi1) << "on the sliding line psi2 = psi1 - 7/2";
+}
+
+// At the production step (39 to 46 steps per contact; measured 2026-12-20: rebound and
+// spin within 0.05 % of the rigid-body values).
+TEST_P(ObliqueGrossSliding, AtTheProductionTimeStepToo) {
+  const double th = GetParam() * std::numbers::pi / 180.0;
+  const double v_n = kObliqueSpeed * std::cos(th), v_t = kObliqueSpeed * std::sin(th);
+  const SimSpec spec = at_production_step(
+      impact_spec(kGlass, Target::wall, kObliqueE, kObliqueMu, v_n, "restitution", 400.0, wall_of(kGlass)));
+  const ImpactRecord rec = run_impact(spec, Target::wall, v_n, v_t, kObliqueMu);
+  const double v_t_after = v_t - kObliqueMu * (1.0 + kObliqueE) * v_n;
+  const double w_after = 5.0 * kObliqueMu * (1.0 + kObliqueE) * v_n / (2.0 * kGlass.r);
+  EXPECT_NEAR(rec.v_after.x / v_t_after, 1.0, 0.005) << "rebound tangential velocity, dt = " << spec.run.dt;
+  EXPECT_NEAR(rec.w_after.y / w_after, 1.0, 0.005) << "rebound spin, dt = " << spec.run.dt;
+  EXPECT_NEAR(rec.v_after.z / v_n, 1.0, 1e-3) << "normal rebound of an elastic impact";
 }
 
 INSTANTIATE_TEST_SUITE_P(LargeAngles, ObliqueGrossSliding, ::testing::Values(68.0, 72.0, 76.0, 80.0),
