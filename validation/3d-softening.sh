@@ -7,7 +7,7 @@
 # in one jump springs up and dilates: FIELD-NOTES) and discharges for TDIS seconds
 # (default 1.0, the first 0.2 s left out, batches of >= 0.1 s), as the E = 7.2e7 run
 # of siloflow-ref3d.toml does; compare with that study's R = 5 d run. Run again, it
-# resumes (finished variants are kept). One at a time unless PARALLEL=2.
+# resumes (finished variants are kept). One at a time unless PARALLEL=2; THREADS=2 gives each sim two threads.
 #
 #   validation/3d-softening.sh [OUT] [VARIANT ...]   # default OUT validation-runs/3d-softening; all variants
 #   /usr/bin/python3 validation/table.py REF3D/report.json OUT/*/report.json --ref ref3d
@@ -20,6 +20,7 @@ out=${1:-validation-runs/3d-softening}
 shift || true
 TDIS=${TDIS:-1.0}
 PARALLEL=${PARALLEL:-1}
+THREADS=${THREADS:-1}  # threads per sim
 mkdir -p "$out"
 
 # name          E [Pa]   dt [s]
@@ -37,7 +38,7 @@ name = "$1"
 sim_preset = "paper-3d"
 radii_d = [5]
 discharge_time = $TDIS
-threads_per_sim = 1
+threads_per_sim = $THREADS
 stop_converged = false
 shared_fill = true
 

@@ -111,7 +111,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   if (!b.cache_dir.empty()) {
     cache = std::filesystem::path(b.cache_dir) /
             ("silo_d" + std::to_string(b.dim) + "_n" + std::to_string(b.particles) + "_s" + std::to_string(b.seed) +
-             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p3.h5");
+             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p4.h5");
   }
   std::unique_ptr<Simulation> sim;
   const SimSpec stiff = bench_spec(b, E);
@@ -145,21 +145,38 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
         [&] { return ++checks % 2 == 0 && sim->time() > 0.02 && sim->max_speed() < 0.02; }, b.stop);
     log.info("bench: settled at t = {:.3f} s (cap {:.3f} s), largest speed {:.3g} m/s", sim->time(), cap,
              sim->max_speed());
+    // the stages below last longer in a taller packing (a sound crossing, and the settling
+    // back after each rise of E, scale with its height): the 20,000-grain reference
+    // packing, ~58 d high, is the unit
+    double settled = 0.0;
+    for (double z : sim->particles().z) settled = std::max(settled, z);
+    const double tall = std::max(1.0, settled / (58.0 * soft.particles.diameter));
     sim = continue_with(bench_spec(b, E / 1000.0), sim->state());
     sim->set_aperture_open(true);
     advance(*sim, sim->time() + 0.05, "2/4 discharging at E/1000", log, b.stop);
-    log.info("bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades", sim->time(),
-             sim->counters().crossed);
+    log.info("bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades ({:.0f} d high: "
+             "sub-stages x {:.2f})",
+             sim->time(), sim->counters().crossed, settled / soft.particles.diameter, tall);
     // E x 10^(1/4) per sub-stage, 0.75 ms each (about a sound crossing of the packing at
     // E/100): the packing follows each small rise instead of springing up. Decade jumps
     // (0.003 s each) left the 20,000-grain state dilated: 1.76 contacts per grain against
     // the 2.6-3.0 of LIGGGHTS's slow ramp, so fewer contacts to compute per step.
     for (int k = 11; k >= 1; --k) {
       sim = continue_with(bench_spec(b, E / std::pow(10.0, k / 4.0)), sim->state());
-      advance(*sim, sim->time() + 0.00075, fmt::format("3/4 discharging at E/10^{:g}", k / 4.0), log, b.stop);
+      advance(*sim, sim->time() + 0.00075 * tall, fmt::format("3/4 discharging at E/10^{:g}", k / 4.0), log, b.stop);
     }
     sim = continue_with(stiff, sim->state());
     advance(*sim, sim->time() + b.warmup_time, "4/4 discharging at full stiffness", log, b.stop);
+    // then on at full stiffness, 1 ms (x tall) at a time, until the packing has stopped
+    // compacting: its contacts per grain rise by less than 2 % over a stretch (a 1e5-grain
+    // packing had 0.73 after the warm-up alone, 1.49 after 6 ms more; at most 0.05 s)
+    const double limit = sim->time() + 0.05 * tall;
+    for (double c = contacts_per_grain(*sim), prev = 0.0; c >= 1.02 * prev && sim->time() < limit;) {
+      prev = c;
+      advance(*sim, sim->time() + 0.001 * tall, "4/4 compacting at full stiffness", log, b.stop);
+      c = contacts_per_grain(*sim);
+      log.info("bench: 4/4 at t = {:.4f} s: {:.3f} contacts per grain (before: {:.3f})", sim->time(), c, prev);
+    }
     log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, largest speed {:.3g} m/s, {:.2f} contacts per grain", E, sim->dt(),
              sim->max_speed(), contacts_per_grain(*sim));
     log.info("bench: prepared in {:.0f} s ({} grains through)",

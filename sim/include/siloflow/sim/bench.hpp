@@ -10,10 +10,13 @@
 // `state_file`, below): fill on a lattice and settle with a soft modulus (E / 1e4; until
 // every grain is slower than 0.02 m/s, at most 0.1 s + 2.5 free-fall times of the fill's
 // top), open the aperture at E / 1000 and let the discharge (with re-insertion) develop for
-// 0.05 s, raise E by quarter decades while it flows (0.75 ms each: the packing follows;
-// decade jumps left it dilated, 1.76 contacts per grain against LIGGGHTS's 2.6-3.0 on
-// its slowly ramped state, and a dilated packing runs faster), then discharge for
-// `warmup_time` (0.005 s) at full stiffness. Only then are `steps` steps timed, from that
+// 0.05 s, raise E by quarter decades while it flows (0.75 ms each, longer in proportion
+// for a packing taller than the reference's ~58 d: the packing follows; decade jumps left
+// it dilated, 1.76 contacts per grain against LIGGGHTS's 2.6-3.0 on its slowly ramped
+// state, and a dilated packing runs faster), then discharge for `warmup_time` (0.005 s)
+// at full stiffness and on, 1 ms (likewise scaled) at a time, until the contacts per
+// grain rise by less than 2 % (a taller packing lifts as E rises and settles back at
+// full stiffness; at most 0.05 s, scaled). Only then are `steps` steps timed, from that
 // dense, relaxed, steadily discharging state. Softer stages use their own safe step when
 // it is larger than the benchmark's, so nearly all of the flow develops where a step is
 // cheap. Every stage logs its progress every few seconds.
