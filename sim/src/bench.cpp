@@ -154,9 +154,10 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     sim = continue_with(bench_spec(b, E / 1000.0), sim->state());
     sim->set_aperture_open(true);
     advance(*sim, sim->time() + 0.05, "2/4 discharging at E/1000", log, b.stop);
-    log.info("bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades ({:.0f} d high: "
-             "sub-stages x {:.2f})",
-             sim->time(), sim->counters().crossed, settled / soft.particles.diameter, tall);
+    log.info(
+        "bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades ({:.0f} d high: "
+        "sub-stages x {:.2f})",
+        sim->time(), sim->counters().crossed, settled / soft.particles.diameter, tall);
     // E x 10^(1/4) per sub-stage, 0.75 ms each (about a sound crossing of the packing at
     // E/100): the packing follows each small rise instead of springing up. Decade jumps
     // (0.003 s each) left the 20,000-grain state dilated: 1.76 contacts per grain against

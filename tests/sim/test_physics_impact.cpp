@@ -286,9 +286,8 @@ TEST_P(CalibratedRestitution, AtTheProductionTimeStepToo) {
     const ImpactRecord rec = run_impact(spec, c.target, v, 0.0, 0.0);
     ASSERT_GT(rec.t_contact, 0.0) << "no complete impact at v = " << v;
     const double e_measured = -rec.v_after.z / rec.v_before.z;
-    EXPECT_NEAR(e_measured / c.e, 1.0, 0.005)
-        << "v = " << v << " m/s, dt = " << spec.run.dt << " s: measured restitution " << e_measured << ", configured "
-        << c.e;
+    EXPECT_NEAR(e_measured / c.e, 1.0, 0.005) << "v = " << v << " m/s, dt = " << spec.run.dt
+                                              << " s: measured restitution " << e_measured << ", configured " << c.e;
   }
 }
 
