@@ -1,7 +1,6 @@
 #include "siloflow/study/monitor.hpp"
 
 #include <fmt/format.h>
-#define CPPHTTPLIB_LISTEN_BACKLOG 128  // (httplib's 5 refused connections under a burst)
 #include <httplib.h>
 #include <sys/ioctl.h>
 
@@ -14,6 +13,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "guarded_server.hpp"
 #include "monitor_page.hpp"  // generated from monitor/page.html: kMonitorPage
 
 namespace siloflow::study {
@@ -170,7 +170,7 @@ const std::string& monitor_page() {
 }
 
 struct HttpMonitor::Impl {
-  httplib::Server server;
+  GuardedServer server;
   std::thread thread;
 };
 
@@ -211,20 +211,9 @@ HttpMonitor::HttpMonitor(fs::path dir, const std::string& address) : impl_(std::
   const std::string host = address.substr(0, colon);
   local_ = host == "localhost" || host.starts_with("127.") || host == "::1" || host == "[::1]";
   auto& srv = impl_->server;
-  // Idle or slow clients must not starve the others: each connection holds a worker
-  // only while it reads (1 s per read, 2 s idle between requests of one connection),
-  // and 64 workers serve at once (the default is 8: eight clients holding half-sent
-  // headers blocked every page for as long as they kept sending).
-  srv.new_task_queue = [] { return new httplib::ThreadPool(kHttpWorkers); };
-  // SO_REUSEADDR only: httplib's default SO_REUSEPORT let a second monitor bind the same
-  // port, and the kernel then split the requests between the two study directories
-  srv.set_socket_options([](socket_t sock) {
-    int yes = 1;
-    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
-  });
-  srv.set_read_timeout(1, 0);
-  srv.set_write_timeout(5, 0);
-  srv.set_keep_alive_timeout(2);
+  // Idle or slow clients must not starve the others: a request's head must arrive within
+  // 2 s of its connection, and until it has it holds no worker (guarded_server.hpp);
+  // kHttpWorkers answer at once, each read of a body within 1 s, each write within 5 s
   srv.set_payload_max_length(1 << 16);
   srv.Get("/", [](const httplib::Request&, httplib::Response& res) {
     res.set_header("Cache-Control", "no-store");
@@ -238,23 +227,17 @@ HttpMonitor::HttpMonitor(fs::path dir, const std::string& address) : impl_(std::
   srv.Get(R"(/plots/([A-Za-z0-9_.-]+\.png))", [dir](const httplib::Request& req, httplib::Response& res) {
     send_file(dir, req.matches[1].str(), "image/png", res);
   });
-  if (port == 0)
-    port = srv.bind_to_any_port(host);
-  else if (!srv.bind_to_port(host, port))
-    port = -1;
+  port = srv.listen_on(host, port);
   if (port <= 0)
     throw std::runtime_error(
         fmt::format("--http {}: cannot listen there (port in use, or not an address of this "
                     "machine); give another, or --http off",
                     address));
   url_ = fmt::format("http://{}:{}/", host, port);
-  impl_->thread = std::thread([this] { impl_->server.listen_after_bind(); });
+  impl_->thread = std::thread([this] { impl_->server.serve(kHttpWorkers); });
 }
 
 HttpMonitor::~HttpMonitor() {
-  // stop() does nothing before the listening loop runs: wait for it first
-  for (int i = 0; i < 200 && !impl_->server.is_running(); ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   impl_->server.stop();
   if (impl_->thread.joinable()) impl_->thread.join();
 }

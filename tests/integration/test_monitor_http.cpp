@@ -8,10 +8,12 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "siloflow/study/monitor.hpp"
@@ -66,33 +68,48 @@ TEST(HttpMonitor, ServesRegularFilesOnlyAndNoLinkOutOfTheStudy) {
   }
 }
 
-TEST(HttpMonitor, ClientsHoldingHalfSentRequestsDoNotBlockThePage) {
-  Served s("http_slow");
-  // more stalled connections than the library's default workers (8), each with half a header
-  std::vector<int> stalled;
-  for (int i = 0; i < 40; ++i) {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    ASSERT_GE(fd, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(s.port));
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-    const std::string half = "GET /report.json HTTP/1.1\r\nHost: x\r\n";
-    ASSERT_EQ(::send(fd, half.data(), half.size(), 0), static_cast<ssize_t>(half.size()));
-    stalled.push_back(fd);
+// A raw connection to the monitor on loopback (-1 when refused).
+int connect_to(int port) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return -1;
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    ::close(fd);
+    return -1;
   }
-  httplib::Client c("127.0.0.1", s.port);
+  return fd;
+}
+
+// Five page requests in a row, each answered (200) within `seconds` (3 s at most).
+void expect_answers_within(int port, double seconds, const std::string& why) {
+  httplib::Client c("127.0.0.1", port);
   c.set_connection_timeout(3, 0);
   c.set_read_timeout(3, 0);
   for (int i = 0; i < 5; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const auto r = c.Get("/report.json");
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    ASSERT_TRUE(r) << "request " << i << " not answered within 3 s while 40 clients stall";
+    ASSERT_TRUE(r) << "request " << i << " not answered within 3 s " << why;
     EXPECT_EQ(r->status, 200);
-    EXPECT_LT(dt, 2.0) << "request " << i;
+    EXPECT_LT(dt, seconds) << "request " << i << " " << why;
   }
+}
+
+TEST(HttpMonitor, ClientsHoldingHalfSentRequestsDoNotBlockThePage) {
+  Served s("http_slow");
+  // more stalled connections than the library's default workers (8), each with half a header
+  std::vector<int> stalled;
+  for (int i = 0; i < 40; ++i) {
+    const int fd = connect_to(s.port);
+    ASSERT_GE(fd, 0);
+    const std::string half = "GET /report.json HTTP/1.1\r\nHost: x\r\n";
+    ASSERT_EQ(::send(fd, half.data(), half.size(), 0), static_cast<ssize_t>(half.size()));
+    stalled.push_back(fd);
+  }
+  expect_answers_within(s.port, 2.0, "while 40 clients stall");
   // the stalled ones are dropped once they have sent nothing for the read timeout
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));
   int closed = 0;
@@ -105,6 +122,43 @@ TEST(HttpMonitor, ClientsHoldingHalfSentRequestsDoNotBlockThePage) {
     ::close(fd);
   }
   EXPECT_EQ(closed, 40);
+}
+
+// Slow loris: more clients than there are workers, each trickling its request head a
+// byte at a time, each byte well within any per-read timeout. None holds a worker while
+// its head arrives, so the page still answers at once; each is closed when its head has
+// not arrived within 2 s of its connection.
+TEST(HttpMonitor, ClientsTricklingTheirHeadsByteByByteDoNotBlockThePage) {
+  Served s("http_loris");
+  const int clients = 300;  // more than kHttpWorkers (256)
+  std::vector<int> slow;
+  for (int i = 0; i < clients; ++i) {
+    const int fd = connect_to(s.port);
+    ASSERT_GE(fd, 0);
+    slow.push_back(fd);
+  }
+  const std::string head = "GET /report.json HTTP/1.1\r\nHost: x\r\n";
+  std::atomic<bool> trickling{true};
+  std::thread loris([&] {  // one byte per client every 0.2 s
+    for (std::size_t at = 0; trickling && at < head.size(); ++at) {
+      for (const int fd : slow) ::send(fd, head.data() + at, 1, MSG_NOSIGNAL);
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  expect_answers_within(s.port, 1.0, "while " + std::to_string(clients) + " clients trickle");
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));  // past their 2 s
+  trickling = false;
+  loris.join();
+  int closed = 0;
+  for (const int fd : slow) {
+    char b[64];
+    timeval tv{0, 200000};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    closed += ::recv(fd, b, sizeof b, 0) == 0;  // closed, unanswered
+    ::close(fd);
+  }
+  EXPECT_EQ(closed, clients) << "a head not complete 2 s after its connection is dropped";
 }
 
 // A second monitor cannot take a port a live one listens on (httplib's default

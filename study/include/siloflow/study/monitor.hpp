@@ -52,10 +52,11 @@ class TerminalView {
 //   /             the monitor page
 //   /report.json  /fields.json  /status.json   the files (404 until they exist)
 //   /plots/NAME.png                            the figures
-// Only regular files in `dir` itself are served (a symbolic link is a 404). Up to
-// kHttpWorkers clients are served at once; one that sends nothing for 1 s is dropped
-// (one that trickles a byte a second holds its worker: kHttpWorkers such clients still
-// hold the page). A second monitor cannot bind the same port.
+// Only regular files in `dir` itself are served (a symbolic link is a 404). A request's
+// head must arrive within 2 s of its connection (at most 16 KB), and until it has it
+// holds no worker, so clients that send slowly or not at all cannot hold the page
+// (study/src/guarded_server.hpp); kHttpWorkers requests are answered at once, one per
+// connection. A second monitor cannot bind the same port.
 // Listens on its own thread from construction until destruction. Throws
 // std::runtime_error naming the address when it cannot listen.
 inline constexpr int kHttpWorkers = 256;
