@@ -34,7 +34,9 @@ inline void add_source_options(CLI::App& app, SourceOptions& s) {
                  "the collector's CURVE public key (file or Z85), for a remote collector");
   app.add_option("--client-key", o.client_key_file,
                  "this client's CURVE key pair file, for a collector with an allow-list");
-  app.add_option("--window", o.window, "unacknowledged snapshots in flight")->capture_default_str();
+  app.add_option("--window", o.window, "unacknowledged snapshots in flight")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
   app.add_option("--connect-timeout", o.connect_timeout, "seconds to wait for the collector to answer")
       ->capture_default_str();
   app.add_option("--wait-limit", o.wait_limit, "seconds to wait for a collector that went away")->capture_default_str();

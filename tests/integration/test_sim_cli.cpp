@@ -206,6 +206,7 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
       {tiny + "--set stream.enabled=true --set stream.endpoint=tcp://127.0.0.1:99999", "PORT 0-65535"},
       {"bench --warmup nan", "--warmup: value nan must be a finite number > 0"},
       {"bench --steps -5", "--steps: value -5 must be a finite number > 0"},
+      {"import-dump --R 0.003 --H 0.01 --window 0 " + file, "--window: Value 0 not in range 1 to 1024"},
       {"analyze --from " + file + " --out " + file, "--out " + file + ": exists and is not a directory"},
       {"study --out " + file, "--out " + file + ": exists and is not a directory"},
   };
