@@ -329,26 +329,16 @@ KernelBenchResult run_kernel_bench(double seconds) {
   });
   out.pair_loop_contacts_per_second = loop_passes * static_cast<double>(list.entries());
 
-  // the SIMD law alone over the cluster's contacts, batched once; then the batched loop
+  // the SIMD law alone over the cluster's contacts, batched once by the loop's own
+  // distance tests (every entry touches); then the batched loop
   for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
   std::vector<std::unique_ptr<ContactBatch>> batches;
-  for (std::size_t i = 0; i < p.size(); ++i)
-    for (std::uint32_t k = list.begin(i); k < list.end(i); ++k) {
-      if (batches.empty() || batches.back()->n == ContactBatch::kCapacity) {
-        batches.push_back(std::make_unique<ContactBatch>());
-        batches.back()->n = 0;
-      }
-      ContactBatch& cb = *batches.back();
-      const std::uint32_t j = list.partner(k);
-      const std::size_t c = cb.n++;
-      cb.i[c] = static_cast<std::int64_t>(i);
-      cb.j[c] = static_cast<std::int64_t>(j);
-      cb.k[c] = static_cast<std::int64_t>(k);
-      cb.dx[c] = p.x[i] - p.x[j];
-      cb.dy[c] = p.y[i] - p.y[j];
-      cb.dz[c] = p.z[i] - p.z[j];
-      cb.d2[c] = cb.dx[c] * cb.dx[c] + cb.dy[c] * cb.dy[c] + cb.dz[c] * cb.dz[c];
-    }
+  std::uint32_t entry = 0;
+  for (std::size_t row = 0; row < p.size();) {
+    auto cb = std::make_unique<ContactBatch>();
+    row = list.gather_touching(p, row, entry, p.size(), *cb);
+    if (cb->n > 0) batches.push_back(std::move(cb));
+  }
   const double simd_law_passes = time_passes([&] {
     for (auto& cb : batches) {
       hertz_mindlin_batch(law, p, list.histories(), *cb, dt);

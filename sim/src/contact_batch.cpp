@@ -53,15 +53,10 @@ inline constexpr Compress4Table kCompress4{};
 #endif
 template <class V, class M> HWY_INLINE V compress(V v, M m) {
 #if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
-  constexpr bool wide = sizeof(v.raw) == 64, real = std::is_same_v<hn::TFromV<V>, double>;
-  if constexpr (wide && real)
+  if constexpr (std::is_same_v<hn::TFromV<V>, double>)
     return V{_mm512_maskz_compress_pd(m.raw, v.raw)};
-  else if constexpr (wide)
-    return V{_mm512_maskz_compress_epi64(m.raw, v.raw)};
-  else if constexpr (real)
-    return V{_mm256_maskz_compress_pd(m.raw, v.raw)};
   else
-    return V{_mm256_maskz_compress_epi64(m.raw, v.raw)};
+    return V{_mm512_maskz_compress_epi64(m.raw, v.raw)};
 #elif HWY_TARGET == HWY_AVX2
   if constexpr (std::is_same_v<hn::TFromV<V>, double>) {
     const int bits = _mm256_movemask_pd(m.raw);
@@ -88,7 +83,7 @@ std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t
   const std::uint32_t* off = rows.offsets;
   std::size_t n = b.n;
   std::uint32_t k = k_io;
-  alignas(64) std::int32_t tail[64] = {};  // the last entries of the list, padded with grain 0
+  alignas(64) std::int32_t tail[16] = {};  // the last entries of the list, padded with grain 0 (L <= 8)
   for (; i < hi; ++i) {
     const std::uint32_t kend = off[i + 1];
     if (k >= kend) continue;
@@ -286,15 +281,23 @@ std::vector<Kernels> supported_kernels() {
                     __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("f16c");
   const bool avx3 = avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
                     __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512bw");
-  // SILOFLOW_SIMD=avx2, sse4 or scalar caps the instruction set (profiling, comparisons)
-  std::string cap;
-  if (const char* c = std::getenv("SILOFLOW_SIMD"); c != nullptr) cap = c;
-  if (!cap.empty() && cap != "avx2" && cap != "sse4" && cap != "scalar")
-    std::fprintf(stderr, "siloflow: SILOFLOW_SIMD=%s is not one of avx2, sse4, scalar: ignored\n", cap.c_str());
-  const bool allow3 = cap != "avx2" && cap != "sse4" && cap != "scalar", allow2 = cap != "sse4" && cap != "scalar";
-  if (avx3 && allow3) k.push_back({HWY_AVX3, &N_AVX3::GatherTouching, &N_AVX3::HertzMindlinBatch});
-  if (avx2 && allow2) k.push_back({HWY_AVX2, &N_AVX2::GatherTouching, &N_AVX2::HertzMindlinBatch});
-  if (sse4 && cap != "scalar") k.push_back({HWY_SSE4, &N_SSE4::GatherTouching, &N_SSE4::HertzMindlinBatch});
+  // SILOFLOW_SIMD=avx2, sse4 or scalar caps the instruction set (profiling, comparisons):
+  // the widest allowed, 3 (AVX-512) down to 0 (scalar lanes)
+  int widest = 3;
+  if (const char* c = std::getenv("SILOFLOW_SIMD"); c != nullptr && *c != '\0') {
+    const std::string cap = c;
+    if (cap == "avx2")
+      widest = 2;
+    else if (cap == "sse4")
+      widest = 1;
+    else if (cap == "scalar")
+      widest = 0;
+    else
+      std::fprintf(stderr, "siloflow: SILOFLOW_SIMD=%s is not one of avx2, sse4, scalar: ignored\n", c);
+  }
+  if (avx3 && widest >= 3) k.push_back({HWY_AVX3, &N_AVX3::GatherTouching, &N_AVX3::HertzMindlinBatch});
+  if (avx2 && widest >= 2) k.push_back({HWY_AVX2, &N_AVX2::GatherTouching, &N_AVX2::HertzMindlinBatch});
+  if (sse4 && widest >= 1) k.push_back({HWY_SSE4, &N_SSE4::GatherTouching, &N_SSE4::HertzMindlinBatch});
   k.push_back({HWY_SCALAR, &N_SCALAR::GatherTouching, &N_SCALAR::HertzMindlinBatch});
 #else
   k.push_back({HWY_STATIC_TARGET, &HWY_STATIC_DISPATCH(GatherTouching), &HWY_STATIC_DISPATCH(HertzMindlinBatch)});

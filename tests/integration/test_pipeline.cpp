@@ -953,14 +953,8 @@ class RawSource {
 };
 
 proto::RunInfo raw_info(const std::string& id) {
-  proto::RunInfo info;
-  info.run_id = id;
-  info.d = 1e-3;
-  info.aperture_radius = 3e-3;
-  info.silo_radius = 1e-2;
-  info.snapshot_interval = 0.01;
+  proto::RunInfo info = one_grain_run(id, proto::make_run_token());
   info.particles = 1000;
-  info.token = proto::make_run_token();
   return info;
 }
 

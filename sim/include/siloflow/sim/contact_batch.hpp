@@ -79,7 +79,7 @@ std::size_t gather_touching(const Particles& p, const ListRows& rows, std::size_
 void hertz_mindlin_batch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
                          double dt);
 
-// The instruction set the kernel runs with on this processor ("AVX3_ZEN4", "AVX2", ...).
+// The instruction set the kernel runs with on this processor ("AVX3", "AVX2", "SSE4", "SCALAR").
 const char* contact_kernel_target();
 // The instruction sets compiled in and supported here (for the tests), and a way to
 // restrict the kernel to one of them (0: the best again).

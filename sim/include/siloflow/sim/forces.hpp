@@ -134,10 +134,10 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
 }
 
 // The pair loop of the plain Hertz-Mindlin law with the law in SIMD lanes
-// (contact_batch.hpp): each entry's distance test appends it to the batch without a
-// branch on the outcome (only a touching pair advances the count); a full batch goes
-// through the kernel and its forces are added in list order, then `done` runs for the
-// owners whose rows were complete before it. Bit for bit the results of pair_loop.
+// (contact_batch.hpp): the distance tests, in SIMD lanes too, put the touching entries
+// into the batch in list order; a full batch goes through the kernel and its forces are
+// added in list order, then `done` runs for the owners whose rows were complete before
+// it. Bit for bit the results of pair_loop.
 template <class Sink, class Done>
 void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, NeighborList& list, double dt,
                        std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, Done&& done) {

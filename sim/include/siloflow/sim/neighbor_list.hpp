@@ -41,7 +41,6 @@ class NeighborList {
   std::uint32_t begin(std::size_t i) const { return offsets_[i]; }
   std::uint32_t end(std::size_t i) const { return offsets_[i + 1]; }
   std::uint32_t partner(std::uint32_t k) const { return partner_[k]; }
-  const std::uint32_t* partners() const { return partner_.data(); }  // partner(k) for every entry
   // The history of entry k. The mutable form marks it held (it may become nonzero).
   Vec3& history(std::uint32_t k) {
     held_[k] = Held::maybe;
@@ -57,11 +56,10 @@ class NeighborList {
       xi_[k] = Vec3{};
     }
   }
-  // The batched pair loop's distance tests (forces.hpp): from entry k of row i on,
-  // appends every entry whose grains touch to `b` (owner, partner, entry, x_i - x_j and
-  // its square) without a branch on the outcome, and releases the others (release), until
-  // b holds ContactBatch::kCapacity pairs or row hi is reached. Returns the row to go on
-  // with (every row before it is done) and leaves k at the next entry.
+  // The batched pair loop's distance tests (forces.hpp) over this list's arrays:
+  // contact_batch.hpp's gather_touching (the touching entries of rows [i, hi) from entry k
+  // on, into `b`; the others released). Returns the row to go on with and leaves k at the
+  // next entry.
   std::size_t gather_touching(const Particles& p, std::size_t i, std::uint32_t& k, std::size_t hi, ContactBatch& b);
   // Every entry's history, for the SIMD contact kernel (contact_batch.hpp), which reads them.
   const Vec3* histories() const { return xi_.data(); }
