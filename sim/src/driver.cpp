@@ -134,6 +134,7 @@ class Run {
     check_outputs();
     start();
     open_stream();
+    first_checkpoint();
     t0_ = last_progress_ = last_heartbeat_ = Clock::now();
     step0_ = sim_->steps();
     loop();
@@ -280,6 +281,16 @@ class Run {
     info.token = ds_.run_token;
     stream_->start(info);
     ds_.stream_seq = stream_->next_seq();
+  }
+
+  // A streamed run that keeps checkpoints writes its first one as it starts: a run killed
+  // before its first periodic checkpoint (a power cut, a session's end) then continues from
+  // its start under its own token, where a fresh sim's new token would be refused by the
+  // recording that holds the run's first snapshots (docs/protocol.md, "One run, one sim").
+  void first_checkpoint() {
+    if (!stream_ || spec_.io.checkpoint_file.empty() || !spec_.io.restart_file.empty()) return;
+    hooks_.sink->flush();
+    io::write_checkpoint(spec_.io.checkpoint_file, Checkpoint{sim_->state(), ds_, spec_toml_});
   }
 
   void maybe_snapshot() {

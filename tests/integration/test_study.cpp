@@ -1,7 +1,7 @@
 // `siloflow study` as a user runs it, on the shipped tiny-2d study (two or three
 // 300-grain silos): real sims, collector and analyzer processes over ipc, real
 // HDF5. End to end with its replay; a sim killed mid-run; the collector killed
-// mid-study; a study interrupted with Ctrl-C and resumed.
+// mid-study; a study interrupted with Ctrl-C and resumed; one killed outright and resumed.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -203,6 +203,39 @@ TEST(Study, InterruptedStudyResumesWhereItStopped) {
   ASSERT_EQ(r["runs"].size(), 3u);
   for (const auto& run : r["runs"]) EXPECT_TRUE(run["ended"].get<bool>()) << run.dump();
   EXPECT_EQ(read_json(out + "/status.json")["runs"][0]["state"], "done-before");
+}
+
+// A power cut or a batch job's end: every stage SIGKILLed at once, before any sim wrote
+// a periodic checkpoint. The same command continues the run from the checkpoint its sim
+// wrote as it started (under the run's own token; a fresh sim's new token would be refused
+// by the recording that holds the run's first snapshots, and the run would fail).
+TEST(Study, StudyKilledBeforeAnyPeriodicCheckpointResumesItsRuns) {
+  Place p("powercut");
+  const std::string out = p.path("study");
+  const auto args =
+      study_args(out, {"study.radii_d=[4]", "study.discharge_time=1.0", "study.checkpoint_snapshots=100000"});
+  std::int64_t before = 0;
+  {
+    Process st(args, p.path("first.log"));
+    ASSERT_TRUE(eventually(180, [&] { return snapshots_of(out, "tiny-R4") >= 5; })) << st.output();
+    for (const pid_t pid : pids_with_argument(out))  // the stages first: the study's death would SIGINT them
+      if (pid != st.pid()) ::kill(pid, SIGKILL);
+    st.signal(SIGKILL);
+    ASSERT_EQ(st.wait(30), 128 + SIGKILL);
+    ASSERT_TRUE(eventually(30, [&] { return pids_with_argument(out).empty(); }));
+    collector::RecordingReader rec(out + "/recording.h5");
+    EXPECT_FALSE(rec.run_end("tiny-R4")) << "the run was not cut off";
+    before = static_cast<std::int64_t>(rec.snapshots("tiny-R4"));
+    EXPECT_GE(before, 1);
+  }
+  Process again(args, p.path("second.log"));
+  ASSERT_EQ(again.wait(300), 0) << again.output();
+  EXPECT_NE(again.output().find("started run tiny-R4 (R = 4 d), continuing from its checkpoint"), std::string::npos)
+      << again.output();
+  expect_complete_recording(out + "/recording.h5", 1);
+  collector::RecordingReader rec(out + "/recording.h5");
+  EXPECT_GT(static_cast<std::int64_t>(rec.snapshots("tiny-R4")), before);
+  EXPECT_EQ(rec.run_end("tiny-R4")->reason, "completed");
 }
 
 TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
