@@ -234,6 +234,10 @@ std::string bind_endpoint(zmq::socket_t& s, const std::string& given, const Curv
   } catch (const zmq::error_t& e) {
     throw std::runtime_error(std::string(what) + " " + endpoint + ": cannot bind (" + e.what() + ")");
   }
+  // a private socket is this user's alone whatever the umask (its directory is 0700 too)
+  if (given.starts_with(kPrivateScheme) && ::chmod(endpoint.substr(6).c_str(), 0600) != 0)
+    throw std::runtime_error(std::string(what) + " " + given + ": cannot make " + endpoint.substr(6) + " private (" +
+                             std::strerror(errno) + ")");
   return s.get(zmq::sockopt::last_endpoint);
 }
 

@@ -40,7 +40,7 @@ bool collector_answers(zmq::context_t& ctx, const std::string& ep, double second
                        const std::atomic<bool>& stop) {
   zmq::socket_t s(ctx, zmq::socket_type::dealer);
   s.set(zmq::sockopt::linger, 0);
-  s.connect(ep);
+  proto::connect_endpoint(s, ep, "");
   proto::send(s, proto::body_message(proto::Kind::field_request, "", ""), true);
   const auto end = Clock::now() + std::chrono::duration<double>(seconds);
   while (Clock::now() < end && col.running() && !stop) {
@@ -69,12 +69,21 @@ unsigned usable_cores() {
   return std::max(1u, std::thread::hardware_concurrency());
 }
 
-// Removes the study's ipc socket files on every way out.
+// The study's own ipc sockets: private://study-RANDOM-{in,fields,req}, in the user's
+// private directory (0700, as the default endpoints; proto::resolve_endpoint), under a
+// name no other user can guess (a predictable /tmp path could be taken first, which
+// stopped every study from starting, or, open to others, let them announce runs into the
+// study's recording). Removed on every way out.
 struct IpcFiles {
-  std::string base;  // /tmp/siloflow-study-PID-
+  std::string base = "private://study-" + proto::make_run_token().substr(0, 16) + "-";
+  std::string endpoint(const char* what) const { return base + what; }
   ~IpcFiles() {
     std::error_code ec;
-    for (const char* s : {"in", "fields", "req"}) fs::remove(base + s, ec);
+    for (const char* s : {"in", "fields", "req"}) {
+      try {
+        fs::remove(proto::resolve_endpoint(endpoint(s), false).substr(6), ec);
+      } catch (const std::exception&) {}  // a directory that is no longer ours holds nothing of ours
+    }
   }
 };
 
@@ -150,10 +159,9 @@ class Supervisor {
         zmq_(zmq),
         stop_(stop),
         cores_(usable_cores()),
-        ipc_{fmt::format("/tmp/siloflow-study-{}-", ::getpid())},
-        listen_("ipc://" + ipc_.base + "in"),
-        fields_("ipc://" + ipc_.base + "fields"),
-        requests_("ipc://" + ipc_.base + "req"),
+        listen_(ipc_.endpoint("in")),
+        fields_(ipc_.endpoint("fields")),
+        requests_(ipc_.endpoint("req")),
         col_{"collector",
              {"collect", "--listen", listen_, "--fields", fields_, "--requests", requests_, "--record",
               (out_ / "recording.h5").string(), "--set", "collect.status_seconds=60"},

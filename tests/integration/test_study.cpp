@@ -4,12 +4,16 @@
 // mid-study; a study interrupted with Ctrl-C and resumed; one killed outright and resumed.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
 
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "siloflow/collector/recording.hpp"
+#include "siloflow/proto/zmq_io.hpp"
 #include "siloflow/study/monitor.hpp"
 #include "support/pipeline.hpp"
 #include "support/process.hpp"
@@ -236,6 +240,93 @@ TEST(Study, StudyKilledBeforeAnyPeriodicCheckpointResumesItsRuns) {
   collector::RecordingReader rec(out + "/recording.h5");
   EXPECT_GT(static_cast<std::int64_t>(rec.snapshots("tiny-R4")), before);
   EXPECT_EQ(rec.run_end("tiny-R4")->reason, "completed");
+}
+
+// `siloflow study ARGS` with umask 000, its process first binding live unix sockets at
+// /tmp/siloflow-study-PID-{in,fields,req} (PID its own: the predictable paths another
+// local user could take before it, as the study's sockets once were). Returns its pid.
+pid_t study_beside_squatted_sockets(const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> a{SILOFLOW_BINARY};
+  a.insert(a.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& s : a) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid != 0) return pid;
+  ::setpgid(0, 0);
+  ::umask(0);
+  for (const char* what : {"in", "fields", "req"}) {
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::snprintf(addr.sun_path, sizeof addr.sun_path, "/tmp/siloflow-study-%d-%s", static_cast<int>(::getpid()), what);
+    ::unlink(addr.sun_path);
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);  // kept open over exec: live while the study runs
+    if (fd < 0 || ::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0 || ::listen(fd, 8) != 0)
+      ::_exit(126);
+  }
+  const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) ::_exit(126);
+  ::dup2(fd, 1), ::dup2(fd, 2), ::close(fd);
+  ::execv(argv[0], argv.data());
+  ::_exit(127);
+}
+
+// The study's collector, analyzer and sims meet at sockets in the user's private directory
+// (0700, as the default endpoints), under names no one can guess, never open to others whatever
+// the umask: another local user squatting the old predictable /tmp/siloflow-study-PID-in
+// stopped every study from starting (exit 1, "is in use"), and with umask 000 could connect
+// and announce runs of its own into the study's recording and report.
+TEST(Study, ItsSocketsArePrivateAndASquatterAtThePredictablePathsDoesNotStopIt) {
+  Place p("squat");
+  const std::string out = p.path("study");
+  const pid_t pid = study_beside_squatted_sockets(study_args(out, {"study.radii_d=[3]", "study.discharge_time=0.3"}),
+                                                  p.path("study.log"));
+  ASSERT_GT(pid, 0);
+  struct Reaper {  // a test that fails midway leaves no study running, and no squatted socket behind
+    pid_t pid, squatted;
+    ~Reaper() {
+      if (pid > 0 && ::waitpid(pid, nullptr, WNOHANG) == 0) {
+        ::kill(-pid, SIGKILL);
+        ::waitpid(pid, nullptr, 0);
+      }
+      for (const char* what : {"in", "fields", "req"})
+        fs::remove("/tmp/siloflow-study-" + std::to_string(squatted) + "-" + what);
+    }
+  } reaper{pid, pid};
+  const auto log = [&] {
+    std::ifstream in(p.path("study.log"));
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  // while it runs: where its collector listens
+  std::string listen;
+  ASSERT_TRUE(eventually(120, [&] {
+    for (const pid_t c : pids_with_argument(out + "/recording.h5")) {
+      std::ifstream in("/proc/" + std::to_string(c) + "/cmdline");
+      std::string arg, prev;
+      while (std::getline(in, arg, '\0')) {
+        if (prev == "--listen") listen = arg;
+        prev = arg;
+      }
+    }
+    return !listen.empty() && fs::exists(proto::resolve_endpoint(listen, false).substr(6));
+  })) << log();
+  EXPECT_TRUE(listen.starts_with("private://study-")) << listen;
+  EXPECT_EQ(listen.find(std::to_string(pid)), std::string::npos) << "a name another user can guess: " << listen;
+  const fs::path socket = proto::resolve_endpoint(listen, false).substr(6);
+  struct stat st {};
+  ASSERT_EQ(::lstat(socket.parent_path().c_str(), &st), 0);
+  EXPECT_TRUE(S_ISDIR(st.st_mode));
+  EXPECT_EQ(st.st_mode & 0777, 0700u) << socket.parent_path();
+  EXPECT_EQ(st.st_uid, ::getuid());
+  ASSERT_EQ(::lstat(socket.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISSOCK(st.st_mode));
+  EXPECT_EQ(st.st_mode & 077, 0u) << socket << " is open to others under umask 000";
+  int status = 0;
+  ASSERT_TRUE(eventually(300, [&] { return ::waitpid(pid, &status, WNOHANG) == pid; })) << log();
+  reaper.pid = 0;
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << log();
+  expect_complete_recording(out + "/recording.h5", 1);
+  EXPECT_FALSE(fs::exists(socket)) << "the study removes its sockets";
 }
 
 TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
