@@ -134,6 +134,7 @@ Streamed stream_frames(Env& env, DumpRunOptions& o, collector::FrameSource& sour
     emit(b);
     collector::DumpFrame f;
     while (!env.stop.load() && source.next(f)) emit(f);
+  } catch (const collector::DumpInterrupted&) {  // Ctrl-C inside a frame: the run ends interrupted
   } catch (const std::runtime_error& e) { failure = e.what(); }
   proto::RunEnd end;
   end.reason = !failure.empty() ? "failed" : end_reason();
@@ -256,9 +257,15 @@ Command add_import_dump(CLI::App& app) {
       o->follow.stop = &env.stop;
       source = collector::follow_dump(o->files.front(), o->follow);
     } else {
-      source = std::make_unique<collector::DumpFiles>(o->files);
+      source = std::make_unique<collector::DumpFiles>(o->files, &env.stop);
     }
-    const Streamed s = stream_frames(env, *o, *source, [&] { return env.stop.load() ? "interrupted" : "completed"; });
+    Streamed s;
+    try {
+      s = stream_frames(env, *o, *source, [&] { return env.stop.load() ? "interrupted" : "completed"; });
+    } catch (const collector::DumpInterrupted& e) {  // before the run started: nothing was sent
+      env.log.info("import-dump: {} before the run started; nothing was imported", e.what());
+      return 130;
+    }
     env.log.info("import-dump: {} frames from {} streamed as run {} (the first is the reference for the crossings){}",
                  s.frames, source->describe(), o->run_id,
                  s.collector_gone ? " (the collector went away: not all were recorded)" : "");

@@ -47,8 +47,9 @@ void validate(const AnalyzerSpec& s) {
     throw std::invalid_argument(fmt::format("analyze.update_seconds = {}: must be > 0", s.update_seconds));
   if (s.exit_after_runs < 0)
     throw std::invalid_argument(fmt::format("analyze.exit_after_runs = {}: must be >= 0", s.exit_after_runs));
-  if (s.exit_when_idle < 0)
-    throw std::invalid_argument(fmt::format("analyze.exit_when_idle = {}: must be >= 0", s.exit_when_idle));
+  if (!(s.exit_when_idle >= 0 && std::isfinite(s.exit_when_idle)))  // nan: it never exited
+    throw std::invalid_argument(fmt::format(
+        "analyze.exit_when_idle (--exit-when-idle) = {}: must be a finite number >= 0 (0 = never)", s.exit_when_idle));
 }
 
 std::string summary_table(const StudyAnalysis& s) {

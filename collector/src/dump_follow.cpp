@@ -58,6 +58,8 @@ class FollowLines final : public LineSource {
         return true;
       }
       scanned_ = buf_.size();
+      if (scanned_ > (std::size_t{1} << 20))  // --follow /dev/zero: no newline ever
+        throw std::runtime_error("a line longer than 1 MiB: not a dump's text");
       if (ended_) return false;  // a last line without its newline is left: the frame is cut off
       fill();
     }
@@ -216,10 +218,14 @@ bool ends_with(const std::string& s, const std::string& tail) {
 
 }  // namespace
 
-DumpFiles::DumpFiles(std::vector<std::string> paths) : paths_(std::move(paths)) {
+DumpFiles::DumpFiles(std::vector<std::string> paths, const std::atomic<bool>* stop)
+    : paths_(std::move(paths)), stop_(stop) {
   for (const auto& p : paths_) {
-    std::error_code ec;
-    if (fs::is_directory(p, ec)) throw std::invalid_argument(p + ": a directory, not a dump file");
+    struct stat st {};
+    if (::stat(p.c_str(), &st) != 0) continue;  // missing: refused naming it when it is opened
+    if (S_ISDIR(st.st_mode)) throw std::invalid_argument(p + ": a directory, not a dump file");
+    if (!S_ISREG(st.st_mode))
+      throw std::invalid_argument(p + ": not a regular file (a device, pipe or socket); a named pipe needs --follow");
   }
 }
 
@@ -228,6 +234,7 @@ bool DumpFiles::next(DumpFrame& f) {
     if (!reader_) {
       if (file_ >= paths_.size()) return false;
       reader_ = std::make_unique<DumpReader>(paths_[file_++]);
+      reader_->stop_when(stop_);
     }
     if (reader_->next(f)) return true;
     reader_.reset();

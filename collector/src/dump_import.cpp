@@ -1,10 +1,12 @@
 #include "siloflow/collector/dump_import.hpp"
 
+#include <sys/stat.h>
 #include <zlib.h>
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <numeric>
 #include <sstream>
@@ -13,33 +15,53 @@
 namespace siloflow::collector {
 namespace {
 
-// A file read to its end through zlib, which reads gzip and plain files alike.
+// A file read to its end through zlib, which reads gzip and plain files alike. Only a
+// regular file: /dev/zero was read for ever (its lines of NUL bytes looked empty), and a
+// named pipe with no writer blocked the open for ever, both deaf to Ctrl-C (a pipe is
+// followed with --follow, dump_follow.hpp). A line holds whatever bytes it has, NUL among
+// them (gzgets' C strings made a line starting with NUL blank, skipped), at most kMaxLine.
 class GzLines final : public LineSource {
  public:
+  static constexpr std::size_t kMaxLine = std::size_t{1} << 20;
   explicit GzLines(const std::string& path) : f_(nullptr) {
-    std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path + ": a directory, not a dump file");
+    struct stat st {};
+    if (::stat(path.c_str(), &st) == 0) {
+      if (S_ISDIR(st.st_mode)) throw std::runtime_error(path + ": a directory, not a dump file");
+      if (!S_ISREG(st.st_mode))
+        throw std::runtime_error(path + ": not a regular file (a device, pipe or socket); a named pipe needs --follow");
+    }
     f_ = gzopen(path.c_str(), "rb");
     if (!f_) throw std::runtime_error(path + ": cannot open the dump file");
     gzbuffer(f_, 1 << 17);
   }
-  ~GzLines() override { gzclose(f_); }
+  ~GzLines() override {
+    if (f_) gzclose(f_);
+  }
   GzLines(const GzLines&) = delete;
   GzLines& operator=(const GzLines&) = delete;
   bool line(std::string& out) override {
     out.clear();
-    char buf[4096];
     for (;;) {
-      if (!gzgets(f_, buf, sizeof buf)) {
-        int err = Z_OK;
-        const char* what = gzerror(f_, &err);
-        if (err != Z_OK && err != Z_STREAM_END)
-          throw std::runtime_error(std::string("cannot read (") + what + "; a gzip file cut off?)");
-        return !out.empty();  // a last line without its newline counts
+      if (pos_ == end_) {
+        const int n = gzread(f_, buf_, sizeof buf_);
+        if (n <= 0) {
+          int err = Z_OK;
+          const char* what = gzerror(f_, &err);
+          if (n < 0 || (err != Z_OK && err != Z_STREAM_END))
+            throw std::runtime_error(std::string("cannot read (") + what + "; a gzip file cut off?)");
+          return !out.empty();  // a last line without its newline counts
+        }
+        pos_ = 0;
+        end_ = static_cast<std::size_t>(n);
       }
-      out += buf;
-      if (!out.empty() && out.back() == '\n') {
-        out.pop_back();
+      const char* b = buf_ + pos_;
+      const auto* nl = static_cast<const char*>(std::memchr(b, '\n', end_ - pos_));
+      const std::size_t take = nl ? static_cast<std::size_t>(nl - b) : end_ - pos_;
+      if (out.size() + take > kMaxLine) throw std::runtime_error("a line longer than 1 MiB: not a dump's text");
+      out.append(b, take);
+      pos_ += take;
+      if (nl) {
+        ++pos_;
         return true;
       }
     }
@@ -47,6 +69,8 @@ class GzLines final : public LineSource {
 
  private:
   gzFile f_;
+  char buf_[1 << 16];
+  std::size_t pos_ = 0, end_ = 0;
 };
 
 std::vector<std::string_view> words(std::string_view s) {
@@ -106,9 +130,15 @@ void DumpReader::fail(const std::string& what) const {
 }
 
 bool DumpReader::line(std::string& out) {
+  // Ctrl-C: a look every 4096 lines (a long dump, read at ~1e7 lines/s, stops within a moment)
+  if (stop_ && (line_no_ & 4095) == 0 && stop_->load())
+    throw DumpInterrupted("interrupted at " + path_ + ":" + std::to_string(line_no_));
   try {
     if (!lines_->line(out)) return false;
-  } catch (const std::runtime_error& e) { fail(e.what()); }
+  } catch (const std::runtime_error& e) {
+    ++line_no_;  // the line that could not be read
+    fail(e.what());
+  }
   ++line_no_;
   return true;
 }

@@ -336,6 +336,57 @@ TEST(DumpFiles, ADirectoryIsRefusedAtOnceNamingIt) {
   EXPECT_EQ(error_of([&] { DumpReader r(d); }), d + ": a directory, not a dump file");
 }
 
+// Only a regular file is read as a dump (a pipe only with --follow): /dev/zero was read for
+// ever and a named pipe with no writer blocked for ever, both deaf to Ctrl-C.
+TEST(DumpFiles, ADeviceOrAPipeIsRefusedAtOnceNamingIt) {
+  TempDir dir;
+  const std::string pipe = dir.file("pipe");
+  ASSERT_EQ(::mkfifo(pipe.c_str(), 0600), 0);
+  for (const std::string& p : {std::string("/dev/zero"), pipe}) {
+    const std::string why = ": not a regular file (a device, pipe or socket); a named pipe needs --follow";
+    EXPECT_EQ(error_of([&] { DumpFiles files({p}); }), p + why);
+    EXPECT_EQ(error_of([&] { DumpReader r(p); }), p + why);
+  }
+}
+
+// A line holding binary bytes is malformed at its line, even when it starts with NUL (such a
+// line was taken as blank and skipped: a dump ending in binary garbage was recorded as
+// completed, and the error for a NUL line named the line after it).
+TEST(DumpReader, ALineOfBinaryBytesIsRefusedAtItsLine) {
+  TempDir dir;
+  std::string dump = frame(1, 2) + frame(2, 2);  // 11 lines each
+  dump += std::string("\x00\xff\xfe\x01ITEM: TIMESTEP\n\x00\x00\n", 22);
+  EXPECT_EQ(read_error(dir, dump),
+            dir.file("v.txt") + ":23: expected 'ITEM: TIMESTEP', found '\\x00\\xff\\xfe\\x01ITEM: TIMESTEP'");
+  std::string nul = frame(1, 2);
+  nul.replace(nul.find("ATOMS\n2\n") + 6, 1, std::string("\x00", 1));  // the number of atoms' line
+  EXPECT_EQ(read_error(dir, nul), dir.file("v.txt") + ":4: number of atoms '\\x00' is not a count");
+  EXPECT_EQ(read_error(dir, std::string(3 << 20, 'x')),
+            dir.file("v.txt") + ":1: a line longer than 1 MiB: not a dump's text");
+}
+
+// Ctrl-C stops a reader within 4096 lines, wherever it is in the dump.
+TEST(DumpReader, StopsReadingOnceItsStopFlagIsSet) {
+  struct Blank final : LineSource {
+    std::atomic<bool>* stop;
+    std::int64_t n = 0;
+    explicit Blank(std::atomic<bool>* s) : stop(s) {}
+    bool line(std::string& out) override {
+      out.clear();
+      if (++n == 10000) stop->store(true);  // the signal arrives
+      return n < 100'000'000;               // (the end of an endless input, for a reader deaf to it)
+    }
+  };
+  std::atomic<bool> stop{false};
+  auto lines = std::make_unique<Blank>(&stop);
+  const Blank& b = *lines;
+  DumpReader r("blank", std::move(lines));
+  r.stop_when(&stop);
+  DumpFrame f;
+  EXPECT_THROW(r.next(f), DumpInterrupted);
+  EXPECT_LT(b.n, 10000 + 4097);
+}
+
 // Each option out of its range is refused naming it, before any frame is read.
 TEST(DumpConverter, OptionsOutOfRangeAreRefusedNamingTheOption) {
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();

@@ -1,6 +1,7 @@
 // The `siloflow` binary as a user meets it: one-line errors with a non-zero exit
 // status for bad input, the time-step warning with the safe value, a real run.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -189,6 +190,9 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
     std::fputs(p == bad_section ? "[partciles]\n" : "x\n", o);
     std::fclose(o);
   }
+  const std::string fifo = tmp + "cli_fifo";
+  std::remove(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   const std::string tiny = "sim --preset quick-2d --set particles.count=50 --set stream.enabled=false ";
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"sim --set particles.count=0", "particles.count = 0: must be >= 1"},
@@ -209,6 +213,11 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
       {"import-dump --R 0.003 --H 0.01 --window 0 " + file, "--window: Value 0 not in range 1 to 1024"},
       {"analyze --from " + file + " --out " + file, "--out " + file + ": exists and is not a directory"},
       {"study --out " + file, "--out " + file + ": exists and is not a directory"},
+      // a device or a pipe as a dump (without --follow): read for ever / blocked for ever, deaf to Ctrl-C
+      {"import-dump --R 0.003 --H 0.01 /dev/zero",
+       "/dev/zero: not a regular file (a device, pipe or socket); a named pipe needs --follow"},
+      {"import-dump --R 0.003 --H 0.01 " + fifo, fifo + ": not a regular file"},
+      {"analyze --exit-when-idle nan", "analyze.exit_when_idle (--exit-when-idle) = nan: must be a finite number >= 0"},
   };
   for (const auto& [args, expected] : cases) {
     const auto r = run(args);
@@ -227,6 +236,7 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
   std::remove((key + ".pub").c_str());
   std::remove(bad_section.c_str());
   std::remove(file.c_str());
+  std::remove(fifo.c_str());
 }
 
 // A checkpoint continues only its own run: another silo width or another run id is

@@ -41,12 +41,15 @@ class FrameSource {
 
 class DumpFiles final : public FrameSource {
  public:
-  explicit DumpFiles(std::vector<std::string> paths);  // throws std::invalid_argument for a directory
+  // Throws std::invalid_argument for a directory, a device or a pipe (only --follow reads a
+  // pipe). Once `stop` is set, next() throws DumpInterrupted within 4096 lines.
+  explicit DumpFiles(std::vector<std::string> paths, const std::atomic<bool>* stop = nullptr);
   bool next(DumpFrame& f) override;
   std::string describe() const override;
 
  private:
   std::vector<std::string> paths_;
+  const std::atomic<bool>* stop_;
   std::size_t file_ = 0;
   std::unique_ptr<DumpReader> reader_;
 };

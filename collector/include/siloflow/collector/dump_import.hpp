@@ -29,8 +29,10 @@
 // is checked like the collector checks it (proto::check_snapshot), so an import never
 // sends what the collector would drop.
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -61,15 +63,24 @@ class LineSource {
   virtual bool line(std::string& out) = 0;
 };
 
+// Thrown by a reader whose stop flag was set (SIGINT/SIGTERM) while it read.
+struct DumpInterrupted : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 // Reads frames one at a time from one dump.
 class DumpReader {
  public:
-  explicit DumpReader(std::string path);  // a file, plain or gzip; throws if it cannot be opened
+  // A regular file, plain or gzip; throws if it cannot be opened, naming a directory, a
+  // device or a pipe (which only --follow reads) as what it is.
+  explicit DumpReader(std::string path);
   // Lines from elsewhere (a followed file or pipe, dump_follow.hpp); `path` names them in errors.
   DumpReader(std::string path, std::unique_ptr<LineSource> lines);
   ~DumpReader();
   bool next(DumpFrame& f);  // false at the end of the input; throws "file:line: ..." when malformed
   const std::string& path() const { return path_; }
+  // Once `stop` is set, next() throws DumpInterrupted within 4096 lines.
+  void stop_when(const std::atomic<bool>* stop) { stop_ = stop; }
 
  private:
   [[noreturn]] void fail(const std::string& what) const;
@@ -77,6 +88,7 @@ class DumpReader {
   std::string path_;
   std::unique_ptr<LineSource> lines_;
   std::int64_t line_no_ = 0;
+  const std::atomic<bool>* stop_ = nullptr;
 };
 
 struct DumpImportOptions {
