@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
 
 #include "checks.hpp"
 #include "commands.hpp"
@@ -11,6 +13,7 @@
 #include "siloflow/proto/stream_sink.hpp"
 #include "siloflow/sim/bench.hpp"
 #include "siloflow/sim/contact_batch.hpp"
+#include "siloflow/sim/spec.hpp"
 
 namespace siloflow::app {
 namespace {
@@ -68,12 +71,19 @@ Command add_bench(CLI::App& app) {
   app.add_flag("--collector", *collector_mode,
                "time the collector instead (decode, bin, record; grains per second, one core)");
   app.add_option("--snapshots", collector_bench->snapshots, "with --collector: snapshots per stage")
+      ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
   app.add_option("--compression", collector_bench->compression, "with --collector: deflate level of the recording")
+      ->check(CLI::Range(0, 9))
       ->capture_default_str();
   app.add_option("--kernel", collector_bench->kernel, "with --collector: box, lucy or gaussian")->capture_default_str();
   return [b, stream_to, collector_bench, collector_mode, contact_kernel](Env& env) {
     spdlog::logger& log = env.log;
+    // what this machine allows, as the sim's run.threads and particles.count (sim::validate)
+    if (b->threads > sim::max_threads())
+      throw std::invalid_argument("--threads " + std::to_string(b->threads) + ": must be at most " +
+                                  std::to_string(sim::max_threads()) + " on this machine (4 x its " +
+                                  std::to_string(sim::max_threads() / 4) + " cores)");
     if (*contact_kernel) {
       log.info("bench: the contact kernel alone, one thread, 3 s a part");
       const auto r = sim::run_kernel_bench(3.0);

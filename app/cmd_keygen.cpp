@@ -15,6 +15,10 @@ Command add_keygen(CLI::App& app) {
   auto force = std::make_shared<bool>(false);
   app.add_flag("--force", *force, "replace an existing OUT.key (its clients then need the new OUT.pub)");
   return [out, force](Env& env) {
+    // a prefix, not a directory: DIR/ or '' wrote the hidden files DIR/.key and DIR/.pub
+    if (out->empty() || out->back() == '/' || std::filesystem::is_directory(*out))
+      throw std::invalid_argument("--out '" + *out +
+                                  "': give a file name prefix (it writes PREFIX.key and PREFIX.pub), not a directory");
     if (!*force && std::filesystem::exists(*out + ".key"))
       throw std::invalid_argument("--out " + *out + ": " + *out +
                                   ".key exists (a key pair in use would be lost); give another --out, or --force");

@@ -1,6 +1,8 @@
 #include <spdlog/logger.h>
 
 #include <chrono>
+#include <cmath>
+#include <stdexcept>
 #include <thread>
 
 #include "commands.hpp"
@@ -26,6 +28,8 @@ Command add_replay(CLI::App& app) {
       "The run ids, run parameters and snapshots are the recorded ones, so a collector fed by a replay\n"
       "computes the same fields as the live one did.\n");
   return [o](Env& env) {
+    if (!(o->source.rate >= 0 && std::isfinite(o->source.rate)))  // -1 replayed at full speed without a word
+      throw std::invalid_argument("--rate: must be >= 0 and finite (snapshots per second; 0: as fast as taken)");
     collector::RecordingReader reader(o->file);
     std::vector<std::string> ids = o->runs.empty() ? reader.run_ids() : o->runs;
     for (const auto& id : ids) (void)reader.run(id);  // unknown runs fail here, naming the known ones

@@ -78,8 +78,8 @@ class Service {
     ingest_.set(zmq::sockopt::linger, 2000);  // the last acks still go out when the collector exits
     ingest_.set(zmq::sockopt::router_mandatory, 0);
     pub_.set(zmq::sockopt::sndhwm, 100);
+    open_control_key();  // first: a refused --control-key made the recording (empty) before it was refused
     if (!spec.recording.empty()) resume(spec.recording);
-    open_control_key();
     const auto in = proto::bind_endpoint(ingest_, spec.listen, keys ? &*keys : nullptr, "--listen");
     const auto fi = proto::bind_endpoint(pub_, spec.fields, keys ? &*keys : nullptr, "--fields");
     const auto rq = proto::bind_endpoint(req_, spec.requests, keys ? &*keys : nullptr, "--requests");
@@ -379,6 +379,10 @@ class Service {
               m.run_id, r.last_seq + 1, m.seq - 1);
         }
         if (m.kind == proto::Kind::snapshot) {
+          if (r.ended)  // a continuation announces the run again (run_start) before its next snapshot
+            throw std::invalid_argument(fmt::format(
+                "snapshot {} of run {}: after the run's run_end (a sim continuing it announces it again first)", m.seq,
+                m.run_id));
           const proto::SnapshotRef s = proto::view_snapshot(m);  // throws for inconsistent arrays: nothing recorded
           if (s.header.time < r.last_time)                       // a run's time does not go back: nothing recorded
             throw std::invalid_argument(fmt::format(

@@ -95,6 +95,7 @@ std::size_t first_outside(std::span<const double> v, double lo, double hi) {
 }  // namespace
 
 void check_snapshot(const SnapshotHeader& h, const SnapshotArrays& a) {
+  if (h.step < 0) throw std::invalid_argument("snapshot.step = " + std::to_string(h.step) + ": must be >= 0");
   if (!std::isfinite(h.time)) throw std::invalid_argument("snapshot.time: must be finite");
   if (!std::isfinite(h.discharge_time)) throw std::invalid_argument("snapshot.discharge_time: must be finite");
   if (!std::isfinite(h.crossed_mass)) throw std::invalid_argument("snapshot.crossed_mass: must be finite");
@@ -239,6 +240,9 @@ RunEnd parse_run_end(std::string_view text) {
   field(j, "crossed", r.crossed, w);
   field(j, "crossed_mass", r.crossed_mass, w);
   field(j, "discharge_time", r.discharge_time, w);
+  if (std::find(kRunEndReasons.begin(), kRunEndReasons.end(), r.reason) == kRunEndReasons.end())
+    throw std::invalid_argument("run_end.reason = \"" + r.reason.substr(0, 40) +
+                                "\": must be completed, interrupted, stopped, stream_lost or failed");
   if (r.steps < 0) throw std::invalid_argument("run_end.steps = " + std::to_string(r.steps) + ": must be >= 0");
   if (r.snapshots < 0)
     throw std::invalid_argument("run_end.snapshots = " + std::to_string(r.snapshots) + ": must be >= 0");
@@ -283,6 +287,11 @@ SnapshotLayout snapshot_layout(const MessageView& m) {
   SnapshotLayout l;
   l.header = parse_snapshot_body(m.body);
   const std::uint64_t n = l.header.count;
+  // each array once (m.array() finds the first: a second x would travel unchecked); a handful of names
+  for (std::size_t i = 0; i < m.arrays.size(); ++i)
+    for (std::size_t k = 0; k < i; ++k)
+      if (m.arrays[i].name == m.arrays[k].name)
+        throw std::invalid_argument("snapshot: array " + m.arrays[i].name.substr(0, 16) + " twice");
   l.id = m.array("id");
   if (!l.id) throw std::invalid_argument("snapshot: array id missing");
   if (l.id->dtype != DType::i64 || l.id->width != 1 || l.id->count != n)

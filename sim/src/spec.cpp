@@ -169,7 +169,8 @@ void validate(const SimSpec& s) {
   const auto& g = s.geometry;
   need(g.dim == 2 || g.dim == 3, "geometry.dim", std::to_string(g.dim), "must be 2 or 3");
   if (g.kind == GeometryKind::silo) {
-    need(g.silo_radius_d > 1.0, "geometry.silo_radius_d", fmt(g.silo_radius_d), "must be > 1 (in diameters)");
+    need(g.silo_radius_d > 1.0 && g.silo_radius_d <= kMaxSiloRadiusD, "geometry.silo_radius_d", fmt(g.silo_radius_d),
+         "must be in (1, 1e5] (in diameters)");
     need(g.aperture_radius_d > 0.5, "geometry.aperture_radius_d", fmt(g.aperture_radius_d),
          "must be > 0.5 (R_r = R - d/2 > 0)");
     need(g.aperture_radius_d < g.silo_radius_d, "geometry.aperture_radius_d", fmt(g.aperture_radius_d),
@@ -215,7 +216,8 @@ void validate(const SimSpec& s) {
        "laws have no rolling torque)");
   const auto& r = s.run;
   need(r.dt >= 0.0 && std::isfinite(r.dt), "run.dt", fmt(r.dt), "must be >= 0 (0 = derived)");
-  need(r.gravity >= 0.0, "run.gravity", fmt(r.gravity), "must be >= 0");
+  need(r.gravity >= 0.0 && r.gravity <= kMaxGravity, "run.gravity", fmt(r.gravity),
+       "must be in [0, 1e5] m/s^2 (10^4 g: a centrifuge's)");
   need(r.settle_time >= 0.0, "run.settle_time", fmt(r.settle_time), "must be >= 0");
   need(r.settle_speed > 0.0, "run.settle_speed", fmt(r.settle_speed), "must be > 0");
   need(r.discharge_time >= 0.0, "run.discharge_time", fmt(r.discharge_time), "must be >= 0");
@@ -255,6 +257,23 @@ void validate(const SimSpec& s) {
        "must be at most twice the Rayleigh time of this material, " + fmt(2.0 * rayleigh_time(s)) +
            " s (a collision would take too few steps to be stable; the safe step is " + fmt(safe_time_step(s)) +
            " s); set run.force_dt = true to run it anyway");
+  // every step count fits (a time over dt beyond int64 gave 0 steps, run and exited 0 without a word):
+  // dt of at least 1e-15 s (10 nm grains of the stiffest solid take ~1e-12 s), at most 1e12 steps a phase
+  const double dt = time_step(s);
+  const std::string dt_is = (r.dt > 0.0 ? "run.dt = " : "the derived dt = ") + fmt(dt) + " s";
+  if (r.dt > 0.0)
+    need(dt >= kMinTimeStep, "run.dt", fmt(dt), "must be at least 1e-15 s");
+  else
+    need(dt >= kMinTimeStep,
+         "the time step derived from particles.diameter, material.density and material.youngs_modulus", fmt(dt),
+         "must be at least 1e-15 s (a grain too small, too light or too stiff for any run)");
+  const auto steps_fit = [&](double time, const std::string& key) {
+    need(time / dt <= kMaxSteps, key, fmt(time),
+         "must be at most 1e12 time steps, " + fmt(kMaxSteps * dt) + " s at " + dt_is);
+  };
+  steps_fit(r.settle_time, "run.settle_time");
+  steps_fit(r.discharge_time, "run.discharge_time");
+  steps_fit(st.snapshot_interval, "stream.snapshot_interval");
 }
 
 int max_threads() { return 4 * static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }

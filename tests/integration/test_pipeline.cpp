@@ -534,6 +534,49 @@ TEST(Pipeline, ASnapshotEarlierThanTheRunsLastIsNotRecorded) {
   EXPECT_EQ(rec.snapshots("run-b"), 3u);
 }
 
+// After its run_end a run takes no snapshot unless announced again (a sim continuing it sends
+// run_start first): one from the run's own source and connection is a bad message, not recorded
+// (it was: the file held a snapshot after the run's end).
+TEST(Pipeline, ASnapshotAfterItsRunsEndIsNotRecorded) {
+  Place p("afterend");
+  zmq::context_t ctx;
+  const std::string rec_path = p.path("rec.h5");
+  Process col(p.collect_args(rec_path), p.path("collect.log"));
+  ASSERT_TRUE(eventually(20, [&] { return collector_ready(ctx, p); })) << col.output();
+  {
+    proto::StreamOptions o;
+    o.endpoint = p.listen;
+    o.connect_timeout = 10;
+    o.wait_limit = 3;  // the late snapshot is never acknowledged
+    proto::StreamSink sink(ctx, o, *spdlog::default_logger());
+    proto::RunStream rs(sink, "run-e", 1);
+    rs.start(one_grain_run("run-e", proto::make_run_token()));
+    const std::vector<std::int64_t> ids{1};
+    const std::vector<double> v{0.0};
+    proto::SnapshotHeader h;
+    h.count = 1;
+    for (int k = 1; k <= 3; ++k) {
+      h.step = k;
+      h.time = 0.01 * k;
+      rs.snapshot(h, {ids, v, v, v, v, v, v, {}});
+    }
+    proto::RunEnd e;
+    e.snapshots = 3;
+    rs.end(e);
+    h.step = 4;
+    h.time = 0.04;
+    rs.snapshot(h, {ids, v, v, v, v, v, v, {}});
+    sink.flush();
+  }
+  col.signal(SIGINT);
+  ASSERT_EQ(col.wait(30), 0) << col.output();
+  EXPECT_NE(col.output().find("snapshot 5 of run run-e: after the run's run_end"), std::string::npos) << col.output();
+  collector::RecordingReader rec(rec_path);
+  EXPECT_EQ(rec.snapshots("run-e"), 3u);
+  ASSERT_TRUE(rec.run_end("run-e"));
+  EXPECT_EQ(rec.run_end("run-e")->reason, "completed");
+}
+
 // import-dump --token-file: the import keeps its run's token in the file (made 0600), so
 // the same import continues (here: re-sends, as duplicates) its run in a recording a
 // restarted collector resumed; an import without it is refused, saying what to give;

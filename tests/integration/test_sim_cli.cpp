@@ -18,6 +18,7 @@
 #include <utility>
 #include <vector>
 
+#include "siloflow/sim/spec.hpp"
 #include "support/process.hpp"
 
 namespace {
@@ -218,6 +219,21 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
        "/dev/zero: not a regular file (a device, pipe or socket); a named pipe needs --follow"},
       {"import-dump --R 0.003 --H 0.01 " + fifo, fifo + ": not a regular file"},
       {"analyze --exit-when-idle nan", "analyze.exit_when_idle (--exit-when-idle) = nan: must be a finite number >= 0"},
+      // a time over dt beyond int64: 0 steps, exit 0; g and the silo's width without a bound
+      {tiny + "--set run.discharge_time=1e300", "run.discharge_time = 1e+300: must be at most 1e12 time steps"},
+      {tiny + "--set run.settle_time=1e300", "run.settle_time = 1e+300: must be at most 1e12 time steps"},
+      {tiny + "--set particles.diameter=1e-320", "the time step derived from particles.diameter"},
+      {tiny + "--set run.gravity=1e308", "run.gravity = 1e+308: must be in [0, 1e5] m/s^2"},
+      {tiny + "--set geometry.silo_radius_d=1e300", "geometry.silo_radius_d = 1e+300: must be in (1, 1e5]"},
+      {"bench --collector --snapshots -1", "--snapshots: Value -1 not in range 1 to 1000000"},
+      {"bench --collector --compression 99 --snapshots 2", "--compression: Value 99 not in range 0 to 9"},
+      {"bench --threads " + std::to_string(siloflow::sim::max_threads() + 1),
+       "--threads " + std::to_string(siloflow::sim::max_threads() + 1) + ": must be at most " +
+           std::to_string(siloflow::sim::max_threads()) + " on this machine"},
+      {"keygen --out " + tmp, "--out '" + tmp + "': give a file name prefix"},
+      {"keygen --out ''", "--out '': give a file name prefix"},
+      {"replay " + tmp + "cli_no_such.h5 --rate -1", "--rate: must be >= 0 and finite"},
+      {"collect --record " + tmp + "cli_refused_key.h5 --control-key " + tmp, "--control-key " + tmp + ": "},
   };
   for (const auto& [args, expected] : cases) {
     const auto r = run(args);
@@ -226,6 +242,8 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
     EXPECT_LE(r.output.size(), 400u) << "one short message: " << args << "\n" << r.output;
   }
   EXPECT_FALSE(std::ifstream(tmp + "never.h5").good()) << "a refused collector makes no recording";
+  EXPECT_FALSE(std::ifstream(tmp + "cli_refused_key.h5").good()) << "a refused --control-key makes no recording";
+  EXPECT_FALSE(std::ifstream(tmp + ".key").good()) << "keygen --out DIR/ wrote DIR/.key";
   const std::string key = tmp + "cli_keygen_" + std::to_string(::getpid());
   ASSERT_EQ(run("keygen --out " + key).status, 0);
   const auto again = run("keygen --out " + key);

@@ -244,6 +244,46 @@ TEST(Codec, UnphysicalValuesAreRefusedNamingTheField) {
         << r;
 }
 
+// From a run's own source: a negative step, a run_end reason no run has (a study counted any
+// reason but "interrupted" as done), an array sent twice (the second x travelled unchecked):
+// each refused naming it. (Discharge times before the aperture opened are negative on
+// purpose: an import of a dump that starts before --open-step.)
+TEST(Codec, ANegativeStepAnUnknownEndReasonAndAnArraySentTwiceAreRefused) {
+  RunEnd end{"weird", 1000, 0.5, 50, 12, 1e-4, 0.3};
+  try {
+    parse_run_end(run_end_json(end));
+    ADD_FAILURE() << "reason weird accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "run_end.reason = \"weird\": must be completed, interrupted, stopped, stream_lost or failed");
+  }
+  for (const char* reason : {"completed", "interrupted", "stopped", "stream_lost", "failed"}) {
+    end.reason = reason;
+    EXPECT_NO_THROW(parse_run_end(run_end_json(end))) << reason;
+  }
+  const auto refusal = [](const Snapshot& t, bool twice) {
+    std::string body;
+    MessageView m = snapshot_message(t.run_id, t.header, arrays_of(t), body);
+    if (twice) m.arrays.push_back(m.arrays[1]);
+    const Encoded e = encode(m);
+    const auto frames = e.frames();
+    const Decoded dec = decode(frames);
+    if (!dec.ok) return "decode: " + dec.error;
+    try {
+      (void)view_snapshot(dec.message);
+    } catch (const std::invalid_argument& x) { return std::string(x.what()); }
+    return std::string("accepted");
+  };
+  Snapshot s = make_snapshot(10, 3);
+  EXPECT_EQ(refusal(s, false), "accepted");
+  EXPECT_EQ(refusal(s, true), "snapshot: array x twice");
+  s.header.step = -5;
+  EXPECT_EQ(refusal(s, false), "snapshot.step = -5: must be >= 0");
+  s.header.step = 1;
+  s.header.discharge_time = -1;
+  EXPECT_EQ(refusal(s, false), "accepted");
+}
+
 std::string error_of(const Encoded& e) {
   const auto frames = e.frames();
   const Decoded d = decode(frames);

@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <functional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "siloflow/sim/contact/laws.hpp"
 #include "siloflow/sim/spec.hpp"
@@ -165,6 +167,36 @@ INSTANTIATE_TEST_SUITE_P(Cases, SpecRefuses,
                              if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
                            return n;
                          });
+
+// Each phase's step count fits (a time over dt beyond int64 was taken as 0 steps: the run
+// ran nothing and exited 0), and g and the silo's width have physical bounds: each refused
+// naming the key that gives the value and the range.
+TEST(Spec, StepCountsBeyondTheBoundAndUnphysicalGravityOrWidthAreRefusedNamingTheKey) {
+  const std::string derived =
+      "the time step derived from particles.diameter, material.density and material.youngs_modulus = ";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"run.dt=1e-300", "run.dt = 1e-300: must be at least 1e-15 s"},
+      {"particles.diameter=1e-320", derived},
+      {"material.density=1e-300", derived},
+      {"material.youngs_modulus=1e300", derived},
+      {"run.discharge_time=1e300", "run.discharge_time = 1e+300: must be at most 1e12 time steps, "},
+      {"run.settle_time=1e300", "run.settle_time = 1e+300: must be at most 1e12 time steps, "},
+      {"stream.snapshot_interval=1e300", "stream.snapshot_interval = 1e+300: must be at most 1e12 time steps, "},
+      {"run.gravity=1e308", "run.gravity = 1e+308: must be in [0, 1e5] m/s^2"},
+      {"geometry.silo_radius_d=1e300", "geometry.silo_radius_d = 1e+300: must be in (1, 1e5] (in diameters)"},
+  };
+  for (const auto& [assignment, message] : cases) {
+    SimSpec s;
+    apply_override(s, assignment);
+    const auto e = error_of([&] { validate(s); });
+    EXPECT_EQ(e.rfind(message, 0), 0u) << assignment << ": " << e;
+    EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+  }
+  SimSpec fine;
+  apply_override(fine, "run.discharge_time=100");
+  apply_override(fine, "run.gravity=98.1");
+  EXPECT_EQ(error_of([&] { validate(fine); }), "");
+}
 
 TEST(Spec, RayleighTimeStepOfThePaperMaterial) {
   // t_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766), r = 0.5 mm, G = 3e10 Pa

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "siloflow/proto/codec.hpp"
@@ -76,9 +77,13 @@ struct Heartbeat {
   std::int64_t wall_unix_ns = 0;
 };
 
+// Why a run stopped: it ran its course, a signal (its sim continues it from its checkpoint),
+// a control message, its stream was lost, an error. parse_run_end refuses any other.
+inline constexpr std::array<std::string_view, 5> kRunEndReasons = {"completed", "interrupted", "stopped", "stream_lost",
+                                                                   "failed"};
 // run_end: why the run stopped, and its totals.
 struct RunEnd {
-  std::string reason = "completed";  // completed, interrupted (a signal), stopped (a control message)
+  std::string reason = "completed";  // one of kRunEndReasons
   std::int64_t steps = 0;
   double time = 0;
   std::int64_t snapshots = 0;

@@ -135,6 +135,12 @@ double rayleigh_time(const SimSpec& spec);
 // up to its physical memory at kBytesPerGrain (the measured peak is ~1.1 kB per grain in
 // 3D, `siloflow bench`'s peak_bytes_per_grain, preparation and HDF5 buffers included).
 inline constexpr double kBytesPerGrain = 1024.0;
+// Physical bounds validate() holds every spec to (beyond them a run computed nothing
+// meaningful, or 0 steps: a time over dt beyond int64 was taken as 0 and the run exited 0).
+inline constexpr double kMaxSteps = 1e12;       // time steps of one phase (settle, discharge)
+inline constexpr double kMinTimeStep = 1e-15;   // [s]
+inline constexpr double kMaxGravity = 1e5;      // [m/s^2]
+inline constexpr double kMaxSiloRadiusD = 1e5;  // [d] (the initial-state bound too)
 int max_threads();
 std::int64_t max_grains();
 double safe_time_step(const SimSpec& spec);
