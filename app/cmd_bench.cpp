@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -31,7 +32,7 @@ Command add_bench(CLI::App& app) {
   auto b = std::make_shared<sim::BenchSpec>();
   app.add_option("--dim", b->dim, "2 or 3")->check(CLI::IsMember({2, 3}))->capture_default_str();
   app.add_option("--particles", b->particles, "number of grains N (3D, N = 20000: the reference silo)")
-      ->check(CLI::Range(100, 100000000))
+      ->check(CLI::Range(std::int64_t{100}, std::int64_t{10000000000}))  // and at most what the memory holds
       ->capture_default_str();
   app.add_option("--steps", b->steps, "timed steps")->check(kPositive)->capture_default_str();
   app.add_option("--threads", b->threads, "OpenMP threads")->check(CLI::Range(1, 1024))->capture_default_str();
@@ -84,6 +85,20 @@ Command add_bench(CLI::App& app) {
       throw std::invalid_argument("--threads " + std::to_string(b->threads) + ": must be at most " +
                                   std::to_string(sim::max_threads()) + " on this machine (4 x its " +
                                   std::to_string(sim::max_threads() / 4) + " cores)");
+    if (b->particles > sim::max_grains())
+      throw std::invalid_argument("--particles " + std::to_string(b->particles) + ": must be at most " +
+                                  std::to_string(sim::max_grains()) +
+                                  " on this machine (its memory at ~1 kB per grain)");
+    if (!b->cache_dir.empty() && !*collector_mode && !*contact_kernel) {
+      std::error_code ec;
+      std::filesystem::create_directories(b->cache_dir, ec);
+      if (!std::filesystem::is_directory(b->cache_dir))
+        throw std::invalid_argument("--cache " + b->cache_dir + ": " +
+                                    (std::filesystem::exists(b->cache_dir)
+                                         ? std::string("not a directory")
+                                         : "cannot make the directory (" + ec.message() + ")") +
+                                    " (give a directory for prepared states, or '' for none)");
+    }
     if (*contact_kernel) {
       log.info("bench: the contact kernel alone, one thread, 3 s a part");
       const auto r = sim::run_kernel_bench(3.0);

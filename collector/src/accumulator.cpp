@@ -162,22 +162,22 @@ RunAccumulator::Impl::Impl(const BinningSpec& sp, const proto::RunInfo& ri)
 
   const double r_max = spec.r_max_d > 0 ? spec.r_max_d * d : run.silo_radius;
   if (!(r_max >= 0) || !std::isfinite(r_max) || (spec.r_max_d == 0 && !(run.silo_radius > 0)))
-    bad_grid("collect.r_max_d = 0 takes the silo radius, but run " + run.run_id +
-             " gives silo_radius = " + std::to_string(run.silo_radius) + ": set collect.r_max_d");
+    bad_grid("binning.r_max_d = 0 takes the silo radius, but run " + run.run_id +
+             " gives silo_radius = " + std::to_string(run.silo_radius) + ": set binning.r_max_d");
   const double z_min = spec.z_min_d * d;
   const double z_max = spec.z_max_d != 0 ? spec.z_max_d * d : std::max(4 * run.aperture_radius, 10 * d);
   nr = count_centres(0.0, r_max, s);
   nz = count_centres(z_min, z_max, s);
   if (nr < 1 || nz < 1) {
     std::ostringstream m;
-    m << "collect.z_min_d = " << spec.z_min_d << ": above z_max = " << z_max / d << " d: no z bins";
+    m << "binning.z_min_d = " << spec.z_min_d << ": above z_max = " << z_max / d << " d: no z bins";
     bad_grid(m.str());
   }
   nbins = static_cast<std::size_t>(nr) * static_cast<std::size_t>(nz);
   if (nbins > 4'000'000 || nbins * 3 * 2 * static_cast<std::size_t>(spec.batches) > 300'000'000) {
     std::ostringstream m;
-    m << "collect.spacing_d = " << spec.spacing_d << ": gives " << nr << " x " << nz
-      << " bins (with collect.batches = " << spec.batches << "), too many to hold: raise the spacing or"
+    m << "binning.spacing_d = " << spec.spacing_d << ": gives " << nr << " x " << nz
+      << " bins (with binning.batches = " << spec.batches << "), too many to hold: raise the spacing or"
       << " lower r_max_d / z_max_d / batches";
     bad_grid(m.str());
   }

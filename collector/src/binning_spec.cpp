@@ -14,7 +14,8 @@ namespace {
 }  // namespace
 
 void validate(const BinningSpec& s) {
-  if (!(s.spacing_d > 0 && s.spacing_d <= 10)) bad("spacing_d", s.spacing_d, "must be in (0, 10]");
+  // below 0.01 d no silo's grid fits (1e-4 d was taken at start, then refused at every run_start)
+  if (!(s.spacing_d >= 0.01 && s.spacing_d <= 10)) bad("spacing_d", s.spacing_d, "must be in [0.01, 10] (diameters)");
   if (!(s.r_window_d > 0 && s.r_window_d <= 20)) bad("r_window_d", s.r_window_d, "must be in (0, 20]");
   if (!(s.z_window_d >= 0 && s.z_window_d <= 20)) bad("z_window_d", s.z_window_d, "must be 0 (paper) or in (0, 20]");
   if (!(s.r_max_d >= 0)) bad("r_max_d", s.r_max_d, "must be >= 0 (0 = the silo radius)");

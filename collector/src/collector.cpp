@@ -504,7 +504,12 @@ void validate(const CollectorSpec& s) {
   }
   // the endpoints' form (a tcp port beyond 65535, a bad private:// name) before the
   // recording or the control key is made
-  for (const std::string* e : {&s.listen, &s.fields, &s.requests}) (void)proto::resolve_endpoint(*e, false);
+  for (const auto& [option, e] :
+       {std::pair{"--listen", &s.listen}, {"--fields", &s.fields}, {"--requests", &s.requests}}) {
+    try {
+      (void)proto::resolve_endpoint(*e, false);
+    } catch (const std::invalid_argument& x) { throw std::invalid_argument(std::string(option) + ": " + x.what()); }
+  }
 }
 
 CollectorStats run_collector(zmq::context_t& ctx, const CollectorSpec& spec, spdlog::logger& log,

@@ -302,6 +302,7 @@ struct RecordingReader::Impl {
     file = Hid();
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) throw std::runtime_error("no such file");
+    siloflow::common::hdf5::check_readable(path);
     if (H5Fis_hdf5(path.c_str()) <= 0) throw std::runtime_error("not an HDF5 file");
     {
       const Hid fapl = reader_fapl(false);

@@ -170,6 +170,9 @@ std::string resolve_public_key(const std::string& v) {
 }
 
 std::string resolve_endpoint(const std::string& endpoint, bool binding) {
+  if (endpoint.find("://") == std::string::npos)  // `foo` was told it needs CURVE keys to bind beyond this machine
+    throw std::invalid_argument("endpoint " + endpoint +
+                                ": not an endpoint (give ipc://PATH, tcp://HOST:PORT or private://NAME)");
   if (endpoint.starts_with("tcp://")) {
     // ZeroMQ takes the port modulo 65536 (tcp://127.0.0.1:99999 bound 34463 without a word)
     const auto colon = endpoint.rfind(':');

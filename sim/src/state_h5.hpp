@@ -57,6 +57,7 @@ inline void close_file(Hid& file, const std::string& path) {
 
 inline Hid open_file(const std::string& path) {
   if (!std::filesystem::exists(path)) throw std::runtime_error("no such file");
+  siloflow::common::hdf5::check_readable(path);  // a file this user may not read is not "not an HDF5 file"
   if (H5Fis_hdf5(path.c_str()) <= 0) throw std::runtime_error("not an HDF5 file");
   return own(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, "cannot open the file");
 }

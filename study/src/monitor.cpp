@@ -22,6 +22,10 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 std::optional<json> read_json_file(const fs::path& p) {
+  // a regular file only: a directory in its place threw "basic_filebuf::underflow error reading the file"
+  // from the view, which stopped the study (exit 1) after it had said it goes on
+  std::error_code ec;
+  if (!fs::is_regular_file(p, ec)) return std::nullopt;
   std::ifstream in(p);
   if (!in) return std::nullopt;
   try {

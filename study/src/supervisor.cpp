@@ -62,6 +62,17 @@ std::string last_line(const std::string& path) {
   return last;
 }
 
+// OUT/logs, OUT/checkpoints, OUT/progress: made, or named with what is wrong (a raw
+// "filesystem error: cannot create directories: Not a directory" named no fix).
+void make_directory(const fs::path& p) {
+  std::error_code ec;
+  if (fs::exists(p, ec) && !fs::is_directory(p, ec))
+    throw std::runtime_error(p.string() + ": not a directory (the study keeps its " + p.filename().string() +
+                             " there): move it aside and run the study again");
+  fs::create_directories(p, ec);
+  if (ec) throw std::runtime_error(p.string() + ": cannot make the directory (" + ec.message() + ")");
+}
+
 // The cores this process may run on (its affinity mask: a Slurm cpuset, taskset).
 unsigned usable_cores() {
   cpu_set_t set;
@@ -185,9 +196,7 @@ class Supervisor {
   int run(const std::string& http_address) {
     // what can still fail before anything is written: the HTTP address
     const auto http = open_http(out_, http_address, log_);
-    fs::create_directories(out_ / "logs");
-    fs::create_directories(out_ / "checkpoints");
-    fs::create_directories(out_ / "progress");
+    for (const char* sub : {"logs", "checkpoints", "progress"}) make_directory(out_ / sub);
     // Open MPI refuses to run as root unless told (containers, CI); other launchers ignore these
     if (is_external(spec_) && spec_.external.mpi_ranks > 1 && ::geteuid() == 0) {
       ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 0);

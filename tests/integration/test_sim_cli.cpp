@@ -234,6 +234,14 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
       {"keygen --out ''", "--out '': give a file name prefix"},
       {"replay " + tmp + "cli_no_such.h5 --rate -1", "--rate: must be >= 0 and finite"},
       {"collect --record " + tmp + "cli_refused_key.h5 --control-key " + tmp, "--control-key " + tmp + ": "},
+      // what to fix, named
+      {"bench --particles " + std::to_string(siloflow::sim::max_grains() + 1),
+       "--particles " + std::to_string(siloflow::sim::max_grains() + 1) + ": must be at most "},
+      {"collect --listen foo --record " + tmp + "never.h5",
+       "--listen: endpoint foo: not an endpoint (give ipc://PATH, tcp://HOST:PORT or private://NAME)"},
+      {"bench --cache " + file + " --particles 300 --dim 2 --steps 10", "--cache " + file + ": not a directory"},
+      {"collect --set binning.spacing_d=1e-4 --record " + tmp + "never.h5",
+       "binning.spacing_d = 0.0001: must be in [0.01, 10] (diameters)"},
   };
   for (const auto& [args, expected] : cases) {
     const auto r = run(args);

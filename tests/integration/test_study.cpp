@@ -354,6 +354,28 @@ TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
   expect_complete_recording(out + "/recording.h5", 2);
 }
 
+// A file where the study keeps a directory (OUT/logs), or a directory where it keeps a file
+// (OUT/status.json), is named with what is wrong: they gave a raw "filesystem error: cannot
+// create directories" and "basic_filebuf::underflow error reading the file" (the latter from
+// the terminal view, which stopped a study the warning before had said goes on).
+TEST(Study, AFileOrDirectoryInThePlaceOfTheStudysOwnIsNamed) {
+  Place p("inplace");
+  const std::string out = p.path("study");
+  fs::create_directories(out);
+  std::ofstream(out + "/logs") << "not a directory\n";
+  Process st(study_args(out), p.path("study.log"));
+  EXPECT_EQ(st.wait(30), 1) << st.output();
+  EXPECT_NE(st.output().find(out + "/logs: not a directory (the study keeps its logs there): move it aside"),
+            std::string::npos)
+      << st.output();
+  EXPECT_FALSE(fs::exists(out + "/recording.h5"));
+  const std::string view_dir = p.path("view");
+  fs::create_directories(view_dir + "/status.json");
+  std::string view;
+  EXPECT_NO_THROW(view = study::study_view(view_dir));
+  EXPECT_NE(view.find("no study status (status.json)"), std::string::npos) << view;
+}
+
 // What the views say a sim is doing, from its progress file: the phase, how far, the ETA.
 TEST(Study, ActivityTextSaysThePhaseAndTheEta) {
   Place p("activity");

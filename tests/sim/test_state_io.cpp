@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 #include <spdlog/logger.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <bit>
@@ -572,6 +573,42 @@ TEST(CheckpointFile, ErrorsNameTheFile) {
   io::write_state(state, awkward_grains());
   EXPECT_EQ(error_of([&] { io::read_checkpoint(state); }),
             state + ": not a siloflow checkpoint (no attribute siloflow_checkpoint_version of /)");
+}
+
+// A checkpoint this user may not read says so (it said "not an HDF5 file"). As root, whom
+// permissions do not stop, the read is made as user nobody in a child.
+TEST(CheckpointFile, OneThisUserMayNotReadIsRefusedSayingSo) {
+  TempDir dir;
+  fs::permissions(dir.file(""), fs::perms::owner_all | fs::perms::group_exec | fs::perms::others_exec);
+  const std::string path = dir.file("private.h5");
+  write_file(path, "not hdf5 either\n");
+  fs::permissions(path, fs::perms::owner_read | fs::perms::owner_write);
+  const std::string expected = path + ": cannot read it (Permission denied)";
+  if (::geteuid() != 0) {
+    fs::permissions(path, fs::perms::none);
+    EXPECT_EQ(error_of([&] { io::read_checkpoint(path); }), expected);
+    return;
+  }
+  int out[2];
+  ASSERT_EQ(::pipe(out), 0);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::close(out[0]);
+    if (::setgid(65534) != 0 || ::setuid(65534) != 0) ::_exit(2);
+    const std::string e = error_of([&] { io::read_checkpoint(path); });
+    const ssize_t n = ::write(out[1], e.data(), e.size());
+    ::_exit(n == static_cast<ssize_t>(e.size()) ? 0 : 3);
+  }
+  ::close(out[1]);
+  std::string got;
+  char buf[512];
+  for (ssize_t n; (n = ::read(out[0], buf, sizeof buf)) > 0;) got.append(buf, static_cast<std::size_t>(n));
+  ::close(out[0]);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "the child could not become nobody";
+  EXPECT_EQ(got, expected);
 }
 
 // Damages a checkpoint in place: `edit` gets the file opened for writing.

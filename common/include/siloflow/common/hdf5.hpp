@@ -8,9 +8,12 @@
 // call), captured at once: any later HDF5 call clears the error stack.
 #pragma once
 
+#include <fcntl.h>
 #include <hdf5.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -21,6 +24,14 @@
 #include <utility>
 
 namespace siloflow::common::hdf5 {
+
+// Throws "cannot read it (errno text)" for a file this user cannot open for reading (HDF5's
+// own check then says "not an HDF5 file" of a checkpoint the user may not read).
+inline void check_readable(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);  // (a pipe: no wait for a writer)
+  if (fd < 0) throw std::runtime_error(std::string("cannot read it (") + std::strerror(errno) + ")");
+  ::close(fd);
+}
 
 struct Cause {
   int errnum = 0;    // errno of the failed system call, 0 if none was recorded
