@@ -170,6 +170,9 @@ std::string resolve_public_key(const std::string& v) {
 }
 
 std::string resolve_endpoint(const std::string& endpoint, bool binding) {
+  if (endpoint.find("://") == std::string::npos)  // `foo` was told it needs CURVE keys to bind beyond this machine
+    throw std::invalid_argument("endpoint " + endpoint +
+                                ": not an endpoint (give ipc://PATH, tcp://HOST:PORT or private://NAME)");
   if (endpoint.starts_with("tcp://")) {
     // ZeroMQ takes the port modulo 65536 (tcp://127.0.0.1:99999 bound 34463 without a word)
     const auto colon = endpoint.rfind(':');
@@ -234,6 +237,10 @@ std::string bind_endpoint(zmq::socket_t& s, const std::string& given, const Curv
   } catch (const zmq::error_t& e) {
     throw std::runtime_error(std::string(what) + " " + endpoint + ": cannot bind (" + e.what() + ")");
   }
+  // a private socket is this user's alone whatever the umask (its directory is 0700 too)
+  if (given.starts_with(kPrivateScheme) && ::chmod(endpoint.substr(6).c_str(), 0600) != 0)
+    throw std::runtime_error(std::string(what) + " " + given + ": cannot make " + endpoint.substr(6) + " private (" +
+                             std::strerror(errno) + ")");
   return s.get(zmq::sockopt::last_endpoint);
 }
 

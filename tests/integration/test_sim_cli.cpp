@@ -1,6 +1,7 @@
 // The `siloflow` binary as a user meets it: one-line errors with a non-zero exit
 // status for bad input, the time-step warning with the safe value, a real run.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -17,6 +18,7 @@
 #include <utility>
 #include <vector>
 
+#include "siloflow/sim/spec.hpp"
 #include "support/process.hpp"
 
 namespace {
@@ -189,6 +191,9 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
     std::fputs(p == bad_section ? "[partciles]\n" : "x\n", o);
     std::fclose(o);
   }
+  const std::string fifo = tmp + "cli_fifo";
+  std::remove(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
   const std::string tiny = "sim --preset quick-2d --set particles.count=50 --set stream.enabled=false ";
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"sim --set particles.count=0", "particles.count = 0: must be >= 1"},
@@ -209,6 +214,34 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
       {"import-dump --R 0.003 --H 0.01 --window 0 " + file, "--window: Value 0 not in range 1 to 1024"},
       {"analyze --from " + file + " --out " + file, "--out " + file + ": exists and is not a directory"},
       {"study --out " + file, "--out " + file + ": exists and is not a directory"},
+      // a device or a pipe as a dump (without --follow): read for ever / blocked for ever, deaf to Ctrl-C
+      {"import-dump --R 0.003 --H 0.01 /dev/zero",
+       "/dev/zero: not a regular file (a device, pipe or socket); a named pipe needs --follow"},
+      {"import-dump --R 0.003 --H 0.01 " + fifo, fifo + ": not a regular file"},
+      {"analyze --exit-when-idle nan", "analyze.exit_when_idle (--exit-when-idle) = nan: must be a finite number >= 0"},
+      // a time over dt beyond int64: 0 steps, exit 0; g and the silo's width without a bound
+      {tiny + "--set run.discharge_time=1e300", "run.discharge_time = 1e+300: must be at most 1e12 time steps"},
+      {tiny + "--set run.settle_time=1e300", "run.settle_time = 1e+300: must be at most 1e12 time steps"},
+      {tiny + "--set particles.diameter=1e-320", "the time step derived from particles.diameter"},
+      {tiny + "--set run.gravity=1e308", "run.gravity = 1e+308: must be in [0, 1e5] m/s^2"},
+      {tiny + "--set geometry.silo_radius_d=1e300", "geometry.silo_radius_d = 1e+300: must be in (1, 1e5]"},
+      {"bench --collector --snapshots -1", "--snapshots: Value -1 not in range 1 to 1000000"},
+      {"bench --collector --compression 99 --snapshots 2", "--compression: Value 99 not in range 0 to 9"},
+      {"bench --threads " + std::to_string(siloflow::sim::max_threads() + 1),
+       "--threads " + std::to_string(siloflow::sim::max_threads() + 1) + ": must be at most " +
+           std::to_string(siloflow::sim::max_threads()) + " on this machine"},
+      {"keygen --out " + tmp, "--out '" + tmp + "': give a file name prefix"},
+      {"keygen --out ''", "--out '': give a file name prefix"},
+      {"replay " + tmp + "cli_no_such.h5 --rate -1", "--rate: must be >= 0 and finite"},
+      {"collect --record " + tmp + "cli_refused_key.h5 --control-key " + tmp, "--control-key " + tmp + ": "},
+      // what to fix, named
+      {"bench --particles " + std::to_string(siloflow::sim::max_grains() + 1),
+       "--particles " + std::to_string(siloflow::sim::max_grains() + 1) + ": must be at most "},
+      {"collect --listen foo --record " + tmp + "never.h5",
+       "--listen: endpoint foo: not an endpoint (give ipc://PATH, tcp://HOST:PORT or private://NAME)"},
+      {"bench --cache " + file + " --particles 300 --dim 2 --steps 10", "--cache " + file + ": not a directory"},
+      {"collect --set binning.spacing_d=1e-4 --record " + tmp + "never.h5",
+       "binning.spacing_d = 0.0001: must be in [0.01, 10] (diameters)"},
   };
   for (const auto& [args, expected] : cases) {
     const auto r = run(args);
@@ -217,6 +250,8 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
     EXPECT_LE(r.output.size(), 400u) << "one short message: " << args << "\n" << r.output;
   }
   EXPECT_FALSE(std::ifstream(tmp + "never.h5").good()) << "a refused collector makes no recording";
+  EXPECT_FALSE(std::ifstream(tmp + "cli_refused_key.h5").good()) << "a refused --control-key makes no recording";
+  EXPECT_FALSE(std::ifstream(tmp + ".key").good()) << "keygen --out DIR/ wrote DIR/.key";
   const std::string key = tmp + "cli_keygen_" + std::to_string(::getpid());
   ASSERT_EQ(run("keygen --out " + key).status, 0);
   const auto again = run("keygen --out " + key);
@@ -227,6 +262,7 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedNamingTheKey) {
   std::remove((key + ".pub").c_str());
   std::remove(bad_section.c_str());
   std::remove(file.c_str());
+  std::remove(fifo.c_str());
 }
 
 // A checkpoint continues only its own run: another silo width or another run id is
