@@ -448,32 +448,6 @@ class Run {
     return false;
   }
 
-  // Steps until the next one after which the loop has something to do: a snapshot, an
-  // output, the settle test, a phase's end, the every-100-steps checks for a stop (a
-  // signal, the collector's stop, a lost stream); every step with an on_step hook. The
-  // steps between go to the Simulation in one call (run_steps: a pass per step fewer);
-  // the time-driven progress lines and heartbeats come at the end of a call, at most
-  // 100 steps late.
-  std::int64_t steps_to_next_event() const {
-    if (hooks_.on_step) return 1;
-    const std::int64_t st = sim_->steps();
-    auto to_multiple = [](std::int64_t at, std::int64_t every) { return every - at % every; };
-    std::int64_t k = to_multiple(st, 100);
-    if (ds_.phase == Phase::settle) {
-      const std::int64_t in_phase = steps_since(ds_.phase_start);
-      k = std::min({k, to_multiple(in_phase, check_every_), std::max<std::int64_t>(1, settle_steps_ - in_phase)});
-    } else if (ds_.phase == Phase::discharge) {
-      const std::int64_t since = steps_since(ds_.open_time);
-      k = std::min(k, std::max<std::int64_t>(1, discharge_steps_ - since));
-      if (stream_) k = std::min(k, to_multiple(since, snap_every_));
-    }
-    const auto& io = spec_.io;
-    if (!io.state_file.empty() && io.state_every > 0) k = std::min(k, to_multiple(st, io.state_every));
-    if (!io.checkpoint_file.empty() && io.checkpoint_every > 0) k = std::min(k, to_multiple(st, io.checkpoint_every));
-    if (!io.vtk_dir.empty() && io.vtk_every > 0) k = std::min(k, to_multiple(st, io.vtk_every));
-    return k;
-  }
-
   void loop() {
     while (ds_.phase != Phase::done) {
       if (ds_.phase == Phase::settle) {
@@ -483,7 +457,7 @@ class Run {
         break;
       }
       if (asked_to_end()) break;
-      sim_->run_steps(steps_to_next_event());
+      sim_->step();
       maybe_snapshot();
       if (hooks_.on_step) hooks_.on_step(*sim_, ds_);
       write_outputs(false);

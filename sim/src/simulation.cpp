@@ -68,7 +68,8 @@ Simulation::Simulation(const SimSpec& spec, Particles grains, bool aperture_open
   wall_xi_.assign(Walls::kSlots * p_.size(), Vec3{});
   fresh_.assign(p_.size(), 0);
   refresh_inverses();
-  tally_.resize(threads_);
+  cross_count_.assign(threads_, 0);
+  cross_mass_.assign(threads_, 0.0);
   list_.build(p_);
   refresh_near_wall();
   compute_forces(/*zeroed=*/false, /*kick=*/false);
@@ -111,119 +112,7 @@ void Simulation::refresh_inverses() {
   }
 }
 
-// The per-grain integration, on the arrays' raw pointers (fixed for a pass: nothing is
-// added or removed during one), so both passes inline it and keep their constants in
-// registers: the half kick (closing a step or opening one) and a step's whole opening
-// (kick, drift, forces zeroed; what the step must know after, tallied).
-struct Simulation::Stepper {
-  double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *fx, *fy, *fz, *tx, *ty, *tz;
-  const double *mass, *im, *iI;
-  double h, dt, g, z_exit, lim2;
-  bool q2, built;  // built: the list's build positions hold every grain (the skin/2 test)
-  const double *x0, *y0, *z0;
-
-  [[gnu::always_inline]] void kick(std::size_t i) const {
-    vx[i] += h * fx[i] * im[i];
-    vz[i] += h * (fz[i] * im[i] - g);
-    wy[i] += h * ty[i] * iI[i];
-    if (!q2) {
-      vy[i] += h * fy[i] * im[i];
-      wx[i] += h * tx[i] * iI[i];
-      wz[i] += h * tz[i] * iI[i];
-    }
-  }
-
-  [[gnu::always_inline]] void open(std::size_t i, Tally& t) const {
-    kick(i);
-    if (!q2) y[i] += dt * vy[i];
-    // the old forces are spent: zero them for this step's accumulation
-    fx[i] = fy[i] = fz[i] = 0.0;
-    tx[i] = ty[i] = tz[i] = 0.0;
-    x[i] += dt * vx[i];
-    const double z_old = z[i];
-    z[i] += dt * vz[i];
-    if ((z_old >= 0.0) != (z[i] >= 0.0)) [[unlikely]]  // (no call in the loop: its constants stay in registers)
-      t.crossing[t.crossings++] = static_cast<std::uint32_t>(i) | (z[i] < 0.0 ? 0u : Tally::kUp);
-    t.below |= z[i] < z_exit;
-    if (built) {
-      const double dx = x[i] - x0[i], dy = y[i] - y0[i], dz = z[i] - z0[i];
-      t.moved |= dx * dx + dy * dy + dz * dz > lim2;
-    }
-  }
-};
-
-void Simulation::ready_tallies() {
-  for (Tally& t : tally_)
-    if (t.crossing.size() < p_.size()) t.crossing.resize(p_.size());  // room for every grain to cross
-}
-
-Simulation::Stepper Simulation::stepper() {
-  Particles& p = p_;
-  const bool built = list_.builds() > 0 && list_.x0().size() == p.size();
-  return Stepper{p.x.data(),
-                 p.y.data(),
-                 p.z.data(),
-                 p.vx.data(),
-                 p.vy.data(),
-                 p.vz.data(),
-                 p.wx.data(),
-                 p.wy.data(),
-                 p.wz.data(),
-                 p.fx.data(),
-                 p.fy.data(),
-                 p.fz.data(),
-                 p.tx.data(),
-                 p.ty.data(),
-                 p.tz.data(),
-                 p.mass.data(),
-                 inv_mass_.data(),
-                 inv_inertia_.data(),
-                 0.5 * dt_,
-                 dt_,
-                 g_,
-                 z_exit_,
-                 0.25 * list_.skin() * list_.skin(),
-                 quasi2d_,
-                 built,
-                 list_.x0().data(),
-                 list_.y0().data(),
-                 list_.z0().data()};
-}
-
-void Simulation::open_all() {
-  const Stepper st = stepper();
-  ready_tallies();
-  const std::size_t n = p_.size();
-#pragma omp parallel num_threads(threads_)
-  {
-#ifdef _OPENMP
-    Tally& t = tally_[omp_get_thread_num()];
-#else
-    Tally& t = tally_[0];
-#endif
-#pragma omp for schedule(static)
-    for (std::size_t i = 0; i < n; ++i) st.open(i, t);
-  }
-}
-
-std::pair<bool, bool> Simulation::close_tallies() {
-  bool moved = false, below = false;
-  for (Tally& t : tally_) {  // threads hold contiguous ranges in order: grain order
-    moved = moved || t.moved;
-    below = below || t.below;
-    for (std::size_t c = 0; c < t.crossings; ++c) {
-      const std::uint32_t e = t.crossing[c];
-      const bool up = e & Tally::kUp;
-      counters_.crossed += up ? -1 : 1;
-      counters_.crossed_mass += up ? -p_.mass[e & ~Tally::kUp] : p_.mass[e & ~Tally::kUp];
-    }
-    t.moved = t.below = false;
-    t.crossings = 0;
-  }
-  return {moved, below};
-}
-
-void Simulation::compute_forces(bool zeroed, bool kick, bool open) {
+void Simulation::compute_forces(bool zeroed, bool kick) {
   const std::size_t n = p_.size();
   if (!zeroed) {
 #pragma omp parallel for schedule(static) num_threads(threads_)
@@ -232,63 +121,109 @@ void Simulation::compute_forces(bool zeroed, bool kick, bool open) {
       p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
     }
   }
-  const Stepper st = stepper();  // after the list build: its positions for the next skin/2 test
-  if (open) ready_tallies();
-  Tally* tally = tally_.data();
+  const double h = 0.5 * dt_, g = g_;
+  const bool q2 = quasi2d_;
   // one dispatch per step: the loops are compiled for each law
   std::visit(
       [&](const auto& pair) {
         const auto& wall = std::get<std::decay_t<decltype(pair)>>(wall_law_);
         const std::uint8_t* near = near_wall_.data();
-        // per range of grains whose pair forces are complete: walls (only grains near
-        // one), then each grain's closing kick and (open) the next step's opening
+        // per grain once its pair force is complete: walls (only grains near one), then the kick
         add_pair_forces(
             pair, p_, list_, dt_, buffers_, threads_,
-            [&](std::size_t first, std::size_t last, int t) {
-              for (std::size_t i = first; i < last; ++i)
-                if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
-              if (!kick) return;
-              // a loop without calls: the stepper's pointers stay in registers
-              const Stepper s = st;
-              if (open) {
-                Tally& tl = tally[t];
-                for (std::size_t i = first; i < last; ++i) {
-                  s.kick(i);
-                  s.open(i, tl);
-                }
-              } else {
-                for (std::size_t i = first; i < last; ++i) s.kick(i);
-              }
+            [&](std::size_t i) {
+              if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
+              if (kick) half_kick(i, h, g, q2);
             },
             spec_.run.simd);
       },
       pair_law_);
 }
 
-// Each step: the opening (kick, drift, forces zeroed, and the two tests that used to be
-// passes of their own: has a grain moved skin/2 since the list was built, has one fallen
-// below the exit), the list build when needed, and one pass of forces that ends each
-// grain with its closing kick. The first step's opening is a parallel pass of its own;
-// each later one's runs in the force pass before it, grain by grain (the same
-// operations on the same values: bit for bit).
-void Simulation::run_steps(std::int64_t n) {
-  if (n <= 0) return;
-  open_all();
-  for (std::int64_t s = 0; s < n; ++s) {
-    const auto [moved, below] = close_tallies();
-    time_ += dt_;
-    ++step_;
-    if (walls_.kind == GeometryKind::silo && below) exit_and_reinsert();
-    // a drained grain's removal keeps the list valid (compact); its move may still ask for a build
-    if (any_fresh_ || moved || list_.builds() == 0 || list_.x0().size() != p_.size()) {
-      list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>());
-      if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
-      any_fresh_ = false;
-      if (spec_.run.sort_every > 0 && list_.builds() % spec_.run.sort_every == 0) sort_grains();
-      refresh_near_wall();
-    }
-    compute_forces(/*zeroed=*/true, /*kick=*/true, /*open=*/s + 1 < n);
+// h, g and q2 by value: locals the compiler keeps in registers (a member read after
+// each store to a double array would be read again: doubles may alias)
+inline void Simulation::half_kick(std::size_t i, double h, double g, bool q2) {
+  const double im = inv_mass_[i];
+  const double iI = inv_inertia_[i];
+  p_.vx[i] += h * p_.fx[i] * im;
+  p_.vz[i] += h * (p_.fz[i] * im - g);
+  p_.wy[i] += h * p_.ty[i] * iI;
+  if (!q2) {
+    p_.vy[i] += h * p_.fy[i] * im;
+    p_.wx[i] += h * p_.tx[i] * iI;
+    p_.wz[i] += h * p_.tz[i] * iI;
   }
+}
+
+// One parallel pass before the forces (kick, drift, zeroing, crossings, and the two
+// tests that used to be passes of their own: has a grain moved skin/2 since the list
+// was built, has one fallen below the exit), the list build when needed, and one pass
+// of forces that ends each grain with its closing kick.
+void Simulation::step() {
+  const std::size_t n = p_.size();
+  const double h = 0.5 * dt_;
+  const double dt = dt_;
+  const double g = g_;
+  const bool q2 = quasi2d_;
+  const double z_exit = z_exit_;
+  const double lim2 = 0.25 * list_.skin() * list_.skin();
+  const bool built = list_.builds() > 0 && list_.x0().size() == n;
+  const double *x0 = list_.x0().data(), *y0 = list_.y0().data(), *z0 = list_.z0().data();
+  bool moved = !built, below = false;
+  std::fill(cross_count_.begin(), cross_count_.end(), 0);
+  std::fill(cross_mass_.begin(), cross_mass_.end(), 0.0);
+#pragma omp parallel num_threads(threads_)
+  {
+#ifdef _OPENMP
+    const int t = omp_get_thread_num();
+#else
+    const int t = 0;
+#endif
+    std::int64_t crossed = 0;
+    double crossed_mass = 0.0;
+#pragma omp for schedule(static) reduction(|| : moved, below)
+    for (std::size_t i = 0; i < n; ++i) {
+      half_kick(i, h, g, q2);
+      if (!q2) p_.y[i] += dt * p_.vy[i];
+      // the old forces are spent: zero them for this step's accumulation
+      p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
+      p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
+      p_.x[i] += dt * p_.vx[i];
+      const double z_old = p_.z[i];
+      p_.z[i] += dt * p_.vz[i];
+      if (z_old >= 0.0 && p_.z[i] < 0.0) {
+        ++crossed;
+        crossed_mass += p_.mass[i];
+      } else if (z_old < 0.0 && p_.z[i] >= 0.0) {
+        --crossed;
+        crossed_mass -= p_.mass[i];
+      }
+      below = below || p_.z[i] < z_exit;
+      if (built) {
+        const double dx = p_.x[i] - x0[i], dy = p_.y[i] - y0[i], dz = p_.z[i] - z0[i];
+        moved = moved || dx * dx + dy * dy + dz * dz > lim2;
+      }
+    }
+    cross_count_[t] = crossed;
+    cross_mass_[t] = crossed_mass;
+  }
+  for (int t = 0; t < threads_; ++t) {
+    counters_.crossed += cross_count_[t];
+    counters_.crossed_mass += cross_mass_[t];
+  }
+  time_ += dt_;
+  ++step_;
+
+  if (walls_.kind == GeometryKind::silo && below) exit_and_reinsert();
+  // a drained grain's removal keeps the list valid (compact); its move may still ask for a build
+  if (any_fresh_ || moved) {
+    list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>());
+    if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
+    any_fresh_ = false;
+    if (spec_.run.sort_every > 0 && list_.builds() % spec_.run.sort_every == 0) sort_grains();
+    refresh_near_wall();
+  }
+  compute_forces(/*zeroed=*/true, /*kick=*/true);
 }
 
 double Simulation::top_of_packing() const {

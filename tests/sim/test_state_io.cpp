@@ -720,34 +720,6 @@ INSTANTIATE_TEST_SUITE_P(Cases, RestartFromCheckpoint,
                                            RestartCase{1, Outlet::drain}, RestartCase{2, Outlet::drain}),
                          restart_case_name);
 
-// run_steps(n) opens each step but the first inside the force pass before it, grain by
-// grain (Simulation::run_steps): the same as n calls of step(), in every bit, with grains
-// crossing the aperture, leaving, put back or drained, on one thread and two.
-class StepsInOneCall : public ::testing::TestWithParam<RestartCase> {};
-
-TEST_P(StepsInOneCall, AreBitForBitTheStepsOneByOne) {
-  constexpr std::int64_t kSteps = 3000;
-  const auto [threads, outlet] = GetParam();
-  const SimSpec spec = small_silo(threads);
-  const Particles fill = silo_fill(spec);
-  Simulation fused(spec, fill), single(spec, fill);
-  set_outlet(fused, outlet);
-  set_outlet(single, outlet);
-  fused.run_steps(kSteps);
-  for (std::int64_t s = 0; s < kSteps; ++s) single.step();
-  expect_same(single.state(), fused.state());
-  EXPECT_GT(fused.neighbor_list().builds(), 3);
-  if (outlet != Outlet::closed) { EXPECT_GT(fused.counters().crossed, 0); }
-  if (outlet == Outlet::reinsert) { EXPECT_GT(fused.counters().reinserted, 0); }
-  if (outlet == Outlet::drain) { EXPECT_LT(fused.particles().size(), fill.size()); }
-}
-
-INSTANTIATE_TEST_SUITE_P(Cases, StepsInOneCall,
-                         ::testing::Values(RestartCase{1, Outlet::closed}, RestartCase{2, Outlet::closed},
-                                           RestartCase{1, Outlet::reinsert}, RestartCase{2, Outlet::reinsert},
-                                           RestartCase{1, Outlet::drain}, RestartCase{2, Outlet::drain}),
-                         restart_case_name);
-
 // The comparison above can fail: a restart that drops the tangential history
 // (pairs and walls) drifts away from the uninterrupted run.
 TEST(RestartWithoutHistory, DriftsFromTheUninterruptedRun) {

@@ -80,7 +80,7 @@ struct RangeSink {
   }
 };
 
-// The pair loop over owners [lo, hi). `done(i, i + 1)` runs right after owner i's row: on
+// The pair loop over owners [lo, hi). `done(i)` runs right after owner i's row: on
 // one thread grain i's pair force is then complete (pairs (k, i), k < i, came in
 // earlier rows, pairs (i, j) in this one), so the per-grain work that needs it (walls,
 // the closing half kick) runs while the grain is in cache.
@@ -129,7 +129,7 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
         sink.add_partner(j, -F, -lj * nxF);
       }
     }
-    done(i, i + 1);
+    done(i);
   }
 }
 
@@ -141,7 +141,7 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
 template <class Sink, class Done>
 void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, NeighborList& list, double dt,
                        std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, Done&& done) {
-  std::size_t pending = lo;  // owners from here on still wait for their done
+  std::size_t pending = lo;  // owners from here on still wait for their done()
   auto flush = [&] {
     hertz_mindlin_batch(law, p, list.histories(), b, dt);
     for (std::size_t c = 0; c < b.n; ++c) {
@@ -158,10 +158,9 @@ void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, Nei
   while (i < hi) {
     i = list.gather_touching(p, i, k, hi, b);  // until the batch is full or the rows end
     flush();
-    if (pending < i) done(pending, i);  // rows before i are complete
-    pending = i;
+    for (; pending < i; ++pending) done(pending);  // rows before i are complete
   }
-  if (pending < hi) done(pending, hi);
+  for (; pending < hi; ++pending) done(pending);
 }
 
 // The rows [lo, hi): batched_pair_loop for the plain Hertz-Mindlin law when `simd`,
@@ -212,11 +211,8 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 }
 
 // Adds contact forces and torques into p.f*, p.t* (which the caller zeroed), then
-// calls finish(first, last, t) for consecutive ranges of grains whose pair forces are
-// complete, covering each grain once, t the thread (0 to threads - 1; each thread's
-// ranges in grain order, the threads' in thread order): on one thread right after
-// their rows of the list (the scalar loop: row by row; batched: the rows a batch
-// completed); on several, for the grains of each thread's range
+// calls finish(i) once for every grain whose pair force is complete: on one thread
+// right after its row of the list; on several, for the grains of each thread's range
 // once the forces other threads owe them are in (same parallel region, after a
 // barrier). Threads own contiguous ranges of grains with equal shares of work;
 // a thread writes its own grains directly and lists what it owes later ranges
@@ -233,8 +229,7 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
   const std::size_t n = p.size();
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   if (threads <= 1) {
-    detail::rows(law, p, list, dt, 0, n, direct, simd, buffers, 0,
-                 [&](std::size_t first, std::size_t last) { finish(first, last, 0); });
+    detail::rows(law, p, list, dt, 0, n, direct, simd, buffers, 0, finish);
     return;
   }
   if (buffers.foreign.size() != static_cast<std::size_t>(threads)) buffers.foreign.assign(threads, {});
@@ -263,14 +258,13 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     const std::size_t lo = split(t), hi = split(t + 1);
     auto& mine = buffers.foreign[t];
     mine.clear();
-    detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, buffers, t,
-                 [](std::size_t, std::size_t) {});
+    detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, buffers, t, [](std::size_t) {});
 #pragma omp barrier
     // what the threads before this one owe its grains, in thread order (deterministic)
     for (int u = 0; u < t; ++u)
       for (const ForeignForce& q : buffers.foreign[u])
         if (q.j >= lo && q.j < hi) direct.add(q.j, Vec3{q.f[0], q.f[1], q.f[2]}, Vec3{q.f[3], q.f[4], q.f[5]});
-    finish(lo, hi, t);
+    for (std::size_t i = lo; i < hi; ++i) finish(i);
   }
 }
 

@@ -31,7 +31,6 @@
 #include <cstdint>
 #include <random>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include "siloflow/sim/contact/laws.hpp"
@@ -58,14 +57,10 @@ class Simulation {
   // they would take the closed plate's push (overlaps up to d/2) as their first kick.
   Simulation(const SimSpec& spec, Particles grains, bool aperture_open = false);
 
-  void step() { run_steps(1); }
-  // n steps, bit for bit n calls of step(), in one pass over the grains per step fewer:
-  // between two steps of the call, each grain's opening kick and drift of the next step
-  // follow its closing kick while it is in cache (the force pass's per-grain epilogue),
-  // instead of a pass of their own. The state is a whole step's (x, v, w at one time)
-  // only between calls, so callers that look at it between steps call with the steps
-  // in between.
-  void run_steps(std::int64_t n);
+  void step();
+  void run_steps(std::int64_t n) {
+    for (std::int64_t s = 0; s < n; ++s) step();
+  }
 
   const SimSpec& spec() const { return spec_; }
   Particles& particles() { return p_; }
@@ -96,7 +91,7 @@ class Simulation {
   std::int64_t grains_above_aperture() const;  // centres with z > 0
 
   // The grains along a Morton curve (morton.hpp), every per-grain array and the list
-  // with them; each step does it every run.sort_every builds, right after the build.
+  // with them; step() does it every run.sort_every builds, right after the build.
   void sort_grains();
   // Any re-ordering: the grain at old_of_new[k] goes to place k (a permutation), its
   // per-grain state and its pairs' histories with it. Nothing physical changes.
@@ -121,25 +116,13 @@ class Simulation {
  private:
   // Pair and wall forces; zeroed: the force arrays already hold zeros; kick: each
   // grain's closing half kick follows as soon as its force is complete.
-  // open (run_steps): the next step's opening too, per grain once its kick is done.
-  void compute_forces(bool zeroed, bool kick, bool open = false);
+  void compute_forces(bool zeroed, bool kick);
   // After a list build (or a restore): which grains may touch a wall before the next
   // build (Walls::near, margin = skin); the others' wall-history slots are cleared.
   void refresh_near_wall();
 
-  // v += h (F/m - g e_z), w += h T/I (h = dt/2): the kick of both halves of the step;
-  // A step's opening, grain by grain: kick, drift, forces zeroed, and what the step needs
-  // to know after (a crossing of z = 0, a grain below the exit, one moved skin/2 since
-  // the list build), tallied by the running thread. Stepper: the half kick and the
-  // opening on the arrays of this moment (simulation.cpp).
-  struct Tally;
-  struct Stepper;
-  Stepper stepper();
-  void open_all();  // a parallel pass of its own (a call's first step)
-  void ready_tallies();
-  // The tallies of the step just opened into the counters (in grain order: the same sums
-  // on any split of the grains over threads); returns {moved, below}.
-  std::pair<bool, bool> close_tallies();
+  // v += h (F/m - g e_z), w += h T/I (h = dt/2): the kick of both halves of the step
+  void half_kick(std::size_t i, double h, double g, bool q2);
   void exit_and_reinsert();
   void refresh_inverses();
   double top_of_packing() const;  // highest grain in contact [m]
@@ -167,14 +150,8 @@ class Simulation {
   double insert_z_ = -1.0;    // fixed at the first re-insertion (< 0: not yet)
   double reinsert_vz_ = 0.0;  // last re-insertion's start velocity (recomputed at each)
   FlowCounters counters_;
-  // Per thread, on its own cache lines: what a step's opening found.
-  struct alignas(64) Tally {
-    static constexpr std::uint32_t kUp = 0x80000000u;  // (grain indices are < 2^31)
-    bool moved = false, below = false;
-    std::size_t crossings = 0;
-    std::vector<std::uint32_t> crossing;  // the grains that crossed z = 0, in grain order; | kUp: upwards
-  };
-  std::vector<Tally> tally_;
+  std::vector<std::int64_t> cross_count_;  // per thread
+  std::vector<double> cross_mass_;
 };
 
 // The law (contact.law) for the pair (grain-grain) and wall contacts of a spec.
