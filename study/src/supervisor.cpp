@@ -124,14 +124,19 @@ struct RunSlot {
   int exit_status = -1;
 };
 
-// Which runs a recording left by an earlier session has finished.
-std::set<std::string> finished_runs(const fs::path& recording) {
-  std::set<std::string> done;
-  if (!fs::exists(recording)) return done;
+// The runs a recording left by an earlier session holds, and which of them it has finished.
+struct RecordedRuns {
+  std::set<std::string> all, finished;
+};
+RecordedRuns recorded_runs(const fs::path& recording) {
+  RecordedRuns r;
+  if (!fs::exists(recording)) return r;
   collector::RecordingReader rec(recording.string());
-  for (const auto& id : rec.run_ids())
-    if (auto e = rec.run_end(id); e && e->reason != "interrupted") done.insert(id);
-  return done;
+  for (const auto& id : rec.run_ids()) {
+    r.all.insert(id);
+    if (auto e = rec.run_end(id); e && e->reason != "interrupted") r.finished.insert(id);
+  }
+  return r;
 }
 
 // The live page at `address`; if that is taken (another study?), any free port on
@@ -216,11 +221,22 @@ class Supervisor {
 
  private:
   void plan_runs() {
-    const auto done_before = finished_runs(out_ / "recording.h5");
+    const auto before = recorded_runs(out_ / "recording.h5");
     for (const auto& r : study_runs(spec_)) {
       RunSlot s(r);
-      if (done_before.count(r.id)) s.state = "done-before";
-      s.restart = !is_external(spec_) && fs::exists(out_ / "checkpoints" / (r.id + ".h5"));
+      if (before.finished.count(r.id)) s.state = "done-before";
+      const fs::path cp = out_ / "checkpoints" / (r.id + ".h5");
+      s.restart = !is_external(spec_) && fs::exists(cp);
+      if (s.state == "queued" && !is_external(spec_) && !s.restart && before.all.count(r.id)) {
+        // its sim writes a checkpoint as the run starts: only a removed one leaves the run
+        // in the recording without one, and a fresh sim's token would be refused
+        s.state = "failed";
+        ++failed_;
+        log_.error(
+            "study: run {} cannot be continued: the recording holds its first snapshots but its checkpoint {} is "
+            "gone (put it back, or run the study in a new directory); the other runs go on",
+            r.id, cp.string());
+      }
       runs_.push_back(std::move(s));
     }
     const auto todo = std::count_if(runs_.begin(), runs_.end(), [](auto& r) { return r.state == "queued"; });

@@ -213,25 +213,31 @@ TEST(Study, InterruptedStudyResumesWhereItStopped) {
 // a periodic checkpoint. The same command continues the run from the checkpoint its sim
 // wrote as it started (under the run's own token; a fresh sim's new token would be refused
 // by the recording that holds the run's first snapshots, and the run would fail).
+// Runs the study `args` until tiny-R4 has 5 snapshots, then SIGKILLs every stage and the
+// study at once; returns the snapshots the recording holds of tiny-R4 (not ended).
+std::int64_t kill_study_outright(const std::vector<std::string>& args, const std::string& out, const Place& p) {
+  Process st(args, p.path("first.log"));
+  EXPECT_TRUE(eventually(180, [&] { return snapshots_of(out, "tiny-R4") >= 5; })) << st.output();
+  for (const pid_t pid : pids_with_argument(out))  // the stages first: the study's death would SIGINT them
+    if (pid != st.pid()) ::kill(pid, SIGKILL);
+  st.signal(SIGKILL);
+  EXPECT_EQ(st.wait(30), 128 + SIGKILL);
+  EXPECT_TRUE(eventually(30, [&] { return pids_with_argument(out).empty(); }));
+  collector::RecordingReader rec(out + "/recording.h5");
+  EXPECT_FALSE(rec.run_end("tiny-R4")) << "the run was not cut off";
+  return static_cast<std::int64_t>(rec.snapshots("tiny-R4"));
+}
+
+std::vector<std::string> powercut_args(const std::string& out) {
+  return study_args(out, {"study.radii_d=[4]", "study.discharge_time=1.0", "study.checkpoint_snapshots=100000"});
+}
+
 TEST(Study, StudyKilledBeforeAnyPeriodicCheckpointResumesItsRuns) {
   Place p("powercut");
   const std::string out = p.path("study");
-  const auto args =
-      study_args(out, {"study.radii_d=[4]", "study.discharge_time=1.0", "study.checkpoint_snapshots=100000"});
-  std::int64_t before = 0;
-  {
-    Process st(args, p.path("first.log"));
-    ASSERT_TRUE(eventually(180, [&] { return snapshots_of(out, "tiny-R4") >= 5; })) << st.output();
-    for (const pid_t pid : pids_with_argument(out))  // the stages first: the study's death would SIGINT them
-      if (pid != st.pid()) ::kill(pid, SIGKILL);
-    st.signal(SIGKILL);
-    ASSERT_EQ(st.wait(30), 128 + SIGKILL);
-    ASSERT_TRUE(eventually(30, [&] { return pids_with_argument(out).empty(); }));
-    collector::RecordingReader rec(out + "/recording.h5");
-    EXPECT_FALSE(rec.run_end("tiny-R4")) << "the run was not cut off";
-    before = static_cast<std::int64_t>(rec.snapshots("tiny-R4"));
-    EXPECT_GE(before, 1);
-  }
+  const auto args = powercut_args(out);
+  const std::int64_t before = kill_study_outright(args, out, p);
+  ASSERT_GE(before, 1);
   Process again(args, p.path("second.log"));
   ASSERT_EQ(again.wait(300), 0) << again.output();
   EXPECT_NE(again.output().find("started run tiny-R4 (R = 4 d), continuing from its checkpoint"), std::string::npos)
@@ -327,6 +333,25 @@ TEST(Study, ItsSocketsArePrivateAndASquatterAtThePredictablePathsDoesNotStopIt) 
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << log();
   expect_complete_recording(out + "/recording.h5", 1);
   EXPECT_FALSE(fs::exists(socket)) << "the study removes its sockets";
+}
+
+// The same, with the run's checkpoint removed before the resume: the run cannot be
+// continued (its recorded snapshots belong to a token no sim holds any more), and the
+// study says so at once, naming the checkpoint, instead of starting a sim to be refused.
+TEST(Study, AResumeWhoseRunLostItsCheckpointSaysSoAtOnce) {
+  Place p("lostcp");
+  const std::string out = p.path("study");
+  const auto args = powercut_args(out);
+  ASSERT_GE(kill_study_outright(args, out, p), 1);
+  ASSERT_TRUE(fs::remove(out + "/checkpoints/tiny-R4.h5"));
+  Process again(args, p.path("second.log"));
+  EXPECT_EQ(again.wait(120), 1) << again.output();  // its only run failed
+  const std::string log = again.output();
+  EXPECT_NE(log.find("run tiny-R4 cannot be continued: the recording holds its first snapshots but its checkpoint " +
+                     out + "/checkpoints/tiny-R4.h5 is gone"),
+            std::string::npos)
+      << log;
+  EXPECT_EQ(log.find("started run tiny-R4"), std::string::npos) << log;
 }
 
 TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
