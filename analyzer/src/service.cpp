@@ -201,6 +201,11 @@ StudyAnalysis run_live(zmq::context_t& ctx, const AnalyzerSpec& spec, spdlog::lo
     log.warn(
         "analyzer: --stop-converged without --control-key: the collector refuses stops that do not carry its key "
         "(give --control-key RECORDING.control-key)");
+  else if (spec.stop_converged && !std::ifstream(spec.control_key))
+    log.warn(
+        "analyzer: --control-key {}: cannot read it now; until the collector has written it there, the stops "
+        "go without the key and the collector refuses them",
+        spec.control_key);
   auto stop_body = [&] {
     nlohmann::json j = {{"command", "stop"}, {"reason", "converged"}};
     std::ifstream in(spec.control_key);

@@ -224,6 +224,7 @@ TEST(AnalyzePipeline, ConvergedRunIsToldToStop) {
   ASSERT_EQ(sim.wait(300), 0) << sim.output();
   ASSERT_EQ(an.wait(60), 0) << an.output();
   EXPECT_NE(an.output().find("told its sim to stop"), std::string::npos) << an.output();
+  EXPECT_EQ(an.output().find("cannot read it now"), std::string::npos) << an.output();
   col.signal(SIGINT);
   ASSERT_EQ(col.wait(30), 0);
   collector::RecordingReader rec(p.path("rec.h5"));
@@ -231,6 +232,19 @@ TEST(AnalyzePipeline, ConvergedRunIsToldToStop) {
   ASSERT_TRUE(end);
   EXPECT_EQ(end->reason, "stopped");
   EXPECT_LT(end->discharge_time, 10.0) << "stopped long before the 20 s asked for";
+}
+
+// --stop-converged with a control-key file that is not there: said at the start (every
+// stop would be refused by the collector), not only once a run converges.
+TEST(AnalyzePipeline, AMissingControlKeyIsWarnedAtTheStart) {
+  Place p("analyze_nokey");
+  Process an({"analyze", "--fields", p.fields, "--requests", p.requests, "--out", "", "--stop-converged",
+              "--control-key", p.path("no-such.control-key"), "--exit-when-idle", "1"},
+             p.path("analyze.log"));
+  an.wait(60);
+  EXPECT_NE(an.output().find("--control-key " + p.path("no-such.control-key") + ": cannot read it now"),
+            std::string::npos)
+      << an.output();
 }
 
 }  // namespace
