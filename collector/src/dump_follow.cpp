@@ -58,8 +58,7 @@ class FollowLines final : public LineSource {
         return true;
       }
       scanned_ = buf_.size();
-      if (scanned_ > (std::size_t{1} << 20))  // --follow /dev/zero: no newline ever
-        throw std::runtime_error("a line longer than 1 MiB: not a dump's text");
+      if (scanned_ > kMaxDumpLine) throw std::runtime_error(kLineTooLong);  // --follow /dev/zero: no newline ever
       if (ended_) return false;  // a last line without its newline is left: the frame is cut off
       fill();
     }
@@ -220,13 +219,8 @@ bool ends_with(const std::string& s, const std::string& tail) {
 
 DumpFiles::DumpFiles(std::vector<std::string> paths, const std::atomic<bool>* stop)
     : paths_(std::move(paths)), stop_(stop) {
-  for (const auto& p : paths_) {
-    struct stat st {};
-    if (::stat(p.c_str(), &st) != 0) continue;  // missing: refused naming it when it is opened
-    if (S_ISDIR(st.st_mode)) throw std::invalid_argument(p + ": a directory, not a dump file");
-    if (!S_ISREG(st.st_mode))
-      throw std::invalid_argument(p + ": not a regular file (a device, pipe or socket); a named pipe needs --follow");
-  }
+  for (const auto& p : paths_)  // (a missing one is refused, naming it, when it is opened)
+    if (const std::string why = not_a_dump_file(p); !why.empty()) throw std::invalid_argument(why);
 }
 
 bool DumpFiles::next(DumpFrame& f) {

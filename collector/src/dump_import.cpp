@@ -19,17 +19,11 @@ namespace {
 // regular file: /dev/zero was read for ever (its lines of NUL bytes looked empty), and a
 // named pipe with no writer blocked the open for ever, both deaf to Ctrl-C (a pipe is
 // followed with --follow, dump_follow.hpp). A line holds whatever bytes it has, NUL among
-// them (gzgets' C strings made a line starting with NUL blank, skipped), at most kMaxLine.
+// them (gzgets' C strings made a line starting with NUL blank, skipped), at most kMaxDumpLine.
 class GzLines final : public LineSource {
  public:
-  static constexpr std::size_t kMaxLine = std::size_t{1} << 20;
   explicit GzLines(const std::string& path) : f_(nullptr) {
-    struct stat st {};
-    if (::stat(path.c_str(), &st) == 0) {
-      if (S_ISDIR(st.st_mode)) throw std::runtime_error(path + ": a directory, not a dump file");
-      if (!S_ISREG(st.st_mode))
-        throw std::runtime_error(path + ": not a regular file (a device, pipe or socket); a named pipe needs --follow");
-    }
+    if (const std::string why = not_a_dump_file(path); !why.empty()) throw std::runtime_error(why);
     f_ = gzopen(path.c_str(), "rb");
     if (!f_) throw std::runtime_error(path + ": cannot open the dump file");
     gzbuffer(f_, 1 << 17);
@@ -57,7 +51,7 @@ class GzLines final : public LineSource {
       const char* b = buf_ + pos_;
       const auto* nl = static_cast<const char*>(std::memchr(b, '\n', end_ - pos_));
       const std::size_t take = nl ? static_cast<std::size_t>(nl - b) : end_ - pos_;
-      if (out.size() + take > kMaxLine) throw std::runtime_error("a line longer than 1 MiB: not a dump's text");
+      if (out.size() + take > kMaxDumpLine) throw std::runtime_error(kLineTooLong);
       out.append(b, take);
       pos_ += take;
       if (nl) {
@@ -117,6 +111,15 @@ bool parse_int(std::string_view w, std::int64_t& v) {
 }
 
 }  // namespace
+
+std::string not_a_dump_file(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return "";
+  if (S_ISDIR(st.st_mode)) return path + ": a directory, not a dump file";
+  if (!S_ISREG(st.st_mode))
+    return path + ": not a regular file (a device, pipe or socket); a named pipe needs --follow";
+  return "";
+}
 
 DumpReader::DumpReader(std::string path) : path_(std::move(path)), lines_(std::make_unique<GzLines>(path_)) {}
 

@@ -55,6 +55,15 @@ struct DumpFrame {
   std::vector<double> mass;                         // [kg]; empty unless in the dump
 };
 
+// The longest line a dump may have (a reader of /dev/zero or of binary bytes finds no
+// newline): beyond it, a line is refused as "not a dump's text" (kLineTooLong).
+inline constexpr std::size_t kMaxDumpLine = std::size_t{1} << 20;
+inline constexpr const char* kLineTooLong = "a line longer than 1 MiB: not a dump's text";
+
+// Why `path` cannot be read as a dump file without --follow (a directory; a device, pipe
+// or socket), or "" when it can or does not exist (its open then names it).
+std::string not_a_dump_file(const std::string& path);
+
 // The lines of a dump: line() gives the next whole line without its newline, false at
 // the end of the input.
 class LineSource {
