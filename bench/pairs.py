@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Interleaved pairs: siloflow against LIGGGHTS 3.8 on the reference silo, per core.
 
-    /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE] [--siloflow BINARY] [--scalar-too]
+    /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE] [--siloflow BINARY]
+                                    [--scalar-too] [--ceiling]
 
 The reference silo (3D, H = 10 d, R = 3 d, ~20,000 grains, paper material, dt = 5e-7 s,
 steadily discharging), both codes from the same grains: LIGGGHTS's cached steady state
@@ -18,6 +19,12 @@ steps; the order of the three rotates from pair to pair so that the host's drift
 within one pair; the table gives every ratio and the median. Particle-steps per second
 count the timed loop only (LIGGGHTS: "Loop time"; siloflow: the timed steps), with the
 grain count at the end of the loop (LIGGGHTS's bare run loses the grains that leave).
+
+With --ceiling each one-thread pair also times the ceiling (`bench --contact-kernel`: the
+pair loop with the law in SIMD lanes over a cluster in cache where every list entry
+touches, contacts/s on one core) and prints, per pair, the contacts/s the whole step
+resolves and the contacts/s that 3x LIGGGHTS's bare loop would need, each as a share of
+that ceiling.
 """
 import argparse
 import json
@@ -51,6 +58,9 @@ def shared_state():
                    check=True)
 
 
+LAST = {}  # the last siloflow bench's whole report
+
+
 def siloflow(threads, steps, own_state=False, scalar=False):
     cmd = [SILOFLOW, "bench", "--dim", "3", "--particles", "20000", "--steps", str(steps), "--threads", str(threads)]
     if scalar:
@@ -60,7 +70,17 @@ def siloflow(threads, steps, own_state=False, scalar=False):
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit("pairs.py: siloflow bench failed: " + r.stderr.strip()[-300:])
-    return json.loads(r.stdout.strip().splitlines()[-1])["particle_steps_per_second"]
+    LAST.clear()
+    LAST.update(json.loads(r.stdout.strip().splitlines()[-1]))
+    return LAST["particle_steps_per_second"]
+
+
+def ceiling():
+    """contacts/s of the batched pair loop over a cluster in cache, one thread"""
+    r = subprocess.run([SILOFLOW, "bench", "--contact-kernel"], capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit("pairs.py: siloflow bench --contact-kernel failed: " + r.stderr.strip()[-300:])
+    return json.loads(r.stdout.strip().splitlines()[-1])["simd_pair_loop_contacts_per_second"]
 
 
 def liggghts(inp, ranks, steps):
@@ -86,6 +106,8 @@ def main():
     ap.add_argument("--siloflow", default=SILOFLOW, help="the siloflow binary (default: build/siloflow)")
     ap.add_argument("--own-state", action="store_true",
                     help="siloflow times its own prepared state, not LIGGGHTS's grains")
+    ap.add_argument("--ceiling", action="store_true",
+                    help="each one-thread pair also times the contact kernel's ceiling (bench --contact-kernel)")
     ap.add_argument("--scalar-too", action="store_true",
                     help="each pair also times siloflow's scalar pair loop (bench --scalar): the SIMD law's gain")
     a = ap.parse_args()
@@ -97,18 +119,26 @@ def main():
     runs = []
     for t in a.threads:
         for k in range(a.pairs):
-            jobs = [("siloflow", lambda: siloflow(t, a.steps, a.own_state)),
+            contacts = {}
+
+            def ours():
+                v = siloflow(t, a.steps, a.own_state)
+                contacts["siloflow-contacts-per-grain"] = LAST["contacts_per_grain"]
+                return v
+            jobs = [("siloflow", ours),
                     ("liggghts-bare", lambda: liggghts("in.bare", t, a.steps)),
                     ("liggghts-reinsert", lambda: liggghts("in.bench", t, a.steps))]
             if a.scalar_too:
                 jobs.append(("siloflow-scalar", lambda: siloflow(t, a.steps, a.own_state, scalar=True)))
+            if a.ceiling and t == 1:
+                jobs.append(("ceiling", ceiling))
             jobs = jobs[k % len(jobs):] + jobs[:k % len(jobs)]
             got = {}
             for name, f in jobs:
                 got[name] = f()
                 print(f"  threads {t} pair {k + 1}: {name:18s} {got[name]:.3e} particle-steps/s "
                       f"({time.strftime('%H:%M:%S')})", file=sys.stderr, flush=True)
-            runs.append(dict(threads=t, pair=k + 1, **got))
+            runs.append(dict(threads=t, pair=k + 1, **got, **contacts))
     print("| threads / ranks | siloflow / LIGGGHTS bare (each pair) | median | siloflow / LIGGGHTS with re-insertion | median | siloflow particle-steps/s (median) |")
     print("|---|---|---|---|---|---|")
     for t in a.threads:
@@ -125,6 +155,19 @@ def main():
             print(f"\nthreads {t}: SIMD / scalar pair loop {', '.join(f'{x:.2f}' for x in sv)}, median "
                   f"{statistics.median(sv):.2f}; scalar / LIGGGHTS bare {', '.join(f'{x:.2f}' for x in sl)}, median "
                   f"{statistics.median(sl):.2f}")
+    if a.ceiling and 1 in a.threads:
+        print("\nthe ceiling, one thread (contacts/s: the batched pair loop in cache; the step: half the contacts per "
+              "grain x particle-steps/s; 3x: the same for 3x LIGGGHTS's bare loop):")
+        step_f, need_f = [], []
+        for r in (r for r in runs if r["threads"] == 1):
+            c = 0.5 * r["siloflow-contacts-per-grain"]
+            step, need = c * r["siloflow"], c * 3 * r["liggghts-bare"]
+            step_f.append(step / r["ceiling"])
+            need_f.append(need / r["ceiling"])
+            print(f"  pair {r['pair']}: ceiling {r['ceiling']:.3g}, the step {step:.3g} ({step_f[-1]:.0%}), "
+                  f"3x would need {need:.3g} ({need_f[-1]:.0%})")
+        print(f"  median: the step at {statistics.median(step_f):.0%} of the ceiling, 3x at "
+              f"{statistics.median(need_f):.0%}")
     if len(a.threads) >= 2 and 1 in a.threads:
         one = {r["pair"]: r["siloflow"] for r in runs if r["threads"] == 1}
         for t in a.threads:

@@ -29,15 +29,13 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
   SimSpec s;
   s.geometry.kind = GeometryKind::silo;
   s.geometry.dim = b.dim;
-  if (b.dim == 3) {
-    const double f = std::cbrt(static_cast<double>(b.particles) / 20000.0);
-    s.geometry.silo_radius_d = 10.0 * f;
-    s.geometry.aperture_radius_d = 3.0;
-  } else {
-    const double f = std::sqrt(static_cast<double>(b.particles) / 10000.0);
-    s.geometry.silo_radius_d = 50.0 * f;
-    s.geometry.aperture_radius_d = 5.0;
-  }
+  // above the reference N, wider, not taller: the packing keeps the reference's height, so
+  // every stage of the preparation lasts as long at any N (a taller one needs longer stages);
+  // below it, smaller in every direction
+  const double f = static_cast<double>(b.particles) / (b.dim == 3 ? 20000.0 : 10000.0);
+  const double grow = f >= 1.0 ? (b.dim == 3 ? std::sqrt(f) : f) : (b.dim == 3 ? std::cbrt(f) : std::sqrt(f));
+  s.geometry.silo_radius_d = (b.dim == 3 ? 10.0 : 50.0) * grow;
+  s.geometry.aperture_radius_d = b.dim == 3 ? 3.0 : 5.0;
   s.particles.count = b.particles;
   s.particles.diameter = 1e-3;
   s.material.particle = {youngs_modulus, 0.2, 2500.0};
@@ -111,7 +109,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   if (!b.cache_dir.empty()) {
     cache = std::filesystem::path(b.cache_dir) /
             ("silo_d" + std::to_string(b.dim) + "_n" + std::to_string(b.particles) + "_s" + std::to_string(b.seed) +
-             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p4.h5");
+             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p5.h5");
   }
   std::unique_ptr<Simulation> sim;
   const SimSpec stiff = bench_spec(b, E);
@@ -129,13 +127,16 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     const auto t0 = std::chrono::steady_clock::now();
     std::mt19937_64 rng(b.seed);
     // settle very soft (E/1e4: a step 2.5 times the E/1000 one; overlaps under the packing's
-    // weight stay below 0.5 % of d), open at E/1000, then stiffen by decades while it flows
+    // weight stay below 0.5 % of d), open at E/1000, then stiffen by quarter decades while it
+    // flows: about 20,600 + 6,300 + 4,300 steps before the full-stiffness warm-up, whatever N
+    // above the reference (the silo widens). Settling at E/1e5 and opening at E/1e4 (half
+    // the steps) left the packing dilated, 1.41 contacts per grain after the ramp, and it
+    // took 6 ms at full stiffness to compact to 2.28 (the reference: 2.54 this way)
     SimSpec soft = bench_spec(b, E / 1e4);
     sim = std::make_unique<Simulation>(soft, fill_silo(soft, rng));
     log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): settling at E/1e4, dt = {:.3g} s",
              b.dim, b.particles, soft.geometry.silo_radius_d, soft.geometry.aperture_radius_d, sim->dt());
-    // settled when the largest speed is below 0.02 m/s; the cap grows with the fill's
-    // height (a 1e5-grain 3D fill, ~150 d of lattice, was still falling at the old 0.3 s)
+    // settled when the largest speed is below 0.02 m/s; the cap grows with the fill's height
     double top = 0.0;
     for (double z : sim->particles().z) top = std::max(top, z);
     const double cap = 0.1 + 2.5 * std::sqrt(2.0 * top / soft.run.gravity);
@@ -147,13 +148,13 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
              sim->max_speed());
     // the stages below last longer in a taller packing (a sound crossing, and the settling
     // back after each rise of E, scale with its height): the 20,000-grain reference
-    // packing, ~58 d high, is the unit
+    // packing, ~58 d high, is the unit (the bench's silos keep about that height)
     double settled = 0.0;
     for (double z : sim->particles().z) settled = std::max(settled, z);
     const double tall = std::max(1.0, settled / (58.0 * soft.particles.diameter));
     sim = continue_with(bench_spec(b, E / 1000.0), sim->state());
     sim->set_aperture_open(true);
-    advance(*sim, sim->time() + 0.05, "2/4 discharging at E/1000", log, b.stop);
+    advance(*sim, sim->time() + 0.02, "2/4 discharging at E/1000", log, b.stop);
     log.info(
         "bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades ({:.0f} d high: "
         "sub-stages x {:.2f})",

@@ -3,20 +3,23 @@
 // paper's material (E = 7.2e10 Pa, nu = 0.2, e = 0.8, mu = 0.5, rho = 2500) and
 // time step (5e-7 s), timed over a fixed number of steps.
 //
-// Geometry, for N grains of d = 1 mm:
-//   3D: H = 10 d s, R = 3 d, s = (N / 20000)^(1/3)   (N = 20000: the reference silo)
-//   2D: H = 50 d s, R = 5 d, s = (N / 10000)^(1/2)
+// Geometry, for N grains of d = 1 mm (N0 = 20000 in 3D, the reference silo; 10000 in 2D):
+//   3D: H = 10 d s, R = 3 d;  2D: H = 50 d s, R = 5 d
+//   above N0 the silo widens and keeps the reference packing's height (~58 d in 3D, ~95 d
+//   in 2D), s = (N / N0)^(1/2) in 3D, N / N0 in 2D, so the preparation's stages last as long
+//   at any N (a taller packing needs longer ones); below N0 it shrinks in every direction,
+//   s = (N / N0)^(1/3) in 3D, (N / N0)^(1/2) in 2D.
 // Preparation (cached, keyed by dim, N, seed and warm-up, so a rerun only times; or
 // `state_file`, below): fill on a lattice and settle with a soft modulus (E / 1e4; until
 // every grain is slower than 0.02 m/s, at most 0.1 s + 2.5 free-fall times of the fill's
 // top), open the aperture at E / 1000 and let the discharge (with re-insertion) develop for
-// 0.05 s, raise E by quarter decades while it flows (0.75 ms each, longer in proportion
+// 0.02 s, raise E by quarter decades while it flows (0.75 ms each, longer in proportion
 // for a packing taller than the reference's ~58 d: the packing follows; decade jumps left
 // it dilated, 1.76 contacts per grain against LIGGGHTS's 2.6-3.0 on its slowly ramped
-// state, and a dilated packing runs faster), then discharge for `warmup_time` (0.005 s)
+// state, and a dilated packing runs faster), then discharge for `warmup_time` (0.002 s)
 // at full stiffness and on, 1 ms (likewise scaled) at a time, until the contacts per
-// grain rise by less than 2 % (a taller packing lifts as E rises and settles back at
-// full stiffness; at most 0.05 s, scaled). Only then are `steps` steps timed, from that
+// grain rise by less than 2 % (at most 0.05 s, scaled). About 37,000 steps in all at any
+// N above N0 (20,600 of them settling). Only then are `steps` steps timed, from that
 // dense, relaxed, steadily discharging state. Softer stages use their own safe step when
 // it is larger than the benchmark's, so nearly all of the flow develops where a step is
 // cheap. Every stage logs its progress every few seconds.
@@ -46,7 +49,7 @@ struct BenchSpec {
   std::int64_t steps = 20000;
   int threads = 1;
   double dt = 5e-7;
-  double warmup_time = 0.005;  // [s] of discharge at full stiffness before timing
+  double warmup_time = 0.002;  // [s] of discharge at full stiffness before timing
   int sort_every = 10;         // run.sort_every of the timed run (0: never sorted)
   bool shuffle = false;        // grains in random order before timing (see above)
   bool simd = true;            // run.simd of the timed run (false: the scalar pair loop)
