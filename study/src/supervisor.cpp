@@ -110,7 +110,8 @@ struct Stage {
   std::vector<Clock::time_point> recent;  // restarts in the last 10 minutes
   bool pending = false;                   // died; to be started again at next_start
   Clock::time_point next_start{};         // back-off: 1, 2, 4, 8 s between restarts
-  void start() { p = std::make_unique<ChildProcess>(args, log); }
+  Clock::time_point started{};
+  void start() { p = std::make_unique<ChildProcess>(args, log), started = Clock::now(); }
   bool running() const { return p && p->running(); }
   bool finished() const { return p && !p->running() && p->status() == 0; }
 };
@@ -450,12 +451,14 @@ class Supervisor {
 
   // The analyzer exits by itself once every run has ended; a run that failed never ends, and after a Ctrl-C
   // the queued ones never start: then it is told to stop (it writes the report and the plots). Then the collector.
+  // One told because a run failed has had 3 s first to hear the collector's runs (a resumed study whose
+  // runs were all done or lost starts it and stops it at once: its report would hold none of them).
   void stop_stages() {
     write_status(interrupted_ ? "stopping" : "finishing");
     const auto finishing = Clock::now();
     bool told = false;
     while (an_.running()) {
-      if (!told && (interrupted_ || stop_ || failed_ > 0 || since(finishing) > 15)) {
+      if (!told && (interrupted_ || stop_ || (failed_ > 0 && since(an_.started) > 3) || since(finishing) > 15)) {
         note(spdlog::level::info, "study: stopping the analyzer (it writes the report and the plots)");
         an_.p->signal(SIGINT);
         told = true;

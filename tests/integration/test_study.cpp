@@ -354,6 +354,32 @@ TEST(Study, AResumeWhoseRunLostItsCheckpointSaysSoAtOnce) {
   EXPECT_EQ(log.find("started run tiny-R4"), std::string::npos) << log;
 }
 
+// A stage asked to stop the moment it is started still stops. The supervisor catches SIGINT; its
+// forked child ran that handler until it exec'd, so a SIGINT sent in between set a flag in a
+// copy about to be replaced, and the stage ran on: a resumed study with nothing left to run
+// waited 300 s on its analyzer (Study.AResumeWhoseRunLostItsCheckpointSaysSoAtOnce timed out).
+namespace {
+std::atomic<bool> g_caught{false};
+extern "C" void catch_signal(int) { g_caught = true; }
+}  // namespace
+TEST(Study, AStageSignalledAsItStartsStops) {
+  Place p("startstop");
+  struct sigaction caught {
+  }, before{};
+  caught.sa_handler = catch_signal;
+  ASSERT_EQ(::sigaction(SIGINT, &caught, &before), 0);  // as the supervisor's main does
+  for (int i = 0; i < 30; ++i) {
+    study::ChildProcess an({"analyze", "--fields", "ipc://" + p.path("f"), "--requests", "ipc://" + p.path("r")},
+                           p.path("an.log"), SILOFLOW_BINARY);
+    an.signal(SIGINT);
+    const int status = an.wait(15);
+    EXPECT_TRUE(status == 0 || status == 128 + SIGINT) << "start " << i << ": status " << status;
+    if (status < 0) break;
+  }
+  ::sigaction(SIGINT, &before, nullptr);
+  EXPECT_FALSE(g_caught);  // the signals went to the children only
+}
+
 TEST(Study, SharedFillStartsEveryRunFromOnePacking) {
   Place p("sharedfill");
   const std::string out = p.path("study");

@@ -5,6 +5,7 @@
 // the supervisor dies, each stage gets SIGINT).
 // The integration tests start their processes with it too.
 #include <fcntl.h>
+#include <pthread.h>
 #include <signal.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
@@ -41,9 +42,20 @@ class ChildProcess {
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
     const pid_t parent = ::getpid();
+    // Until it execs, the child runs this process's handlers: a stop signal caught there (the supervisor's
+    // flag) would be lost, and the stage asked to stop the moment it started would run on. So the stop
+    // signals are held across the fork; the child puts their default actions back before taking them, so one
+    // sent in that window ends it, or, once it runs the new program, reaches that program's handler.
+    sigset_t stops, before;
+    ::sigemptyset(&stops);
+    for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::sigaddset(&stops, sig);
+    ::pthread_sigmask(SIG_BLOCK, &stops, &before);
     pid_ = ::fork();
+    if (pid_ != 0) ::pthread_sigmask(SIG_SETMASK, &before, nullptr);
     if (pid_ < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
     if (pid_ == 0) {
+      for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::signal(sig, SIG_DFL);
+      ::pthread_sigmask(SIG_SETMASK, &before, nullptr);
       ::setpgid(0, 0);
       // if the supervisor dies (a second Ctrl-C, SIGKILL), the stage is asked to stop as on Ctrl-C
       // instead of running on unwatched (a collector would never end)
