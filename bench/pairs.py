@@ -2,7 +2,7 @@
 """Interleaved pairs: siloflow against LIGGGHTS 3.8 on the reference silo, per core.
 
     /usr/bin/python3 bench/pairs.py [--pairs 5] [--steps 3000] [--threads 1 2] [--json FILE] [--siloflow BINARY]
-                                    [--scalar-too] [--ceiling]
+                                    [--scalar-too] [--ceiling] [--baseline BINARY]
 
 The reference silo (3D, H = 10 d, R = 3 d, ~20,000 grains, paper material, dt = 5e-7 s,
 steadily discharging), both codes from the same grains: LIGGGHTS's cached steady state
@@ -25,6 +25,10 @@ pair loop with the law in SIMD lanes over a cluster in cache where every list en
 touches, contacts/s on one core) and prints, per pair, the contacts/s the whole step
 resolves and the contacts/s that 3x LIGGGHTS's bare loop would need, each as a share of
 that ceiling.
+
+With --baseline each pair also times another siloflow binary (the engine before a change)
+on the same grains, in the same rotation: the change's speed-up as the median of ratios
+within pairs, beside both binaries' ratios to LIGGGHTS.
 """
 import argparse
 import json
@@ -61,8 +65,8 @@ def shared_state():
 LAST = {}  # the last siloflow bench's whole report
 
 
-def siloflow(threads, steps, own_state=False, scalar=False):
-    cmd = [SILOFLOW, "bench", "--dim", "3", "--particles", "20000", "--steps", str(steps), "--threads", str(threads)]
+def siloflow(threads, steps, own_state=False, scalar=False, binary=None):
+    cmd = [binary or SILOFLOW, "bench", "--dim", "3", "--particles", "20000", "--steps", str(steps), "--threads", str(threads)]
     if scalar:
         cmd += ["--scalar"]
     if not own_state:
@@ -110,6 +114,7 @@ def main():
                     help="each one-thread pair also times the contact kernel's ceiling (bench --contact-kernel)")
     ap.add_argument("--scalar-too", action="store_true",
                     help="each pair also times siloflow's scalar pair loop (bench --scalar): the SIMD law's gain")
+    ap.add_argument("--baseline", help="each pair also times this siloflow binary: the change's speed-up")
     a = ap.parse_args()
     globals()["SILOFLOW"] = a.siloflow
     if not (LIG / "cache" / "flowing.restart").exists():
@@ -130,6 +135,8 @@ def main():
                     ("liggghts-reinsert", lambda: liggghts("in.bench", t, a.steps))]
             if a.scalar_too:
                 jobs.append(("siloflow-scalar", lambda: siloflow(t, a.steps, a.own_state, scalar=True)))
+            if a.baseline:
+                jobs.append(("siloflow-baseline", lambda: siloflow(t, a.steps, a.own_state, binary=a.baseline)))
             if a.ceiling and t == 1:
                 jobs.append(("ceiling", ceiling))
             jobs = jobs[k % len(jobs):] + jobs[:k % len(jobs)]
@@ -148,13 +155,19 @@ def main():
         print(f"| {t} | {', '.join(f'{x:.2f}' for x in bare)} | **{statistics.median(bare):.2f}** | "
               f"{', '.join(f'{x:.2f}' for x in rein)} | **{statistics.median(rein):.2f}** | "
               f"{statistics.median(r['siloflow'] for r in rs):.3g} |")
-    if a.scalar_too:
-        for t in a.threads:
-            sv = [r["siloflow"] / r["siloflow-scalar"] for r in runs if r["threads"] == t]
-            sl = [r["siloflow-scalar"] / r["liggghts-bare"] for r in runs if r["threads"] == t]
-            print(f"\nthreads {t}: SIMD / scalar pair loop {', '.join(f'{x:.2f}' for x in sv)}, median "
-                  f"{statistics.median(sv):.2f}; scalar / LIGGGHTS bare {', '.join(f'{x:.2f}' for x in sl)}, median "
-                  f"{statistics.median(sl):.2f}")
+    def against(t, other, what):
+        """siloflow / `other` and `other` / LIGGGHTS bare, pair by pair, on t threads"""
+        rs = [r for r in runs if r["threads"] == t]
+        up = [r["siloflow"] / r[other] for r in rs]
+        bl = [r[other] / r["liggghts-bare"] for r in rs]
+        print(f"\nthreads {t}: siloflow / {what} {', '.join(f'{x:.3f}' for x in up)}, median "
+              f"{statistics.median(up):.3f}; {what} / LIGGGHTS bare {', '.join(f'{x:.2f}' for x in bl)}, median "
+              f"{statistics.median(bl):.2f}")
+    for t in a.threads:
+        if a.scalar_too:
+            against(t, "siloflow-scalar", "the scalar pair loop")
+        if a.baseline:
+            against(t, "siloflow-baseline", f"baseline {a.baseline}")
     if a.ceiling and 1 in a.threads:
         print("\nthe ceiling, one thread (contacts/s: the batched pair loop in cache; the step: half the contacts per "
               "grain x particle-steps/s; 3x: the same for 3x LIGGGHTS's bare loop):")

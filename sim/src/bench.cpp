@@ -334,15 +334,16 @@ KernelBenchResult run_kernel_bench(double seconds) {
   // distance tests (every entry touches); then the batched loop
   for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
   std::vector<std::unique_ptr<ContactBatch>> batches;
+  const GrainSizes sizes = GrainSizes::of(p);  // one size, as the reference silo's: the step's kernels
   std::uint32_t entry = 0;
   for (std::size_t row = 0; row < p.size();) {
     auto cb = std::make_unique<ContactBatch>();
-    row = list.gather_touching(p, row, entry, p.size(), *cb);
+    row = list.gather_touching(p, row, entry, p.size(), *cb, sizes);
     if (cb->n > 0) batches.push_back(std::move(cb));
   }
   const double simd_law_passes = time_passes([&] {
     for (auto& cb : batches) {
-      hertz_mindlin_batch(law, p, list.histories(), *cb, dt);
+      hertz_mindlin_batch(law, p, list.histories(), *cb, dt, sizes);
       sink += cb->fz[0];
     }
   });
@@ -350,7 +351,7 @@ KernelBenchResult run_kernel_bench(double seconds) {
   auto batch = std::make_unique<ContactBatch>();
   const double simd_loop_passes = time_passes([&] {
     for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
-    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, [](std::size_t) {});
+    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, [](std::size_t) {});
   });
   out.simd_pair_loop_contacts_per_second = simd_loop_passes * static_cast<double>(list.entries());
   if (sink == 12345.678) out.slip_fraction += 0;  // keeps the law's results alive

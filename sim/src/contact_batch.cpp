@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <type_traits>
 
@@ -72,8 +73,9 @@ template <class V, class M> HWY_INLINE V compress(V v, M m) {
 #endif
 }
 
-std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k_io, std::size_t hi,
-                           ContactBatch& b) {
+template <bool kUniform>
+std::size_t GatherTouchingOf(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k_io,
+                             std::size_t hi, ContactBatch& b, double radius) {
   const hn::ScalableTag<double> d;
   const hn::RebindToSigned<decltype(d)> di;
   const hn::Rebind<std::int32_t, decltype(d)> d32;
@@ -84,10 +86,15 @@ std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t
   std::size_t n = b.n;
   std::uint32_t k = k_io;
   alignas(64) std::int32_t tail[16] = {};  // the last entries of the list, padded with grain 0 (L <= 8)
+  // 0, 1, 2, ...: made once (Highway 1.0.3's Iota of 64-bit lanes stores the lanes one by one
+  // and loads them back as a vector, a stalled store forwarding in every chunk: a quarter
+  // of the distance tests' time when made per chunk)
+  const auto lane = hn::Iota(di, 0);
   for (; i < hi; ++i) {
     const std::uint32_t kend = off[i + 1];
     if (k >= kend) continue;
-    const V xo = hn::Set(d, x[i]), yo = hn::Set(d, y[i]), zo = hn::Set(d, z[i]), ro = hn::Set(d, rad[i]);
+    const V xo = hn::Set(d, x[i]), yo = hn::Set(d, y[i]), zo = hn::Set(d, z[i]);
+    const V ro = hn::Set(d, kUniform ? radius : rad[i]);
     const auto owner = hn::Set(di, static_cast<std::int64_t>(i));
     while (k < kend) {
       if (n + L > ContactBatch::kCapacity) {
@@ -106,14 +113,20 @@ std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t
       const V dx = hn::Sub(xo, hn::GatherIndex(d, x, jj));
       const V dy = hn::Sub(yo, hn::GatherIndex(d, y, jj));
       const V dz = hn::Sub(zo, hn::GatherIndex(d, z, jj));
-      const V rsum = hn::Add(ro, hn::GatherIndex(d, rad, jj));
+      const V rsum = hn::Add(ro, kUniform ? ro : hn::GatherIndex(d, rad, jj));
       const V d2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
       const auto touch = hn::And(hn::Lt(d2, hn::Mul(rsum, rsum)), valid);
       // entries that stopped touching while their history may be nonzero: the rare case
       std::uint8_t bits[8] = {};
       hn::StoreMaskBits(d, touch, bits);
       std::uint32_t held = 0;
-      for (std::size_t q = 0; q < cnt; ++q) held |= static_cast<std::uint32_t>(rows.held[k + q]) << q;
+      if (k + 8 <= rows.entries) {  // the flags (0 or 1) of 8 entries at once: byte q becomes bit q
+        std::uint64_t flags;
+        std::memcpy(&flags, rows.held + k, sizeof flags);
+        held = static_cast<std::uint32_t>((flags * 0x0102040810204080ull) >> 56) & ((1u << cnt) - 1u);
+      } else {
+        for (std::size_t q = 0; q < cnt; ++q) held |= static_cast<std::uint32_t>(rows.held[k + q]) << q;
+      }
       for (std::uint32_t rel = held & ~static_cast<std::uint32_t>(bits[0]); rel != 0; rel &= rel - 1) {
         const std::uint32_t e = k + static_cast<std::uint32_t>(__builtin_ctz(rel));
         rows.held[e] = 0;
@@ -125,7 +138,7 @@ std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t
       hn::StoreU(compress(dz, touch), d, b.dz + n);
       hn::StoreU(compress(d2, touch), d, b.d2 + n);
       hn::StoreU(compress(jj, itouch), di, b.j + n);
-      hn::StoreU(compress(hn::Iota(di, static_cast<std::int64_t>(k)), itouch), di, b.k + n);
+      hn::StoreU(compress(hn::Add(hn::Set(di, static_cast<std::int64_t>(k)), lane), itouch), di, b.k + n);
       hn::StoreU(owner, di, b.i + n);
       n += hn::CountTrue(d, touch);
       k += static_cast<std::uint32_t>(cnt);
@@ -136,8 +149,15 @@ std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t
   return i;
 }
 
-void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
-                       double dt) {
+std::size_t GatherTouching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k, std::size_t hi,
+                           ContactBatch& b, const GrainSizes& sizes) {
+  return sizes.uniform ? GatherTouchingOf<true>(p, rows, i, k, hi, b, sizes.radius)
+                       : GatherTouchingOf<false>(p, rows, i, k, hi, b, 0.0);
+}
+
+template <bool kUniform>
+void HertzMindlinBatchOf(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
+                         double dt, const GrainSizes& sizes) {
   const hn::ScalableTag<double> d;
   const hn::RebindToSigned<decltype(d)> di;
   using V = hn::Vec<decltype(d)>;
@@ -160,6 +180,10 @@ void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, con
   const V kn = hn::Set(d, law.kn_per_root), kt = hn::Set(d, law.kt_per_root);
   const V gn = hn::Set(d, law.gn_per_q), gt = hn::Set(d, law.gt_per_q), mu = hn::Set(d, law.p.mu);
   const V dtv = hn::Set(d, dt);
+  // uniform grains: the one radius, and R*, m* by the per-pair expressions, once
+  const V r_all = hn::Set(d, sizes.radius), m_all = hn::Set(d, sizes.mass);
+  const V R_eff_all = hn::Div(hn::Mul(r_all, r_all), hn::Add(r_all, r_all));
+  const V m_eff_all = hn::Div(hn::Mul(m_all, m_all), hn::Add(m_all, m_all));
   // a x b, componentwise as vec3.hpp's cross
   auto cross = [](V ax, V ay, V az, V bx, V by, V bz, V& cx, V& cy, V& cz) {
     cx = hn::Sub(hn::Mul(ay, bz), hn::Mul(az, by));
@@ -174,7 +198,7 @@ void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, con
     const auto jj = hn::LoadU(di, b.j + c);
     const auto k1 = hn::LoadU(di, b.k + c);
     const auto k3 = hn::Add(k1, hn::Add(k1, k1));
-    const V ri = hn::GatherIndex(d, rad, ii), rj = hn::GatherIndex(d, rad, jj);
+    const V ri = kUniform ? r_all : hn::GatherIndex(d, rad, ii), rj = kUniform ? r_all : hn::GatherIndex(d, rad, jj);
     const V dx = hn::LoadU(d, b.dx + c), dy = hn::LoadU(d, b.dy + c), dz = hn::LoadU(d, b.dz + c);
     const V d2 = hn::LoadU(d, b.d2 + c);
     // the pair loop's geometry
@@ -192,9 +216,12 @@ void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, con
     const V vrx = hn::Sub(hn::Sub(hn::GatherIndex(d, vx, ii), hn::GatherIndex(d, vx, jj)), cx);
     const V vry = hn::Sub(hn::Sub(hn::GatherIndex(d, vy, ii), hn::GatherIndex(d, vy, jj)), cy);
     const V vrz = hn::Sub(hn::Sub(hn::GatherIndex(d, vz, ii), hn::GatherIndex(d, vz, jj)), cz);
-    const V R_eff = hn::Div(hn::Mul(ri, rj), rsum);
-    const V mi = hn::GatherIndex(d, mass, ii), mj = hn::GatherIndex(d, mass, jj);
-    const V m_eff = hn::Div(hn::Mul(mi, mj), hn::Add(mi, mj));
+    V R_eff = R_eff_all, m_eff = m_eff_all;
+    if constexpr (!kUniform) {
+      R_eff = hn::Div(hn::Mul(ri, rj), rsum);
+      const V mi = hn::GatherIndex(d, mass, ii), mj = hn::GatherIndex(d, mass, jj);
+      m_eff = hn::Div(hn::Mul(mi, mj), hn::Add(mi, mj));
+    }
     // HertzMindlin::force
     const V sqrt_Rd = hn::Sqrt(hn::Mul(R_eff, delta));
     const V k_n = hn::Mul(kn, sqrt_Rd);
@@ -225,16 +252,22 @@ void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, con
     const V Ft_spring2 = hn::Mul(hn::Mul(k_t, k_t), dot(xx, xy, xz, xx, xy, xz));
     const V Ft_max = hn::Mul(mu, hn::Abs(F_n));
     const auto slip = hn::Gt(Ft_spring2, hn::Mul(Ft_max, Ft_max));
-    // slip: F_t scaled to the Coulomb limit, the history to match
-    const V scale = hn::Div(Ft_max, hn::Sqrt(Ft_spring2));
-    const V back = hn::Div(minus_one, k_t);
-    const V sx = hn::Mul(ftx, scale), sy = hn::Mul(fty, scale), sz = hn::Mul(ftz, scale);
-    xx = hn::IfThenElse(slip, hn::Mul(sx, back), xx);
-    xy = hn::IfThenElse(slip, hn::Mul(sy, back), xy);
-    xz = hn::IfThenElse(slip, hn::Mul(sz, back), xz);
-    ftx = hn::IfThenElse(slip, sx, hn::Sub(ftx, hn::Mul(vtx, gamma_t)));
-    fty = hn::IfThenElse(slip, sy, hn::Sub(fty, hn::Mul(vty, gamma_t)));
-    ftz = hn::IfThenElse(slip, sz, hn::Sub(ftz, hn::Mul(vtz, gamma_t)));
+    if (hn::AllFalse(d, slip)) {  // no lane slips (most vectors in a dense packing): no division or root
+      ftx = hn::Sub(ftx, hn::Mul(vtx, gamma_t));
+      fty = hn::Sub(fty, hn::Mul(vty, gamma_t));
+      ftz = hn::Sub(ftz, hn::Mul(vtz, gamma_t));
+    } else {
+      // slip: F_t scaled to the Coulomb limit, the history to match
+      const V scale = hn::Div(Ft_max, hn::Sqrt(Ft_spring2));
+      const V back = hn::Div(minus_one, k_t);
+      const V sx = hn::Mul(ftx, scale), sy = hn::Mul(fty, scale), sz = hn::Mul(ftz, scale);
+      xx = hn::IfThenElse(slip, hn::Mul(sx, back), xx);
+      xy = hn::IfThenElse(slip, hn::Mul(sy, back), xy);
+      xz = hn::IfThenElse(slip, hn::Mul(sz, back), xz);
+      ftx = hn::IfThenElse(slip, sx, hn::Sub(ftx, hn::Mul(vtx, gamma_t)));
+      fty = hn::IfThenElse(slip, sy, hn::Sub(fty, hn::Mul(vty, gamma_t)));
+      ftz = hn::IfThenElse(slip, sz, hn::Sub(ftz, hn::Mul(vtz, gamma_t)));
+    }
     const V fx = hn::Add(hn::Mul(nx, F_n), ftx), fy = hn::Add(hn::Mul(ny, F_n), fty),
             fz = hn::Add(hn::Mul(nz, F_n), ftz);
     // torques -r'_i (n x F) on i, -r'_j (n x F) on j
@@ -256,6 +289,94 @@ void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, con
   }
 }
 
+void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
+                       double dt, const GrainSizes& sizes) {
+  if (sizes.uniform)
+    HertzMindlinBatchOf<true>(law, p, histories, b, dt, sizes);
+  else
+    HertzMindlinBatchOf<false>(law, p, histories, b, dt, sizes);
+}
+
+// Simulation::step's opening (contact_batch.hpp, open_step) for the Lanes(d) grains from
+// grain i on (the last grains, which fill no vector, go one lane at a time: Highway's
+// masked loads read whole vectors on SSE4). `below`, `moved`: the lanes that have been.
+template <bool kQ2, bool kBuilt, class D, class M>
+HWY_INLINE void OpenLanes(D d, Particles& p, const double* im_, const double* iI_, std::size_t i, const StepOpening& o,
+                          StepOpened& r, M& below, M& moved) {
+  using V = hn::Vec<D>;
+  auto load = [&](const double* a) { return hn::LoadU(d, a + i); };
+  auto store = [&](V v, double* a) { hn::StoreU(v, d, a + i); };
+  const V h = hn::Set(d, o.h), dt = hn::Set(d, o.dt), zero = hn::Zero(d);
+  const V im = load(im_), iI = load(iI_);
+  const V vx = hn::Add(load(p.vx.data()), hn::Mul(hn::Mul(h, load(p.fx.data())), im));
+  const V vz = hn::Add(load(p.vz.data()), hn::Mul(h, hn::Sub(hn::Mul(load(p.fz.data()), im), hn::Set(d, o.g))));
+  store(vx, p.vx.data());
+  store(vz, p.vz.data());
+  store(hn::Add(load(p.wy.data()), hn::Mul(hn::Mul(h, load(p.ty.data())), iI)), p.wy.data());
+  V y = zero;
+  if constexpr (!kQ2) {
+    const V vy = hn::Add(load(p.vy.data()), hn::Mul(hn::Mul(h, load(p.fy.data())), im));
+    store(vy, p.vy.data());
+    store(hn::Add(load(p.wx.data()), hn::Mul(hn::Mul(h, load(p.tx.data())), iI)), p.wx.data());
+    store(hn::Add(load(p.wz.data()), hn::Mul(hn::Mul(h, load(p.tz.data())), iI)), p.wz.data());
+    y = hn::Add(load(p.y.data()), hn::Mul(dt, vy));
+    store(y, p.y.data());
+  }
+  for (double* f : {p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()}) store(zero, f);
+  const V x = hn::Add(load(p.x.data()), hn::Mul(dt, vx));
+  store(x, p.x.data());
+  const V z_old = load(p.z.data());
+  const V z = hn::Add(z_old, hn::Mul(dt, vz));
+  store(z, p.z.data());
+  const auto down = hn::And(hn::Ge(z_old, zero), hn::Lt(z, zero));
+  const auto up = hn::And(hn::Lt(z_old, zero), hn::Ge(z, zero));
+  if (!hn::AllFalse(d, hn::Or(down, up))) {  // rare: counted grain by grain, in order
+    std::uint8_t db[8] = {}, ub[8] = {};
+    hn::StoreMaskBits(d, down, db);
+    hn::StoreMaskBits(d, up, ub);
+    for (std::size_t q = 0; q < hn::Lanes(d); ++q) {
+      if ((db[q / 8] >> (q % 8)) & 1) {
+        ++r.crossed;
+        r.crossed_mass += p.mass[i + q];
+      } else if ((ub[q / 8] >> (q % 8)) & 1) {
+        --r.crossed;
+        r.crossed_mass -= p.mass[i + q];
+      }
+    }
+  }
+  below = hn::Or(below, hn::Lt(z, hn::Set(d, o.z_exit)));
+  if constexpr (kBuilt) {
+    const V dx = hn::Sub(x, load(o.x0)), dy = hn::Sub(y, load(o.y0)), dz = hn::Sub(z, load(o.z0));
+    const V d2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
+    moved = hn::Or(moved, hn::Gt(d2, hn::Set(d, o.lim2)));
+  }
+}
+
+template <bool kQ2, bool kBuilt>
+StepOpened OpenStepOf(Particles& p, const double* im, const double* iI, std::size_t lo, std::size_t hi,
+                      const StepOpening& o) {
+  const hn::ScalableTag<double> d;
+  const std::size_t L = hn::Lanes(d);
+  const hn::CappedTag<double, 1> d1;
+  StepOpened r;
+  auto below = hn::FirstN(d, 0), moved = below;  // no lane yet
+  auto below1 = hn::FirstN(d1, 0), moved1 = below1;
+  std::size_t i = lo;
+  for (; i + L <= hi; i += L) OpenLanes<kQ2, kBuilt>(d, p, im, iI, i, o, r, below, moved);
+  for (; i < hi; ++i) OpenLanes<kQ2, kBuilt>(d1, p, im, iI, i, o, r, below1, moved1);
+  r.below = !hn::AllFalse(d, below) || !hn::AllFalse(d1, below1);
+  r.moved = !hn::AllFalse(d, moved) || !hn::AllFalse(d1, moved1);
+  return r;
+}
+
+StepOpened OpenStep(Particles& p, const double* im, const double* iI, std::size_t lo, std::size_t hi,
+                    const StepOpening& o) {
+  const bool built = o.x0 != nullptr;
+  if (o.quasi2d)
+    return built ? OpenStepOf<true, true>(p, im, iI, lo, hi, o) : OpenStepOf<true, false>(p, im, iI, lo, hi, o);
+  return built ? OpenStepOf<false, true>(p, im, iI, lo, hi, o) : OpenStepOf<false, false>(p, im, iI, lo, hi, o);
+}
+
 }  // namespace siloflow::sim::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -266,8 +387,10 @@ namespace {
 // One compiled instruction set: its Highway target bit and its two kernels.
 struct Kernels {
   std::int64_t target;
-  std::size_t (*scan)(const Particles&, const ListRows&, std::size_t, std::uint32_t&, std::size_t, ContactBatch&);
-  void (*law)(const contact::HertzMindlin&, const Particles&, const Vec3*, ContactBatch&, double);
+  std::size_t (*scan)(const Particles&, const ListRows&, std::size_t, std::uint32_t&, std::size_t, ContactBatch&,
+                      const GrainSizes&);
+  void (*law)(const contact::HertzMindlin&, const Particles&, const Vec3*, ContactBatch&, double, const GrainSizes&);
+  StepOpened (*open)(Particles&, const double*, const double*, std::size_t, std::size_t, const StepOpening&);
 };
 
 // What the processor runs, best first (Highway's own requirements for each target).
@@ -295,12 +418,16 @@ std::vector<Kernels> supported_kernels() {
     else
       std::fprintf(stderr, "siloflow: SILOFLOW_SIMD=%s is not one of avx2, sse4, scalar: ignored\n", c);
   }
-  if (avx3 && widest >= 3) k.push_back({HWY_AVX3, &N_AVX3::GatherTouching, &N_AVX3::HertzMindlinBatch});
-  if (avx2 && widest >= 2) k.push_back({HWY_AVX2, &N_AVX2::GatherTouching, &N_AVX2::HertzMindlinBatch});
-  if (sse4 && widest >= 1) k.push_back({HWY_SSE4, &N_SSE4::GatherTouching, &N_SSE4::HertzMindlinBatch});
-  k.push_back({HWY_SCALAR, &N_SCALAR::GatherTouching, &N_SCALAR::HertzMindlinBatch});
+  if (avx3 && widest >= 3)
+    k.push_back({HWY_AVX3, &N_AVX3::GatherTouching, &N_AVX3::HertzMindlinBatch, &N_AVX3::OpenStep});
+  if (avx2 && widest >= 2)
+    k.push_back({HWY_AVX2, &N_AVX2::GatherTouching, &N_AVX2::HertzMindlinBatch, &N_AVX2::OpenStep});
+  if (sse4 && widest >= 1)
+    k.push_back({HWY_SSE4, &N_SSE4::GatherTouching, &N_SSE4::HertzMindlinBatch, &N_SSE4::OpenStep});
+  k.push_back({HWY_SCALAR, &N_SCALAR::GatherTouching, &N_SCALAR::HertzMindlinBatch, &N_SCALAR::OpenStep});
 #else
-  k.push_back({HWY_STATIC_TARGET, &HWY_STATIC_DISPATCH(GatherTouching), &HWY_STATIC_DISPATCH(HertzMindlinBatch)});
+  k.push_back({HWY_STATIC_TARGET, &HWY_STATIC_DISPATCH(GatherTouching), &HWY_STATIC_DISPATCH(HertzMindlinBatch),
+               &HWY_STATIC_DISPATCH(OpenStep)});
 #endif
   return k;
 }
@@ -314,15 +441,28 @@ const Kernels& current() { return kernels()[chosen.load(std::memory_order_relaxe
 
 }  // namespace
 
+GrainSizes GrainSizes::of(const Particles& p) {
+  if (p.size() == 0) return {};
+  const double r = p.radius[0], m = p.mass[0];
+  for (std::size_t i = 1; i < p.size(); ++i)
+    if (p.radius[i] != r || p.mass[i] != m) return {};
+  return {true, r, m};
+}
+
 std::size_t gather_touching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k, std::size_t hi,
-                            ContactBatch& b) {
-  return current().scan(p, rows, i, k, hi, b);
+                            ContactBatch& b, const GrainSizes& sizes) {
+  return current().scan(p, rows, i, k, hi, b, sizes);
 }
 
 void hertz_mindlin_batch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
-                         double dt) {
+                         double dt, const GrainSizes& sizes) {
   if (b.n == 0) return;
-  current().law(law, p, histories, b, dt);
+  current().law(law, p, histories, b, dt, sizes);
+}
+
+StepOpened open_step(Particles& p, const double* inv_mass, const double* inv_inertia, std::size_t lo, std::size_t hi,
+                     const StepOpening& o) {
+  return current().open(p, inv_mass, inv_inertia, lo, hi, o);
 }
 
 const char* contact_kernel_target() { return hwy::TargetName(current().target); }

@@ -227,11 +227,11 @@ void NeighborList::restore(State s) {
 }
 
 std::size_t NeighborList::gather_touching(const Particles& p, std::size_t i, std::uint32_t& k, std::size_t hi,
-                                          ContactBatch& b) {
+                                          ContactBatch& b, const GrainSizes& sizes) {
   static_assert(sizeof(Held) == 1 && static_cast<int>(Held::maybe) == 1);
   const ListRows rows{offsets_.data(), partner_.data(), partner_.size(), reinterpret_cast<std::uint8_t*>(held_.data()),
                       xi_.data()};
-  return siloflow::sim::gather_touching(p, rows, i, k, hi, b);
+  return siloflow::sim::gather_touching(p, rows, i, k, hi, b, sizes);
 }
 
 }  // namespace siloflow::sim

@@ -10,6 +10,7 @@
 
 #include "siloflow/sim/contact/damping.hpp"
 #include "siloflow/sim/morton.hpp"
+#include "siloflow/sim/threads.hpp"
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -68,8 +69,7 @@ Simulation::Simulation(const SimSpec& spec, Particles grains, bool aperture_open
   wall_xi_.assign(Walls::kSlots * p_.size(), Vec3{});
   fresh_.assign(p_.size(), 0);
   refresh_inverses();
-  cross_count_.assign(threads_, 0);
-  cross_mass_.assign(threads_, 0.0);
+  opened_.assign(threads_, StepOpened{});
   list_.build(p_);
   refresh_near_wall();
   compute_forces(/*zeroed=*/false, /*kick=*/false);
@@ -110,6 +110,7 @@ void Simulation::refresh_inverses() {
     inv_mass_[i] = 1.0 / p_.mass[i];
     inv_inertia_[i] = 1.0 / p_.inertia[i];
   }
+  sizes_ = GrainSizes::of(p_);
 }
 
 void Simulation::compute_forces(bool zeroed, bool kick) {
@@ -135,7 +136,7 @@ void Simulation::compute_forces(bool zeroed, bool kick) {
               if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
               if (kick) half_kick(i, h, g, q2);
             },
-            spec_.run.simd);
+            spec_.run.simd, sizes_);
       },
       pair_law_);
 }
@@ -170,46 +171,57 @@ void Simulation::step() {
   const bool built = list_.builds() > 0 && list_.x0().size() == n;
   const double *x0 = list_.x0().data(), *y0 = list_.y0().data(), *z0 = list_.z0().data();
   bool moved = !built, below = false;
-  std::fill(cross_count_.begin(), cross_count_.end(), 0);
-  std::fill(cross_mass_.begin(), cross_mass_.end(), 0.0);
+  std::fill(opened_.begin(), opened_.end(), StepOpened{});  // a thread the runtime withheld adds nothing
+  if (spec_.run.simd) {                                     // the same in SIMD lanes (contact_batch.hpp), bit for bit
+    const StepOpening o{h, dt, g, z_exit, lim2, q2, built ? x0 : nullptr, built ? y0 : nullptr, built ? z0 : nullptr};
 #pragma omp parallel num_threads(threads_)
-  {
-#ifdef _OPENMP
-    const int t = omp_get_thread_num();
-#else
-    const int t = 0;
-#endif
-    std::int64_t crossed = 0;
-    double crossed_mass = 0.0;
-#pragma omp for schedule(static) reduction(|| : moved, below)
-    for (std::size_t i = 0; i < n; ++i) {
-      half_kick(i, h, g, q2);
-      if (!q2) p_.y[i] += dt * p_.vy[i];
-      // the old forces are spent: zero them for this step's accumulation
-      p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
-      p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
-      p_.x[i] += dt * p_.vx[i];
-      const double z_old = p_.z[i];
-      p_.z[i] += dt * p_.vz[i];
-      if (z_old >= 0.0 && p_.z[i] < 0.0) {
-        ++crossed;
-        crossed_mass += p_.mass[i];
-      } else if (z_old < 0.0 && p_.z[i] >= 0.0) {
-        --crossed;
-        crossed_mass -= p_.mass[i];
-      }
-      below = below || p_.z[i] < z_exit;
-      if (built) {
-        const double dx = p_.x[i] - x0[i], dy = p_.y[i] - y0[i], dz = p_.z[i] - z0[i];
-        moved = moved || dx * dx + dy * dy + dz * dz > lim2;
-      }
+    {
+      // the grains of thread t as `omp for schedule(static)` splits them (the scalar loop below)
+      const auto t = static_cast<std::size_t>(thread_index()), T = static_cast<std::size_t>(team_size());
+      const std::size_t q = n / T, extra = n % T;
+      const std::size_t lo = t * q + std::min(t, extra), hi = lo + q + (t < extra ? 1 : 0);
+      opened_[t] = open_step(p_, inv_mass_.data(), inv_inertia_.data(), lo, hi, o);
     }
-    cross_count_[t] = crossed;
-    cross_mass_[t] = crossed_mass;
-  }
-  for (int t = 0; t < threads_; ++t) {
-    counters_.crossed += cross_count_[t];
-    counters_.crossed_mass += cross_mass_[t];
+    for (int t = 0; t < threads_; ++t) {
+      counters_.crossed += opened_[t].crossed;
+      counters_.crossed_mass += opened_[t].crossed_mass;
+      below = below || opened_[t].below;
+      moved = moved || opened_[t].moved;
+    }
+  } else {
+#pragma omp parallel num_threads(threads_)
+    {
+      const int t = thread_index();
+      StepOpened mine;
+#pragma omp for schedule(static) reduction(|| : moved, below)
+      for (std::size_t i = 0; i < n; ++i) {
+        half_kick(i, h, g, q2);
+        if (!q2) p_.y[i] += dt * p_.vy[i];
+        // the old forces are spent: zero them for this step's accumulation
+        p_.fx[i] = p_.fy[i] = p_.fz[i] = 0.0;
+        p_.tx[i] = p_.ty[i] = p_.tz[i] = 0.0;
+        p_.x[i] += dt * p_.vx[i];
+        const double z_old = p_.z[i];
+        p_.z[i] += dt * p_.vz[i];
+        if (z_old >= 0.0 && p_.z[i] < 0.0) {
+          ++mine.crossed;
+          mine.crossed_mass += p_.mass[i];
+        } else if (z_old < 0.0 && p_.z[i] >= 0.0) {
+          --mine.crossed;
+          mine.crossed_mass -= p_.mass[i];
+        }
+        below = below || p_.z[i] < z_exit;
+        if (built) {
+          const double dx = p_.x[i] - x0[i], dy = p_.y[i] - y0[i], dz = p_.z[i] - z0[i];
+          moved = moved || dx * dx + dy * dy + dz * dz > lim2;
+        }
+      }
+      opened_[t] = mine;
+    }
+    for (int t = 0; t < threads_; ++t) {
+      counters_.crossed += opened_[t].crossed;
+      counters_.crossed_mass += opened_[t].crossed_mass;
+    }
   }
   time_ += dt_;
   ++step_;

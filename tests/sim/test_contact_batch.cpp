@@ -49,8 +49,9 @@ TEST(ContactBatch, SeveralInstructionSetsAreCompiledIn) {
 
 // Made-up contacts, as the pair loop would batch them: overlaps up to 2 % of a
 // diameter, random velocities and spins, histories from none to far beyond the
-// Coulomb limit (so both branches and both history cases run), unequal grains.
-TEST(ContactBatch, EachContactIsTheScalarLawBitForBitOnEveryInstructionSet) {
+// Coulomb limit (so both branches and both history cases run), unequal grains; or
+// equal ones, which the kernel takes with their one radius and mass (GrainSizes).
+void expect_each_contact_is_the_scalar_law(bool equal_grains) {
   BestTargetAfter restore;
   const double d = 1e-3;
   const contact::HertzMindlin law({3.75e10, 1.5e10, 0.2, 0.2, 0.5});
@@ -61,7 +62,9 @@ TEST(ContactBatch, EachContactIsTheScalarLawBitForBitOnEveryInstructionSet) {
   const int grains = 64;
   for (int g = 0; g < grains; ++g)
     p.add(g, {0, 0, 0}, {u(rng), u(rng), u(rng)}, {300 * u(rng), 300 * u(rng), 300 * u(rng)},
-          0.5 * d * (1 + 0.1 * u(rng)), 2500.0);
+          0.5 * d * (equal_grains ? 1.0 : 1 + 0.1 * u(rng)), 2500.0);
+  const auto sizes = siloflow::sim::GrainSizes::of(p);
+  ASSERT_EQ(sizes.uniform, equal_grains);
   const std::size_t n = 125;  // not a multiple of any lane count: the last lanes are padding
   std::vector<Vec3> hist(n);
   ContactBatch b;
@@ -109,7 +112,7 @@ TEST(ContactBatch, EachContactIsTheScalarLawBitForBitOnEveryInstructionSet) {
     SCOPED_TRACE(siloflow::sim::contact_kernel_target_name(target));
     siloflow::sim::force_contact_kernel_target(target);
     ContactBatch run = b;
-    siloflow::sim::hertz_mindlin_batch(law, p, hist.data(), run, dt);
+    siloflow::sim::hertz_mindlin_batch(law, p, hist.data(), run, dt, sizes);
     for (std::size_t c = 0; c < n; ++c) {
       const double got[12] = {run.fx[c],  run.fy[c],  run.fz[c],  run.tix[c], run.tiy[c], run.tiz[c],
                               run.tjx[c], run.tjy[c], run.tjz[c], run.xix[c], run.xiy[c], run.xiz[c]};
@@ -122,10 +125,33 @@ TEST(ContactBatch, EachContactIsTheScalarLawBitForBitOnEveryInstructionSet) {
   }
 }
 
+TEST(ContactBatch, EachContactIsTheScalarLawBitForBitOnEveryInstructionSet) {
+  expect_each_contact_is_the_scalar_law(false);
+}
+TEST(ContactBatch, EachContactOfEqualGrainsIsTheScalarLawBitForBitOnEveryInstructionSet) {
+  expect_each_contact_is_the_scalar_law(true);
+}
+
+TEST(ContactBatch, GrainSizesAreUniformOnlyIfEveryRadiusAndMassIsTheSame) {
+  Particles p;
+  EXPECT_FALSE(siloflow::sim::GrainSizes::of(p).uniform);
+  for (int g = 0; g < 5; ++g) p.add(g, {0, 0, 0}, {}, {}, 5e-4, 2500.0);
+  const auto same = siloflow::sim::GrainSizes::of(p);
+  EXPECT_TRUE(same.uniform);
+  EXPECT_EQ(same.radius, 5e-4);
+  EXPECT_EQ(same.mass, p.mass[0]);
+  Particles other = p, heavier = p;
+  other.radius[4] = std::nextafter(5e-4, 1.0);
+  heavier.mass[2] *= 1.0 + 1e-15;
+  EXPECT_FALSE(siloflow::sim::GrainSizes::of(other).uniform);
+  EXPECT_FALSE(siloflow::sim::GrainSizes::of(heavier).uniform);
+}
+
 // Whole runs: a loose jittered stack collapsing on a floor (every contact begins,
 // slides and ends; the list is rebuilt and the grains re-ordered), with the SIMD law
 // on every instruction set against the scalar pair loop: every array bit for bit.
-void expect_runs_bit_identical(int dim, int threads) {
+// Grains of one size take the kernels' uniform path (GrainSizes).
+void expect_runs_bit_identical(int dim, int threads, bool monodisperse = false) {
   BestTargetAfter restore;
   const double d = 1e-3, r = 0.5 * d;
   SimSpec s;
@@ -145,17 +171,21 @@ void expect_runs_bit_identical(int dim, int threads) {
     for (int a = 0; a < across; ++a)
       for (int e = 0; e < (dim == 3 ? across : 1); ++e)
         p.add(id++, {a * 1.05 * d + u(rng), dim == 3 ? e * 1.05 * d + u(rng) : 0.0, (layers - c) * 1.05 * d + u(rng)},
-              {}, {}, r * (1.0 + 0.5 * u(rng) / d), 2500.0);
+              {}, {}, monodisperse ? r : r * (1.0 + 0.5 * u(rng) / d), 2500.0);
+  ASSERT_EQ(siloflow::sim::GrainSizes::of(p).uniform, monodisperse);
   SimSpec scalar = s;
   scalar.run.simd = false;
   siloflow::sim::validate(s);
   siloflow::sim::validate(scalar);
   const int steps = 6000;
   Simulation want(scalar, p);
-  for (int k = 0; k < steps; ++k) want.step();
   const Particles& a = want.particles();
-  double largest_force = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) largest_force = std::max(largest_force, std::fabs(a.fz[i]));
+  double largest_force = 0;  // over the run: the jittered stack flies apart, then falls and settles
+  for (int k = 0; k < steps; ++k) {
+    want.step();
+    if (k % 100 == 0)
+      for (std::size_t i = 0; i < a.size(); ++i) largest_force = std::max(largest_force, std::fabs(a.fz[i]));
+  }
   ASSERT_GT(largest_force, 0.0) << "the grains must touch";
   ASSERT_GT(want.neighbor_list().builds(), 3) << "the stack must move enough to rebuild";
   for (auto target : siloflow::sim::contact_kernel_targets()) {
@@ -185,5 +215,9 @@ void expect_runs_bit_identical(int dim, int threads) {
 TEST(ContactBatch, A3DHeapRunsBitForBitAsWithTheScalarLoop) { expect_runs_bit_identical(3, 1); }
 TEST(ContactBatch, A3DHeapOnTwoThreadsRunsBitForBitAsWithTheScalarLoop) { expect_runs_bit_identical(3, 2); }
 TEST(ContactBatch, AQuasi2DHeapRunsBitForBitAsWithTheScalarLoop) { expect_runs_bit_identical(2, 1); }
+TEST(ContactBatch, A3DHeapOfEqualGrainsRunsBitForBitAsWithTheScalarLoop) { expect_runs_bit_identical(3, 1, true); }
+TEST(ContactBatch, A3DHeapOfEqualGrainsOnTwoThreadsRunsBitForBitAsWithTheScalarLoop) {
+  expect_runs_bit_identical(3, 2, true);
+}
 
 }  // namespace

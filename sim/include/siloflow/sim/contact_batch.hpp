@@ -24,6 +24,16 @@
 
 namespace siloflow::sim {
 
+// Whether every grain has one radius and one mass (a monodisperse packing, as the paper's
+// and the reference silo's). The kernels then gather neither array: a pair's radius sum,
+// R* = r_i r_j / (r_i + r_j) and m* = m_i m_j / (m_i + m_j) are the same expressions of
+// the same two numbers for every pair, computed once, so bit for bit the per-pair ones.
+struct GrainSizes {
+  bool uniform = false;
+  double radius = 0.0, mass = 0.0;  // every grain's, when uniform
+  static GrainSizes of(const Particles& p);
+};
+
 struct ContactBatch {
   // Touching pairs per batch; the arrays hold a few more: the slot the next entry is
   // written into, and the copies of the last pair that fill the last lanes.
@@ -71,13 +81,33 @@ struct ListRows {
 // (every row before it is done) and leaves k at the next entry. The same comparisons
 // and sums as the scalar pair loop.
 std::size_t gather_touching(const Particles& p, const ListRows& rows, std::size_t i, std::uint32_t& k, std::size_t hi,
-                            ContactBatch& b);
+                            ContactBatch& b, const GrainSizes& sizes = {});
 
 // Runs the law over pairs [0, b.n) of the batch: reads the grains' radii, masses,
 // velocities and spins from p and each pair's history from histories[b.k[c]] (not
-// written), writes the outputs. dt is the time step of the history update.
+// written), writes the outputs. dt is the time step of the history update. With uniform
+// `sizes` the radii and masses are not read.
 void hertz_mindlin_batch(const contact::HertzMindlin& law, const Particles& p, const Vec3* histories, ContactBatch& b,
-                         double dt);
+                         double dt, const GrainSizes& sizes = {});
+
+// The opening of a step over grains [lo, hi) in SIMD lanes (Simulation::step, one call
+// per thread): the half kick v += (h F) / m, w += (h T) / I (v_z also -h g), the drift
+// x += dt v, the forces and torques zeroed, and the tests on each new position: the
+// crossings of z = 0 (counted, their masses summed in grain order), a grain below
+// z_exit, a grain more than sqrt(lim2) from its position at the list's build (when x0
+// is given). Per lane the scalar expressions in their order: bit for bit the scalar loop.
+struct StepOpening {
+  double h, dt, g, z_exit, lim2;
+  bool quasi2d;                                              // y, v_y, w_x, w_z stay 0
+  const double *x0 = nullptr, *y0 = nullptr, *z0 = nullptr;  // the list's build positions (null: none yet)
+};
+struct StepOpened {
+  std::int64_t crossed = 0;  // downward crossings of z = 0 less upward ones
+  double crossed_mass = 0.0;
+  bool below = false, moved = false;
+};
+StepOpened open_step(Particles& p, const double* inv_mass, const double* inv_inertia, std::size_t lo, std::size_t hi,
+                     const StepOpening& o);
 
 // The instruction set the kernel runs with on this processor ("AVX3", "AVX2", "SSE4", "SCALAR").
 const char* contact_kernel_target();

@@ -19,14 +19,12 @@
 #include <memory>
 #include <type_traits>
 #include <vector>
-#ifdef _OPENMP
-#include <omp.h>
-#endif
 
 #include "siloflow/sim/contact/hertz_mindlin.hpp"
 #include "siloflow/sim/contact_batch.hpp"
 #include "siloflow/sim/neighbor_list.hpp"
 #include "siloflow/sim/particles.hpp"
+#include "siloflow/sim/threads.hpp"
 #include "siloflow/sim/walls.hpp"
 
 namespace siloflow::sim {
@@ -137,13 +135,14 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
 // (contact_batch.hpp): the distance tests, in SIMD lanes too, put the touching entries
 // into the batch in list order; a full batch goes through the kernel and its forces are
 // added in list order, then `done` runs for the owners whose rows were complete before
-// it. Bit for bit the results of pair_loop.
+// it. Bit for bit the results of pair_loop. `sizes`: GrainSizes::of(p), or {} (always right).
 template <class Sink, class Done>
 void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, NeighborList& list, double dt,
-                       std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, Done&& done) {
+                       std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, const GrainSizes& sizes,
+                       Done&& done) {
   std::size_t pending = lo;  // owners from here on still wait for their done()
   auto flush = [&] {
-    hertz_mindlin_batch(law, p, list.histories(), b, dt);
+    hertz_mindlin_batch(law, p, list.histories(), b, dt, sizes);
     for (std::size_t c = 0; c < b.n; ++c) {
       const Vec3 F{b.fx[c], b.fy[c], b.fz[c]};
       sink.add(static_cast<std::size_t>(b.i[c]), F, Vec3{b.tix[c], b.tiy[c], b.tiz[c]});
@@ -156,7 +155,7 @@ void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, Nei
   std::size_t i = lo;
   std::uint32_t k = lo < hi ? list.begin(lo) : 0;
   while (i < hi) {
-    i = list.gather_touching(p, i, k, hi, b);  // until the batch is full or the rows end
+    i = list.gather_touching(p, i, k, hi, b, sizes);  // until the batch is full or the rows end
     flush();
     for (; pending < i; ++pending) done(pending);  // rows before i are complete
   }
@@ -167,16 +166,17 @@ void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, Nei
 // pair_loop otherwise (and for every other law).
 template <class Law, class Sink, class Done>
 void rows(const Law& law, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
-          const Sink& sink, bool simd, ForceBuffers& buffers, int t, Done&& done) {
+          const Sink& sink, bool simd, const GrainSizes& sizes, ForceBuffers& buffers, int t, Done&& done) {
   if constexpr (std::is_same_v<Law, contact::HertzMindlin>) {
     if (simd) {
-      batched_pair_loop(law, p, list, dt, lo, hi, sink, buffers.batch(t), done);
+      batched_pair_loop(law, p, list, dt, lo, hi, sink, buffers.batch(t), sizes, done);
       return;
     }
   }
   (void)buffers;
   (void)t;
   (void)simd;
+  (void)sizes;
   pair_loop(law, p, list, dt, lo, hi, sink, done);
 }
 
@@ -222,14 +222,15 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 // order, then the owed forces by thread), so runs are deterministic and race-free
 // without atomics.
 // `simd`: the plain Hertz-Mindlin law runs in SIMD lanes (batched_pair_loop; the same
-// results bit for bit).
+// results bit for bit); `sizes`: GrainSizes::of(p) when known (the kernels then skip the
+// radii and masses of a monodisperse packing), or {}.
 template <class Law, class Finish>
 void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers, int threads,
-                     Finish&& finish, bool simd = true) {
+                     Finish&& finish, bool simd = true, const GrainSizes& sizes = {}) {
   const std::size_t n = p.size();
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   if (threads <= 1) {
-    detail::rows(law, p, list, dt, 0, n, direct, simd, buffers, 0, finish);
+    detail::rows(law, p, list, dt, 0, n, direct, simd, sizes, buffers, 0, finish);
     return;
   }
   if (buffers.foreign.size() != static_cast<std::size_t>(threads)) buffers.foreign.assign(threads, {});
@@ -238,11 +239,7 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
   const std::vector<std::uint64_t>& work = list.work(p);
 #pragma omp parallel num_threads(threads)
   {
-#ifdef _OPENMP
-    const int t = omp_get_thread_num();
-#else
-    const int t = 0;
-#endif
+    const int t = thread_index();
     // static split of the owners with equal shares of work (NeighborList::work: list
     // entries, touching ones weighted by the law's cost); thread t handles [lo, hi)
     auto split = [&](int u) -> std::size_t {
@@ -258,7 +255,8 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     const std::size_t lo = split(t), hi = split(t + 1);
     auto& mine = buffers.foreign[t];
     mine.clear();
-    detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, buffers, t, [](std::size_t) {});
+    detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, sizes, buffers, t,
+                 [](std::size_t) {});
 #pragma omp barrier
     // what the threads before this one owe its grains, in thread order (deterministic)
     for (int u = 0; u < t; ++u)

@@ -60,7 +60,8 @@ class NeighborList {
   // contact_batch.hpp's gather_touching (the touching entries of rows [i, hi) from entry k
   // on, into `b`; the others released). Returns the row to go on with and leaves k at the
   // next entry.
-  std::size_t gather_touching(const Particles& p, std::size_t i, std::uint32_t& k, std::size_t hi, ContactBatch& b);
+  std::size_t gather_touching(const Particles& p, std::size_t i, std::uint32_t& k, std::size_t hi, ContactBatch& b,
+                              const GrainSizes& sizes);
   // Every entry's history, for the SIMD contact kernel (contact_batch.hpp), which reads them.
   const Vec3* histories() const { return xi_.data(); }
   std::size_t entries() const { return partner_.size(); }

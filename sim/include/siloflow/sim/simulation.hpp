@@ -135,6 +135,7 @@ class Simulation {
   ForceBuffers buffers_;
   std::vector<Vec3> wall_xi_;
   std::vector<double> inv_mass_, inv_inertia_;  // 1/m, 1/I, derived from p_
+  GrainSizes sizes_;                            // derived from p_ with them
   std::vector<std::uint8_t> fresh_;
   std::vector<std::uint8_t> near_wall_;  // per grain: may touch a wall before the next build
   bool any_fresh_ = false;
@@ -150,8 +151,7 @@ class Simulation {
   double insert_z_ = -1.0;    // fixed at the first re-insertion (< 0: not yet)
   double reinsert_vz_ = 0.0;  // last re-insertion's start velocity (recomputed at each)
   FlowCounters counters_;
-  std::vector<std::int64_t> cross_count_;  // per thread
-  std::vector<double> cross_mass_;
+  std::vector<StepOpened> opened_;  // per thread: what its grains' opening of a step found
 };
 
 // The law (contact.law) for the pair (grain-grain) and wall contacts of a spec.
