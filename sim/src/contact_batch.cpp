@@ -90,59 +90,70 @@ std::size_t GatherTouchingOf(const Particles& p, const ListRows& rows, std::size
   // and loads them back as a vector, a stalled store forwarding in every chunk: a quarter
   // of the distance tests' time when made per chunk)
   const auto lane = hn::Iota(di, 0);
-  for (; i < hi; ++i) {
+  // A vector holds the next L entries of the list: the rest of row i and, when that is
+  // shorter, the first entries of the next row with any (rows hold ~4.4 entries, so a
+  // vector per row left half the lanes idle). Rows lie one after another in the list.
+  while (i < hi) {
     const std::uint32_t kend = off[i + 1];
-    if (k >= kend) continue;
-    const V xo = hn::Set(d, x[i]), yo = hn::Set(d, y[i]), zo = hn::Set(d, z[i]);
-    const V ro = hn::Set(d, kUniform ? radius : rad[i]);
-    const auto owner = hn::Set(di, static_cast<std::int64_t>(i));
-    while (k < kend) {
-      if (n + L > ContactBatch::kCapacity) {
-        b.n = n;
-        k_io = k;
-        return i;
-      }
-      const std::size_t cnt = std::min<std::size_t>(L, kend - k);
-      const auto valid = hn::FirstN(d, cnt);
-      const std::int32_t* src = reinterpret_cast<const std::int32_t*>(rows.partner + k);
-      if (k + L > rows.entries) {  // a load of L entries would run past the list's end
-        for (std::size_t q = 0; q < L; ++q) tail[q] = q < cnt ? src[q] : 0;
-        src = tail;
-      }
-      const auto jj = hn::IfThenElseZero(hn::RebindMask(di, valid), hn::PromoteTo(di, hn::LoadU(d32, src)));
-      const V dx = hn::Sub(xo, hn::GatherIndex(d, x, jj));
-      const V dy = hn::Sub(yo, hn::GatherIndex(d, y, jj));
-      const V dz = hn::Sub(zo, hn::GatherIndex(d, z, jj));
-      const V rsum = hn::Add(ro, kUniform ? ro : hn::GatherIndex(d, rad, jj));
-      const V d2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
-      const auto touch = hn::And(hn::Lt(d2, hn::Mul(rsum, rsum)), valid);
-      // entries that stopped touching while their history may be nonzero: the rare case
-      std::uint8_t bits[8] = {};
-      hn::StoreMaskBits(d, touch, bits);
-      std::uint32_t held = 0;
-      if (k + 8 <= rows.entries) {  // the flags (0 or 1) of 8 entries at once: byte q becomes bit q
-        std::uint64_t flags;
-        std::memcpy(&flags, rows.held + k, sizeof flags);
-        held = static_cast<std::uint32_t>((flags * 0x0102040810204080ull) >> 56) & ((1u << cnt) - 1u);
-      } else {
-        for (std::size_t q = 0; q < cnt; ++q) held |= static_cast<std::uint32_t>(rows.held[k + q]) << q;
-      }
-      for (std::uint32_t rel = held & ~static_cast<std::uint32_t>(bits[0]); rel != 0; rel &= rel - 1) {
-        const std::uint32_t e = k + static_cast<std::uint32_t>(__builtin_ctz(rel));
-        rows.held[e] = 0;
-        rows.histories[e] = Vec3{};
-      }
-      const auto itouch = hn::RebindMask(di, touch);
-      hn::StoreU(compress(dx, touch), d, b.dx + n);
-      hn::StoreU(compress(dy, touch), d, b.dy + n);
-      hn::StoreU(compress(dz, touch), d, b.dz + n);
-      hn::StoreU(compress(d2, touch), d, b.d2 + n);
-      hn::StoreU(compress(jj, itouch), di, b.j + n);
-      hn::StoreU(compress(hn::Add(hn::Set(di, static_cast<std::int64_t>(k)), lane), itouch), di, b.k + n);
-      hn::StoreU(owner, di, b.i + n);
-      n += hn::CountTrue(d, touch);
-      k += static_cast<std::uint32_t>(cnt);
+    if (k >= kend) {
+      ++i;
+      continue;
     }
+    if (n + L > ContactBatch::kCapacity) break;
+    const std::size_t in_row = std::min<std::size_t>(L, kend - k);
+    std::size_t next = i, cnt = in_row;
+    if (in_row < L) {
+      std::size_t r = i + 1;
+      while (r < hi && off[r + 1] == kend) ++r;  // empty rows
+      if (r < hi) next = r, cnt = std::min<std::size_t>(L, off[r + 1] - k);
+    }
+    const auto first = hn::FirstN(d, in_row);  // the lanes of row i; the others row `next`'s
+    const V xo = hn::IfThenElse(first, hn::Set(d, x[i]), hn::Set(d, x[next]));
+    const V yo = hn::IfThenElse(first, hn::Set(d, y[i]), hn::Set(d, y[next]));
+    const V zo = hn::IfThenElse(first, hn::Set(d, z[i]), hn::Set(d, z[next]));
+    const V ro = kUniform ? hn::Set(d, radius) : hn::IfThenElse(first, hn::Set(d, rad[i]), hn::Set(d, rad[next]));
+    const auto owner = hn::IfThenElse(hn::RebindMask(di, first), hn::Set(di, static_cast<std::int64_t>(i)),
+                                      hn::Set(di, static_cast<std::int64_t>(next)));
+    const auto valid = hn::FirstN(d, cnt);
+    const std::int32_t* src = reinterpret_cast<const std::int32_t*>(rows.partner + k);
+    if (k + L > rows.entries) {  // a load of L entries would run past the list's end
+      for (std::size_t q = 0; q < L; ++q) tail[q] = q < cnt ? src[q] : 0;
+      src = tail;
+    }
+    const auto jj = hn::IfThenElseZero(hn::RebindMask(di, valid), hn::PromoteTo(di, hn::LoadU(d32, src)));
+    const V dx = hn::Sub(xo, hn::GatherIndex(d, x, jj));
+    const V dy = hn::Sub(yo, hn::GatherIndex(d, y, jj));
+    const V dz = hn::Sub(zo, hn::GatherIndex(d, z, jj));
+    const V rsum = hn::Add(ro, kUniform ? ro : hn::GatherIndex(d, rad, jj));
+    const V d2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
+    const auto touch = hn::And(hn::Lt(d2, hn::Mul(rsum, rsum)), valid);
+    // entries that stopped touching while their history may be nonzero: the rare case
+    std::uint8_t bits[8] = {};
+    hn::StoreMaskBits(d, touch, bits);
+    std::uint32_t held = 0;
+    if (k + 8 <= rows.entries) {  // the flags (0 or 1) of 8 entries at once: byte q becomes bit q
+      std::uint64_t flags;
+      std::memcpy(&flags, rows.held + k, sizeof flags);
+      held = static_cast<std::uint32_t>((flags * 0x0102040810204080ull) >> 56) & ((1u << cnt) - 1u);
+    } else {
+      for (std::size_t q = 0; q < cnt; ++q) held |= static_cast<std::uint32_t>(rows.held[k + q]) << q;
+    }
+    for (std::uint32_t rel = held & ~static_cast<std::uint32_t>(bits[0]); rel != 0; rel &= rel - 1) {
+      const std::uint32_t e = k + static_cast<std::uint32_t>(__builtin_ctz(rel));
+      rows.held[e] = 0;
+      rows.histories[e] = Vec3{};
+    }
+    const auto itouch = hn::RebindMask(di, touch);
+    hn::StoreU(compress(dx, touch), d, b.dx + n);
+    hn::StoreU(compress(dy, touch), d, b.dy + n);
+    hn::StoreU(compress(dz, touch), d, b.dz + n);
+    hn::StoreU(compress(d2, touch), d, b.d2 + n);
+    hn::StoreU(compress(jj, itouch), di, b.j + n);
+    hn::StoreU(compress(hn::Add(hn::Set(di, static_cast<std::int64_t>(k)), lane), itouch), di, b.k + n);
+    hn::StoreU(compress(owner, itouch), di, b.i + n);
+    n += hn::CountTrue(d, touch);
+    k += static_cast<std::uint32_t>(cnt);
+    i = next;  // row i is done when the vector went on into the next
   }
   b.n = n;
   k_io = k;
@@ -297,6 +308,42 @@ void HertzMindlinBatch(const contact::HertzMindlin& law, const Particles& p, con
     HertzMindlinBatchOf<false>(law, p, histories, b, dt, sizes);
 }
 
+// Simulation::half_kick for the Lanes(d) grains from grain i on: v += (h F) / m (v_z also
+// -h g), w += (h T) / I.
+template <bool kQ2, class D>
+HWY_INLINE void KickLanes(D d, Particles& p, const double* im_, const double* iI_, std::size_t i, double h_,
+                          double g_) {
+  using V = hn::Vec<D>;
+  auto load = [&](const double* a) { return hn::LoadU(d, a + i); };
+  auto store = [&](V v, double* a) { hn::StoreU(v, d, a + i); };
+  const V h = hn::Set(d, h_), im = load(im_), iI = load(iI_);
+  store(hn::Add(load(p.vx.data()), hn::Mul(hn::Mul(h, load(p.fx.data())), im)), p.vx.data());
+  store(hn::Add(load(p.vz.data()), hn::Mul(h, hn::Sub(hn::Mul(load(p.fz.data()), im), hn::Set(d, g_)))), p.vz.data());
+  store(hn::Add(load(p.wy.data()), hn::Mul(hn::Mul(h, load(p.ty.data())), iI)), p.wy.data());
+  if constexpr (!kQ2) {
+    store(hn::Add(load(p.vy.data()), hn::Mul(hn::Mul(h, load(p.fy.data())), im)), p.vy.data());
+    store(hn::Add(load(p.wx.data()), hn::Mul(hn::Mul(h, load(p.tx.data())), iI)), p.wx.data());
+    store(hn::Add(load(p.wz.data()), hn::Mul(hn::Mul(h, load(p.tz.data())), iI)), p.wz.data());
+  }
+}
+
+template <bool kQ2>
+void HalfKickOf(Particles& p, const double* im, const double* iI, std::size_t lo, std::size_t hi, double h, double g) {
+  const hn::ScalableTag<double> d;
+  const hn::CappedTag<double, 1> d1;  // the last grains, which fill no vector
+  std::size_t i = lo;
+  for (; i + hn::Lanes(d) <= hi; i += hn::Lanes(d)) KickLanes<kQ2>(d, p, im, iI, i, h, g);
+  for (; i < hi; ++i) KickLanes<kQ2>(d1, p, im, iI, i, h, g);
+}
+
+void HalfKick(Particles& p, const double* im, const double* iI, std::size_t lo, std::size_t hi, double h, double g,
+              bool quasi2d) {
+  if (quasi2d)
+    HalfKickOf<true>(p, im, iI, lo, hi, h, g);
+  else
+    HalfKickOf<false>(p, im, iI, lo, hi, h, g);
+}
+
 // Simulation::step's opening (contact_batch.hpp, open_step) for the Lanes(d) grains from
 // grain i on (the last grains, which fill no vector, go one lane at a time: Highway's
 // masked loads read whole vectors on SSE4). `below`, `moved`: the lanes that have been.
@@ -306,27 +353,18 @@ HWY_INLINE void OpenLanes(D d, Particles& p, const double* im_, const double* iI
   using V = hn::Vec<D>;
   auto load = [&](const double* a) { return hn::LoadU(d, a + i); };
   auto store = [&](V v, double* a) { hn::StoreU(v, d, a + i); };
-  const V h = hn::Set(d, o.h), dt = hn::Set(d, o.dt), zero = hn::Zero(d);
-  const V im = load(im_), iI = load(iI_);
-  const V vx = hn::Add(load(p.vx.data()), hn::Mul(hn::Mul(h, load(p.fx.data())), im));
-  const V vz = hn::Add(load(p.vz.data()), hn::Mul(h, hn::Sub(hn::Mul(load(p.fz.data()), im), hn::Set(d, o.g))));
-  store(vx, p.vx.data());
-  store(vz, p.vz.data());
-  store(hn::Add(load(p.wy.data()), hn::Mul(hn::Mul(h, load(p.ty.data())), iI)), p.wy.data());
+  const V dt = hn::Set(d, o.dt), zero = hn::Zero(d);
+  KickLanes<kQ2>(d, p, im_, iI_, i, o.h, o.g);
   V y = zero;
   if constexpr (!kQ2) {
-    const V vy = hn::Add(load(p.vy.data()), hn::Mul(hn::Mul(h, load(p.fy.data())), im));
-    store(vy, p.vy.data());
-    store(hn::Add(load(p.wx.data()), hn::Mul(hn::Mul(h, load(p.tx.data())), iI)), p.wx.data());
-    store(hn::Add(load(p.wz.data()), hn::Mul(hn::Mul(h, load(p.tz.data())), iI)), p.wz.data());
-    y = hn::Add(load(p.y.data()), hn::Mul(dt, vy));
+    y = hn::Add(load(p.y.data()), hn::Mul(dt, load(p.vy.data())));
     store(y, p.y.data());
   }
   for (double* f : {p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()}) store(zero, f);
-  const V x = hn::Add(load(p.x.data()), hn::Mul(dt, vx));
+  const V x = hn::Add(load(p.x.data()), hn::Mul(dt, load(p.vx.data())));
   store(x, p.x.data());
   const V z_old = load(p.z.data());
-  const V z = hn::Add(z_old, hn::Mul(dt, vz));
+  const V z = hn::Add(z_old, hn::Mul(dt, load(p.vz.data())));
   store(z, p.z.data());
   const auto down = hn::And(hn::Ge(z_old, zero), hn::Lt(z, zero));
   const auto up = hn::And(hn::Lt(z_old, zero), hn::Ge(z, zero));
@@ -391,6 +429,7 @@ struct Kernels {
                       const GrainSizes&);
   void (*law)(const contact::HertzMindlin&, const Particles&, const Vec3*, ContactBatch&, double, const GrainSizes&);
   StepOpened (*open)(Particles&, const double*, const double*, std::size_t, std::size_t, const StepOpening&);
+  void (*kick)(Particles&, const double*, const double*, std::size_t, std::size_t, double, double, bool);
 };
 
 // What the processor runs, best first (Highway's own requirements for each target).
@@ -419,15 +458,16 @@ std::vector<Kernels> supported_kernels() {
       std::fprintf(stderr, "siloflow: SILOFLOW_SIMD=%s is not one of avx2, sse4, scalar: ignored\n", c);
   }
   if (avx3 && widest >= 3)
-    k.push_back({HWY_AVX3, &N_AVX3::GatherTouching, &N_AVX3::HertzMindlinBatch, &N_AVX3::OpenStep});
+    k.push_back({HWY_AVX3, &N_AVX3::GatherTouching, &N_AVX3::HertzMindlinBatch, &N_AVX3::OpenStep, &N_AVX3::HalfKick});
   if (avx2 && widest >= 2)
-    k.push_back({HWY_AVX2, &N_AVX2::GatherTouching, &N_AVX2::HertzMindlinBatch, &N_AVX2::OpenStep});
+    k.push_back({HWY_AVX2, &N_AVX2::GatherTouching, &N_AVX2::HertzMindlinBatch, &N_AVX2::OpenStep, &N_AVX2::HalfKick});
   if (sse4 && widest >= 1)
-    k.push_back({HWY_SSE4, &N_SSE4::GatherTouching, &N_SSE4::HertzMindlinBatch, &N_SSE4::OpenStep});
-  k.push_back({HWY_SCALAR, &N_SCALAR::GatherTouching, &N_SCALAR::HertzMindlinBatch, &N_SCALAR::OpenStep});
+    k.push_back({HWY_SSE4, &N_SSE4::GatherTouching, &N_SSE4::HertzMindlinBatch, &N_SSE4::OpenStep, &N_SSE4::HalfKick});
+  k.push_back(
+      {HWY_SCALAR, &N_SCALAR::GatherTouching, &N_SCALAR::HertzMindlinBatch, &N_SCALAR::OpenStep, &N_SCALAR::HalfKick});
 #else
   k.push_back({HWY_STATIC_TARGET, &HWY_STATIC_DISPATCH(GatherTouching), &HWY_STATIC_DISPATCH(HertzMindlinBatch),
-               &HWY_STATIC_DISPATCH(OpenStep)});
+               &HWY_STATIC_DISPATCH(OpenStep), &HWY_STATIC_DISPATCH(HalfKick)});
 #endif
   return k;
 }
@@ -463,6 +503,11 @@ void hertz_mindlin_batch(const contact::HertzMindlin& law, const Particles& p, c
 StepOpened open_step(Particles& p, const double* inv_mass, const double* inv_inertia, std::size_t lo, std::size_t hi,
                      const StepOpening& o) {
   return current().open(p, inv_mass, inv_inertia, lo, hi, o);
+}
+
+void half_kick_range(Particles& p, const double* inv_mass, const double* inv_inertia, std::size_t lo, std::size_t hi,
+                     double h, double g, bool quasi2d) {
+  current().kick(p, inv_mass, inv_inertia, lo, hi, h, g, quasi2d);
 }
 
 const char* contact_kernel_target() { return hwy::TargetName(current().target); }

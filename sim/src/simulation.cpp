@@ -129,12 +129,18 @@ void Simulation::compute_forces(bool zeroed, bool kick) {
       [&](const auto& pair) {
         const auto& wall = std::get<std::decay_t<decltype(pair)>>(wall_law_);
         const std::uint8_t* near = near_wall_.data();
-        // per grain once its pair force is complete: walls (only grains near one), then the kick
+        // per range of grains once their pair forces are complete: walls (only grains near
+        // one), then the kick (in SIMD lanes with run.simd)
         add_pair_forces(
             pair, p_, list_, dt_, buffers_, threads_,
-            [&](std::size_t i) {
-              if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
-              if (kick) half_kick(i, h, g, q2);
+            [&](std::size_t a, std::size_t b) {
+              for (std::size_t i = a; i < b; ++i)
+                if (near[i]) add_wall_force(wall, walls_, p_, wall_xi_, dt_, i);
+              if (!kick) return;
+              if (spec_.run.simd)
+                half_kick_range(p_, inv_mass_.data(), inv_inertia_.data(), a, b, h, g, q2);
+              else
+                for (std::size_t i = a; i < b; ++i) half_kick(i, h, g, q2);
             },
             spec_.run.simd, sizes_);
       },

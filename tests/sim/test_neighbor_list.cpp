@@ -323,7 +323,7 @@ TEST(NeighborListHistory, IsClearedOnceThePairStopsTouchingWhateverPathItCameBy)
   auto forces = [&](Particles& p, NeighborList& list) {
     siloflow::sim::ForceBuffers buffers;
     for (auto* f : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz}) std::fill(f->begin(), f->end(), 0.0);
-    siloflow::sim::add_pair_forces(law, p, list, 1e-7, buffers, 1, [](std::size_t) {});
+    siloflow::sim::add_pair_forces(law, p, list, 1e-7, buffers, 1, [](std::size_t, std::size_t) {});
   };
   for (const std::string path : {"set", "rebuild", "permute", "compact", "restore"}) {
     SCOPED_TRACE(path);

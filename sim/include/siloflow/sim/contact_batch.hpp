@@ -109,6 +109,11 @@ struct StepOpened {
 StepOpened open_step(Particles& p, const double* inv_mass, const double* inv_inertia, std::size_t lo, std::size_t hi,
                      const StepOpening& o);
 
+// The half kick over grains [lo, hi) in SIMD lanes: v += (h F) / m (v_z also -h g),
+// w += (h T) / I (only v_x, v_z, w_y when quasi2d), bit for bit Simulation::half_kick.
+void half_kick_range(Particles& p, const double* inv_mass, const double* inv_inertia, std::size_t lo, std::size_t hi,
+                     double h, double g, bool quasi2d);
+
 // The instruction set the kernel runs with on this processor ("AVX3", "AVX2", "SSE4", "SCALAR").
 const char* contact_kernel_target();
 // The instruction sets compiled in and supported here (for the tests), and a way to

@@ -78,7 +78,7 @@ struct RangeSink {
   }
 };
 
-// The pair loop over owners [lo, hi). `done(i)` runs right after owner i's row: on
+// The pair loop over owners [lo, hi). `done(i, i + 1)` runs right after owner i's row: on
 // one thread grain i's pair force is then complete (pairs (k, i), k < i, came in
 // earlier rows, pairs (i, j) in this one), so the per-grain work that needs it (walls,
 // the closing half kick) runs while the grain is in cache.
@@ -127,15 +127,15 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
         sink.add_partner(j, -F, -lj * nxF);
       }
     }
-    done(i);
+    done(i, i + 1);
   }
 }
 
 // The pair loop of the plain Hertz-Mindlin law with the law in SIMD lanes
 // (contact_batch.hpp): the distance tests, in SIMD lanes too, put the touching entries
 // into the batch in list order; a full batch goes through the kernel and its forces are
-// added in list order, then `done` runs for the owners whose rows were complete before
-// it. Bit for bit the results of pair_loop. `sizes`: GrainSizes::of(p), or {} (always right).
+// added in list order, then `done(a, b)` runs for the owners [a, b) whose rows were
+// complete before it. Bit for bit the results of pair_loop. `sizes`: GrainSizes::of(p), or {} (always right).
 template <class Sink, class Done>
 void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, NeighborList& list, double dt,
                        std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, const GrainSizes& sizes,
@@ -157,9 +157,9 @@ void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, Nei
   while (i < hi) {
     i = list.gather_touching(p, i, k, hi, b, sizes);  // until the batch is full or the rows end
     flush();
-    for (; pending < i; ++pending) done(pending);  // rows before i are complete
+    if (pending < i) done(pending, i), pending = i;  // rows before i are complete
   }
-  for (; pending < hi; ++pending) done(pending);
+  if (pending < hi) done(pending, hi);
 }
 
 // The rows [lo, hi): batched_pair_loop for the plain Hertz-Mindlin law when `simd`,
@@ -211,7 +211,7 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 }
 
 // Adds contact forces and torques into p.f*, p.t* (which the caller zeroed), then
-// calls finish(i) once for every grain whose pair force is complete: on one thread
+// calls finish(a, b) once for every range of grains [a, b) whose pair force is complete: on one thread
 // right after its row of the list; on several, for the grains of each thread's range
 // once the forces other threads owe them are in (same parallel region, after a
 // barrier). Threads own contiguous ranges of grains with equal shares of work;
@@ -256,13 +256,13 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     auto& mine = buffers.foreign[t];
     mine.clear();
     detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, sizes, buffers, t,
-                 [](std::size_t) {});
+                 [](std::size_t, std::size_t) {});
 #pragma omp barrier
     // what the threads before this one owe its grains, in thread order (deterministic)
     for (int u = 0; u < t; ++u)
       for (const ForeignForce& q : buffers.foreign[u])
         if (q.j >= lo && q.j < hi) direct.add(q.j, Vec3{q.f[0], q.f[1], q.f[2]}, Vec3{q.f[3], q.f[4], q.f[5]});
-    for (std::size_t i = lo; i < hi; ++i) finish(i);
+    finish(lo, hi);
   }
 }
 
