@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "siloflow/sim/threads.hpp"
+
 namespace siloflow::sim {
 
 bool NeighborList::needs_rebuild(const Particles& p, int threads) const {
@@ -24,7 +26,7 @@ bool NeighborList::needs_rebuild(const Particles& p, int threads) const {
 
 // Long (~90 lines) on purpose: the hot cell-list pass (bin, scan the neighbour cells, carry
 // each surviving pair's history over), kept whole so the compiler sees one loop nest.
-void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh) {
+void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh, int threads) {
   const std::size_t n = p.size();
   ++builds_;
   work_.clear();
@@ -88,35 +90,58 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
     for (std::size_t i = 0; i < n; ++i) sorted_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
   }
 
-  std::vector<std::uint32_t> found;
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::size_t c = cell_of_[i];
-    const std::size_t cx = c % dims[0], cy = (c / dims[0]) % dims[1], cz = c / (dims[0] * dims[1]);
-    found.clear();
-    for (std::size_t zz = cz > 0 ? cz - 1 : 0; zz <= std::min(cz + 1, dims[2] - 1); ++zz)
-      for (std::size_t yy = cy > 0 ? cy - 1 : 0; yy <= std::min(cy + 1, dims[1] - 1); ++yy)
-        for (std::size_t xx = cx > 0 ? cx - 1 : 0; xx <= std::min(cx + 1, dims[0] - 1); ++xx) {
-          const std::size_t cc = (zz * dims[1] + yy) * dims[0] + xx;
-          for (std::uint32_t s = cell_start_[cc]; s < cell_start_[cc + 1]; ++s) {
-            const std::uint32_t j = sorted_[s];
-            if (j <= i) continue;
-            const double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j];
-            const double cut = p.radius[i] + p.radius[j] + skin_;
-            if (dx * dx + dy * dy + dz * dz < cut * cut) found.push_back(j);
+  // The rows, in `threads` contiguous ranges at once: thread 0 writes partner_ and xi_,
+  // the others their own part, appended after in order; a row is the same whichever
+  // thread builds it, so the list is the same for any thread count.
+  if (parts_.size() < static_cast<std::size_t>(threads)) parts_.resize(threads);
+  std::size_t team = 1;
+#pragma omp parallel num_threads(threads)
+  {
+    const auto t = static_cast<std::size_t>(thread_index()), T = static_cast<std::size_t>(team_size());
+    const auto [row_lo, row_hi] = static_range(n, t, T);
+    std::vector<std::uint32_t>& partner = t == 0 ? partner_ : parts_[t].partner;
+    std::vector<Vec3>& xi = t == 0 ? xi_ : parts_[t].xi;
+    partner.clear();
+    xi.clear();
+    std::vector<std::uint32_t> found;
+    for (std::size_t i = row_lo; i < row_hi; ++i) {
+      const std::size_t c = cell_of_[i];
+      const std::size_t cx = c % dims[0], cy = (c / dims[0]) % dims[1], cz = c / (dims[0] * dims[1]);
+      found.clear();
+      for (std::size_t zz = cz > 0 ? cz - 1 : 0; zz <= std::min(cz + 1, dims[2] - 1); ++zz)
+        for (std::size_t yy = cy > 0 ? cy - 1 : 0; yy <= std::min(cy + 1, dims[1] - 1); ++yy)
+          for (std::size_t xx = cx > 0 ? cx - 1 : 0; xx <= std::min(cx + 1, dims[0] - 1); ++xx) {
+            const std::size_t cc = (zz * dims[1] + yy) * dims[0] + xx;
+            for (std::uint32_t s = cell_start_[cc]; s < cell_start_[cc + 1]; ++s) {
+              const std::uint32_t j = sorted_[s];
+              if (j <= i) continue;
+              const double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j], dz = p.z[i] - p.z[j];
+              const double cut = p.radius[i] + p.radius[j] + skin_;
+              if (dx * dx + dy * dy + dz * dz < cut * cut) found.push_back(j);
+            }
           }
-        }
-    std::sort(found.begin(), found.end());
-    const bool drop_i = !fresh.empty() && fresh[i];
-    std::uint32_t k_old = carry ? old_offsets[i] : 0;
-    const std::uint32_t k_old_end = carry ? old_offsets[i + 1] : 0;
-    for (const std::uint32_t j : found) {
-      Vec3 xi{};
-      while (k_old < k_old_end && old_partner[k_old] < j) ++k_old;
-      if (k_old < k_old_end && old_partner[k_old] == j && !drop_i && !(!fresh.empty() && fresh[j])) xi = old_xi[k_old];
-      partner_.push_back(j);
-      xi_.push_back(xi);
+      std::sort(found.begin(), found.end());
+      const bool drop_i = !fresh.empty() && fresh[i];
+      std::uint32_t k_old = carry ? old_offsets[i] : 0;
+      const std::uint32_t k_old_end = carry ? old_offsets[i + 1] : 0;
+      for (const std::uint32_t j : found) {
+        Vec3 h{};
+        while (k_old < k_old_end && old_partner[k_old] < j) ++k_old;
+        if (k_old < k_old_end && old_partner[k_old] == j && !drop_i && !(!fresh.empty() && fresh[j])) h = old_xi[k_old];
+        partner.push_back(j);
+        xi.push_back(h);
+      }
+      offsets_[i + 1] = static_cast<std::uint32_t>(partner.size());  // within the part
     }
-    offsets_[i + 1] = static_cast<std::uint32_t>(partner_.size());
+    if (t == 0) team = T;
+  }
+  // the parts after the first, appended in order, their rows' offsets moved on
+  for (std::size_t t = 1; t < team; ++t) {
+    const auto [row_lo, row_hi] = static_range(n, t, team);
+    const auto base = static_cast<std::uint32_t>(partner_.size());
+    for (std::size_t i = row_lo; i < row_hi; ++i) offsets_[i + 1] += base;
+    partner_.insert(partner_.end(), parts_[t].partner.begin(), parts_[t].partner.end());
+    xi_.insert(xi_.end(), parts_[t].xi.begin(), parts_[t].xi.end());
   }
   mark_held();
 }

@@ -70,7 +70,7 @@ Simulation::Simulation(const SimSpec& spec, Particles grains, bool aperture_open
   fresh_.assign(p_.size(), 0);
   refresh_inverses();
   opened_.assign(threads_, StepOpened{});
-  list_.build(p_);
+  list_.build(p_, {}, threads_);
   refresh_near_wall();
   compute_forces(/*zeroed=*/false, /*kick=*/false);
 }
@@ -183,9 +183,8 @@ void Simulation::step() {
 #pragma omp parallel num_threads(threads_)
     {
       // the grains of thread t as `omp for schedule(static)` splits them (the scalar loop below)
-      const auto t = static_cast<std::size_t>(thread_index()), T = static_cast<std::size_t>(team_size());
-      const std::size_t q = n / T, extra = n % T;
-      const std::size_t lo = t * q + std::min(t, extra), hi = lo + q + (t < extra ? 1 : 0);
+      const auto t = static_cast<std::size_t>(thread_index());
+      const auto [lo, hi] = static_range(n, t, static_cast<std::size_t>(team_size()));
       opened_[t] = open_step(p_, inv_mass_.data(), inv_inertia_.data(), lo, hi, o);
     }
     for (int t = 0; t < threads_; ++t) {
@@ -235,7 +234,7 @@ void Simulation::step() {
   if (walls_.kind == GeometryKind::silo && below) exit_and_reinsert();
   // a drained grain's removal keeps the list valid (compact); its move may still ask for a build
   if (any_fresh_ || moved) {
-    list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>());
+    list_.build(p_, any_fresh_ ? std::span<const std::uint8_t>(fresh_) : std::span<const std::uint8_t>(), threads_);
     if (any_fresh_) std::fill(fresh_.begin(), fresh_.end(), 0);
     any_fresh_ = false;
     if (spec_.run.sort_every > 0 && list_.builds() % spec_.run.sort_every == 0) sort_grains();

@@ -105,15 +105,25 @@ TEST_P(NeighborListVsBruteForce, FindsExactlyTheBruteForcePairsAfterEveryRebuild
     const Vec3 x{L * u01(rng), c.dim == 2 ? 0.0 : L * u01(rng), L * u01(rng)};
     p.add(i, x, {}, {}, 0.5 * d * (1.0 + c.polydispersity * u(rng)), 2500.0);
   }
-  NeighborList list(c.skin_d * d);
+  NeighborList list(c.skin_d * d), on3(c.skin_d * d);  // on3: its rows built on 3 threads
   EXPECT_TRUE(list.needs_rebuild(p)) << "a list never built must ask for a build";
   const int rounds = 30;
   for (int round = 0; round < rounds; ++round) {
     list.build(p);
+    on3.build(p, {}, 3);
     EXPECT_FALSE(list.needs_rebuild(p)) << "round " << round << ": nothing moved since the build";
     const auto listed = listed_pairs(list, p.size());
     const auto brute = brute_force_pairs(p, c.skin_d * d);
     ASSERT_EQ(listed, brute) << c.name << ", round " << round << ": " << describe_difference(listed, brute);
+    // the same list, entry for entry, its histories carried over alike (each entry's
+    // history set to its pair before the next build)
+    ASSERT_EQ(listed_pairs(on3, p.size()), listed) << c.name << ", round " << round << ", 3 threads";
+    for (std::uint32_t k = 0; k < list.entries(); ++k) {
+      ASSERT_EQ(on3.history(k).x, list.history(k).x) << "entry " << k;
+      const Vec3 h{1.0 * listed[k].first, 1.0 * listed[k].second, 1.0 * round};
+      list.history(k) = h;
+      on3.history(k) = h;
+    }
     // move every grain at random; now and then one jumps far away (the grid
     // must not grow with it) or two grains land on the same spot
     for (std::size_t i = 0; i < p.size(); ++i) {

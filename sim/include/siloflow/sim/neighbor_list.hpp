@@ -24,8 +24,9 @@ class NeighborList {
   double skin() const { return skin_; }
   // True when a grain moved more than skin/2 since the last build (or never built).
   bool needs_rebuild(const Particles& p, int threads = 1) const;
-  // Rebuilds; `fresh[i] != 0` drops the history of i's pairs (re-inserted grains).
-  void build(const Particles& p, std::span<const std::uint8_t> fresh = {});
+  // Rebuilds; `fresh[i] != 0` drops the history of i's pairs (re-inserted grains). The rows
+  // go on `threads` threads; the list is the same for any number.
+  void build(const Particles& p, std::span<const std::uint8_t> fresh = {}, int threads = 1);
 
   // The grains were re-ordered (grain old goes to new_of_old[old]): the same pairs
   // under the new indices, each stored under its lower index, its history negated
@@ -105,6 +106,11 @@ class NeighborList {
   std::int64_t builds_ = 0;
   // scratch reused between builds
   std::vector<std::uint32_t> cell_of_, cell_start_, sorted_;
+  struct Part {  // the rows one thread built (thread 0 builds into partner_, xi_)
+    std::vector<std::uint32_t> partner;
+    std::vector<Vec3> xi;
+  };
+  std::vector<Part> parts_;
 };
 
 }  // namespace siloflow::sim
