@@ -1,8 +1,9 @@
 #pragma once
-// The touching pairs of a stretch of the Verlet list, gathered so that the
-// Hertz-Mindlin law runs over them in SIMD lanes (Google Highway, the widest
-// instruction set the processor has, chosen at run time: AVX-512, AVX2, SSE4 or
-// plain scalar lanes).
+// The step's SIMD kernels (Google Highway, the widest instruction set the processor
+// has, chosen at run time: AVX-512, AVX2, SSE4 or plain scalar lanes), each bit for bit
+// its scalar loop: the touching pairs of a stretch of the Verlet list, gathered so that
+// the Hertz-Mindlin law runs over them in SIMD lanes; the step's opening pass
+// (open_step); the closing half kick (half_kick_range).
 //
 // The pair loop (forces.hpp, batched_pair_loop) tests the list entries' distances in
 // SIMD lanes too and appends the touching ones (compressed, in list order) to the batch. When the
