@@ -187,18 +187,12 @@ void Simulation::step() {
       const auto [lo, hi] = static_range(n, t, static_cast<std::size_t>(team_size()));
       opened_[t] = open_step(p_, inv_mass_.data(), inv_inertia_.data(), lo, hi, o);
     }
-    for (int t = 0; t < threads_; ++t) {
-      counters_.crossed += opened_[t].crossed;
-      counters_.crossed_mass += opened_[t].crossed_mass;
-      below = below || opened_[t].below;
-      moved = moved || opened_[t].moved;
-    }
   } else {
 #pragma omp parallel num_threads(threads_)
     {
       const int t = thread_index();
       StepOpened mine;
-#pragma omp for schedule(static) reduction(|| : moved, below)
+#pragma omp for schedule(static)
       for (std::size_t i = 0; i < n; ++i) {
         half_kick(i, h, g, q2);
         if (!q2) p_.y[i] += dt * p_.vy[i];
@@ -215,18 +209,20 @@ void Simulation::step() {
           --mine.crossed;
           mine.crossed_mass -= p_.mass[i];
         }
-        below = below || p_.z[i] < z_exit;
+        mine.below = mine.below || p_.z[i] < z_exit;
         if (built) {
           const double dx = p_.x[i] - x0[i], dy = p_.y[i] - y0[i], dz = p_.z[i] - z0[i];
-          moved = moved || dx * dx + dy * dy + dz * dz > lim2;
+          mine.moved = mine.moved || dx * dx + dy * dy + dz * dz > lim2;
         }
       }
       opened_[t] = mine;
     }
-    for (int t = 0; t < threads_; ++t) {
-      counters_.crossed += opened_[t].crossed;
-      counters_.crossed_mass += opened_[t].crossed_mass;
-    }
+  }
+  for (int t = 0; t < threads_; ++t) {  // in thread order: the crossed mass sums the same every run
+    counters_.crossed += opened_[t].crossed;
+    counters_.crossed_mass += opened_[t].crossed_mass;
+    below = below || opened_[t].below;
+    moved = moved || opened_[t].moved;
   }
   time_ += dt_;
   ++step_;
