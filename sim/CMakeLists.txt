@@ -17,6 +17,7 @@ add_library(siloflow_sim
   src/morton.cpp
   src/simulation.cpp
   src/fill.cpp
+  src/deposit.cpp
   src/driver.cpp
   src/state_io.cpp
   src/init_check.cpp
