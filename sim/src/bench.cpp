@@ -16,6 +16,7 @@
 
 #include "siloflow/proto/run_stream.hpp"
 #include "siloflow/sim/contact_batch.hpp"
+#include "siloflow/sim/deposit.hpp"
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/forces.hpp"
 #include "siloflow/sim/init_check.hpp"
@@ -52,18 +53,34 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
   return s;
 }
 
-// Runs until simulated time `until` (or until `done` says so), logging the stage's
-// progress every 5 s of wall time.
+// Preparation only (stage 2): every grain's v and w times exp(-rate t), the deposited
+// bed's ringing as it takes up its weight.
+struct Damping {
+  double rate = 0.0;  // [1/s]; 0: none
+  void apply(Simulation& sim, double t) const {
+    if (rate <= 0.0) return;
+    const double f = std::exp(-rate * t);
+    Particles& p = sim.particles();
+    for (auto* v : {&p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz})
+      for (double& c : *v) c *= f;
+  }
+};
+
+// Runs until simulated time `until` (or until `done` says so), damping every 10 steps,
+// logging the stage's progress every 5 s of wall time.
 template <class Done>
 void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log, Done&& done,
-             const std::atomic<bool>* stop) {
+             const std::atomic<bool>* stop, Damping damp = {}) {
   using clock = std::chrono::steady_clock;
   const double t0 = sim.time();
   const auto start = clock::now();
   auto last = start;
   while (sim.time() < until && !done()) {
     if (stop && stop->load()) throw BenchInterrupted();
-    sim.run_steps(100);
+    for (int k = 0; k < 10; ++k) {
+      sim.run_steps(10);
+      damp.apply(sim, 10 * sim.dt());
+    }
     const auto now = clock::now();
     if (now - last >= std::chrono::seconds(5)) {
       last = now;
@@ -75,9 +92,9 @@ void advance(Simulation& sim, double until, const std::string& stage, spdlog::lo
   }
 }
 void advance(Simulation& sim, double until, const std::string& stage, spdlog::logger& log,
-             const std::atomic<bool>* stop) {
+             const std::atomic<bool>* stop, Damping damp = {}) {
   advance(
-      sim, until, stage, log, [] { return false; }, stop);
+      sim, until, stage, log, [] { return false; }, stop, damp);
 }
 
 // Continues `state` under a new spec (other modulus / step).
@@ -109,7 +126,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   if (!b.cache_dir.empty()) {
     cache = std::filesystem::path(b.cache_dir) /
             ("silo_d" + std::to_string(b.dim) + "_n" + std::to_string(b.particles) + "_s" + std::to_string(b.seed) +
-             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p5.h5");
+             "_w" + std::to_string(static_cast<long>(std::lround(b.warmup_time * 1e4))) + "_p6.h5");
   }
   std::unique_ptr<Simulation> sim;
   const SimSpec stiff = bench_spec(b, E);
@@ -126,58 +143,69 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   } else {
     const auto t0 = std::chrono::steady_clock::now();
     std::mt19937_64 rng(b.seed);
-    // settle very soft (E/1e4: a step 2.5 times the E/1000 one; overlaps under the packing's
-    // weight stay below 0.5 % of d), open at E/1000, then stiffen by quarter decades while it
-    // flows: about 20,600 + 6,300 + 4,300 steps before the full-stiffness warm-up, whatever N
-    // above the reference (the silo widens). Settling at E/1e5 and opening at E/1e4 (half
-    // the steps) left the packing dilated, 1.41 contacts per grain after the ramp, and it
-    // took 6 ms at full stiffness to compact to 2.28 (the reference: 2.54 this way)
-    SimSpec soft = bench_spec(b, E / 1e4);
-    sim = std::make_unique<Simulation>(soft, fill_silo(soft, rng));
-    log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): settling at E/1e4, dt = {:.3g} s",
-             b.dim, b.particles, soft.geometry.silo_radius_d, soft.geometry.aperture_radius_d, sim->dt());
-    // settled when the largest speed is below 0.02 m/s; the cap grows with the fill's height
-    double top = 0.0;
-    for (double z : sim->particles().z) top = std::max(top, z);
-    const double cap = 0.1 + 2.5 * std::sqrt(2.0 * top / soft.run.gravity);
-    int checks = 0;
-    advance(
-        *sim, cap, "1/4 settling at E/1e4 (ends when the grains are at rest)", log,
-        [&] { return ++checks % 2 == 0 && sim->time() > 0.02 && sim->max_speed() < 0.02; }, b.stop);
-    log.info("bench: settled at t = {:.3f} s (cap {:.3f} s), largest speed {:.3g} m/s", sim->time(), cap,
-             sim->max_speed());
+    // 1. the packing by sequential deposition (deposit.hpp): at rest, every grain on its
+    // supports, in seconds. It replaces `_p5`'s fill on a lattice and settle at E/1e4 until
+    // every grain was slower than 0.02 m/s: 20,600 steps at 2e4 grains, to its cap at 1e6
+    // (1 h 38 min in 2D, 1 h 02 min in 3D: half of those preparations)
+    const SimSpec soft = bench_spec(b, E / 1000.0);
+    log.info("bench: preparing {}D silo, {} grains (H = {:.3g} d, R = {:.3g} d): sequential deposition", b.dim,
+             b.particles, soft.geometry.silo_radius_d, soft.geometry.aperture_radius_d);
+    auto last = t0;
+    Particles grains = deposit_silo(soft, rng, [&](std::int64_t k) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last < std::chrono::seconds(5) && k < b.particles) return;
+      last = now;
+      log.info("bench: 1/5 deposition: {} of {} grains placed, {:.0f} s", k, b.particles,
+               std::chrono::duration<double>(now - t0).count());
+      if (b.stop && b.stop->load()) throw BenchInterrupted();
+    });
+    double settled = 0.0;
+    for (double z : grains.z) settled = std::max(settled, z);
     // the stages below last longer in a taller packing (a sound crossing, and the settling
     // back after each rise of E, scale with its height): the 20,000-grain reference
     // packing, ~58 d high, is the unit (the bench's silos keep about that height)
-    double settled = 0.0;
-    for (double z : sim->particles().z) settled = std::max(settled, z);
     const double tall = std::max(1.0, settled / (58.0 * soft.particles.diameter));
-    sim = continue_with(bench_spec(b, E / 1000.0), sim->state());
+    // 2. the deposited grains touch at zero overlap: let go under gravity, the bed would
+    // swing to twice its equilibrium compression and back, and ring (a deposited 2D packing
+    // also collapses slowly, undamped: it is stable grain by grain, not as a whole). So it
+    // relaxes at E/1000, aperture closed, every grain damped at 1200 / s (about twice the
+    // lowest compression mode of a 58 d bed, ~600 rad/s), for 5 ms (x tall)
+    sim = std::make_unique<Simulation>(soft, std::move(grains));
+    log.info("bench: deposited in {:.0f} s ({:.0f} d high: stages x {:.2f}); relaxing at E/1000, dt = {:.3g} s",
+             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+             settled / soft.particles.diameter, tall, sim->dt());
+    advance(*sim, sim->time() + 0.005 * tall, "2/5 relaxing at E/1000, aperture closed", log, b.stop,
+            Damping{1200.0 / tall});
+    log.info("bench: relaxed at t = {:.4f} s: {:.3f} contacts per grain, largest speed {:.3g} m/s", sim->time(),
+             contacts_per_grain(*sim), sim->max_speed());
+    // 3. open at E/1000 and let the discharge (with re-insertion) develop for 0.02 s
     sim->set_aperture_open(true);
-    advance(*sim, sim->time() + 0.02, "2/4 discharging at E/1000", log, b.stop);
+    advance(*sim, sim->time() + 0.02, "3/5 discharging at E/1000", log, b.stop);
     log.info(
-        "bench: opened soft at t = {:.3f} s ({} grains through); raising E by quarter decades ({:.0f} d high: "
-        "sub-stages x {:.2f})",
-        sim->time(), sim->counters().crossed, settled / soft.particles.diameter, tall);
-    // E x 10^(1/4) per sub-stage, 0.75 ms each (about a sound crossing of the packing at
+        "bench: opened soft at t = {:.3f} s ({} grains through, {:.3f} contacts per grain); raising E by quarter "
+        "decades",
+        sim->time(), sim->counters().crossed, contacts_per_grain(*sim));
+    // 4. E x 10^(1/4) per sub-stage, 0.75 ms each (about a sound crossing of the packing at
     // E/100): the packing follows each small rise instead of springing up. Decade jumps
     // (0.003 s each) left the 20,000-grain state dilated: 1.76 contacts per grain against
     // the 2.6-3.0 of LIGGGHTS's slow ramp, so fewer contacts to compute per step.
     for (int k = 11; k >= 1; --k) {
-      sim = continue_with(bench_spec(b, E / std::pow(10.0, k / 4.0)), sim->state());
-      advance(*sim, sim->time() + 0.00075 * tall, fmt::format("3/4 discharging at E/10^{:g}", k / 4.0), log, b.stop);
+      sim->set_material(bench_spec(b, E / std::pow(10.0, k / 4.0)));
+      advance(*sim, sim->time() + 0.00075 * tall, fmt::format("4/5 discharging at E/10^{:g}", k / 4.0), log, b.stop);
     }
-    sim = continue_with(stiff, sim->state());
-    advance(*sim, sim->time() + b.warmup_time, "4/4 discharging at full stiffness", log, b.stop);
-    // then on at full stiffness, 1 ms (x tall) at a time, until the packing has stopped
-    // compacting: its contacts per grain rise by less than 2 % over a stretch (a 1e5-grain
-    // packing had 0.73 after the warm-up alone, 1.49 after 6 ms more; at most 0.05 s)
+    sim->set_material(stiff);
+    log.info("bench: 4/5 at full stiffness, t = {:.4f} s: {:.3f} contacts per grain", sim->time(),
+             contacts_per_grain(*sim));
+    // 5. discharge for `warmup_time` at full stiffness, then on, 1 ms (x tall) at a time,
+    // until the packing has stopped compacting: its contacts per grain rise by less than
+    // 2 % over a stretch (at most 0.05 s, scaled)
+    advance(*sim, sim->time() + b.warmup_time, "5/5 discharging at full stiffness", log, b.stop);
     const double limit = sim->time() + 0.05 * tall;
     for (double c = contacts_per_grain(*sim), prev = 0.0; c >= 1.02 * prev && sim->time() < limit;) {
       prev = c;
-      advance(*sim, sim->time() + 0.001 * tall, "4/4 compacting at full stiffness", log, b.stop);
+      advance(*sim, sim->time() + 0.001 * tall, "5/5 compacting at full stiffness", log, b.stop);
       c = contacts_per_grain(*sim);
-      log.info("bench: 4/4 at t = {:.4f} s: {:.3f} contacts per grain (before: {:.3f})", sim->time(), c, prev);
+      log.info("bench: 5/5 at t = {:.4f} s: {:.3f} contacts per grain (before: {:.3f})", sim->time(), c, prev);
     }
     log.info("bench: E = {:.3g} Pa, dt = {:.3g} s, largest speed {:.3g} m/s, {:.2f} contacts per grain", E, sim->dt(),
              sim->max_speed(), contacts_per_grain(*sim));

@@ -75,6 +75,14 @@ Simulation::Simulation(const SimSpec& spec, Particles grains, bool aperture_open
   compute_forces(/*zeroed=*/false, /*kick=*/false);
 }
 
+void Simulation::set_material(const SimSpec& s) {
+  spec_.material = s.material;
+  spec_.run.dt = s.run.dt;
+  pair_law_ = pair_law(spec_);
+  wall_law_ = wall_law(spec_);
+  dt_ = time_step(spec_);
+}
+
 void Simulation::sort_grains() {
   if (p_.size() < 2) return;
   reorder(morton_order(p_, spec_.particles.diameter, spec_.geometry.dim));

@@ -10,19 +10,30 @@
 //   at any N (a taller packing needs longer ones); below N0 it shrinks in every direction,
 //   s = (N / N0)^(1/3) in 3D, (N / N0)^(1/2) in 2D.
 // Preparation (cached, keyed by dim, N, seed and warm-up, so a rerun only times; or
-// `state_file`, below): fill on a lattice and settle with a soft modulus (E / 1e4; until
-// every grain is slower than 0.02 m/s, at most 0.1 s + 2.5 free-fall times of the fill's
-// top), open the aperture at E / 1000 and let the discharge (with re-insertion) develop for
-// 0.02 s, raise E by quarter decades while it flows (0.75 ms each, longer in proportion
-// for a packing taller than the reference's ~58 d: the packing follows; decade jumps left
-// it dilated, 1.76 contacts per grain against LIGGGHTS's 2.6-3.0 on its slowly ramped
-// state, and a dilated packing runs faster), then discharge for `warmup_time` (0.002 s)
-// at full stiffness and on, 1 ms (likewise scaled) at a time, until the contacts per
-// grain rise by less than 2 % (at most 0.05 s, scaled). About 37,000 steps in all at any
-// N above N0 (20,600 of them settling). Only then are `steps` steps timed, from that
-// dense, relaxed, steadily discharging state. Softer stages use their own safe step when
-// it is larger than the benchmark's, so nearly all of the flow develops where a step is
-// cheap. Every stage logs its progress every few seconds.
+// `state_file`, below), five stages, each logging its progress every few seconds:
+//  1. the packing by sequential deposition (deposit.hpp): every grain at rest on its
+//     supports, in seconds (27 s at 1e6 grains). Until `_p6` a fill on a lattice settled
+//     dynamically at E/1e4 until every grain was slower than 0.02 m/s: 20,600 steps at
+//     2e4 grains, to its cap at 1e6, about half of those preparations (1 h 02 min in 3D);
+//  2. the deposited grains touch at zero overlap: at E/1000, aperture closed, every grain
+//     damped (1200 / s, about twice the lowest compression mode of the bed) for 5 ms, the
+//     bed relaxes to its compression under its weight without ringing (a deposited 2D
+//     packing, stable grain by grain but not as a whole, also collapses slowly undamped);
+//  3. open at E/1000 and let the discharge (with re-insertion) develop for 0.02 s;
+//  4. raise E by quarter decades while it flows (0.75 ms each, longer in proportion for a
+//     packing taller than the reference's ~58 d: the packing follows; decade jumps left it
+//     dilated, 1.76 contacts per grain against LIGGGHTS's 2.6-3.0 on its slowly ramped
+//     state, and a dilated packing runs faster), by Simulation::set_material;
+//  5. discharge for `warmup_time` (0.002 s) at full stiffness and on, 1 ms (likewise
+//     scaled) at a time, until the contacts per grain rise by less than 2 % (at most 0.05 s,
+//     scaled): the static bed, sprung off its contacts by the stiffening, settles back.
+// Only then are `steps` steps timed, from that dense, relaxed, steadily discharging state.
+// Softer stages use their own safe step when it is larger than the benchmark's, so nearly
+// all of the flow develops where a step is cheap. What is left is physical: a discharge
+// takes ~0.02 s to develop (40,000 steps at full stiffness, hence the soft stages), and a
+// static bed follows a rise of E only over a few periods of its lowest mode (a faster
+// ramp, even damped, springs it off its contacts), so stages 3-5 cost about as many
+// particle-steps as the 20,000 timed ones.
 //
 // The timed run starts with the grains in Morton order (Simulation::sort_grains,
 // as LIGGGHTS sorts its atoms) and re-sorts every `sort_every` list builds. With

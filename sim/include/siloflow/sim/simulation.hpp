@@ -69,6 +69,11 @@ class Simulation {
   // From the next force evaluation on (the forces of this step stay the closed or open
   // plate's); to start from a discharging state, construct it open.
   void set_aperture_open(bool open) { walls_.aperture_open = open; }
+  // The same run under other contact parameters (s: this run's spec with another
+  // `material` and `run.dt`, e.g. a stiffer modulus and its step): the laws and the step
+  // change, everything else carries on (grains, forces, contacts and their histories,
+  // time). The benchmark's preparation raises E this way in small steps.
+  void set_material(const SimSpec& s);
   void set_reinsertion(bool on) { reinsert_ = on; }
 
   double dt() const { return dt_; }

@@ -64,8 +64,10 @@ struct Walls {
     const double inner = H - r;  // side contact when rho > H - r
     if (rho2 <= inner * inner) return;
     if (dim == 3) {
-      const double rho = std::sqrt(rho2);
-      if (rho > 0.0) f(side_a, r - (H - rho), Vec3{-p.x / rho, -p.y / rho, 0.0});
+      // rho2 > inner^2 does not make r - (H - rho) > 0 once rounded: a grain touching the
+      // wall exactly (a deposited packing) would get a negative overlap, and sqrt(delta) a NaN
+      const double rho = std::sqrt(rho2), delta = r - (H - rho);
+      if (rho > 0.0 && delta > 0.0) f(side_a, delta, Vec3{-p.x / rho, -p.y / rho, 0.0});
     } else {
       if (p.x + H < r) f(side_a, r - (p.x + H), Vec3{1.0, 0, 0});
       if (H - p.x < r) f(side_b, r - (H - p.x), Vec3{-1.0, 0, 0});
