@@ -8,8 +8,8 @@
 Each round runs `siloflow bench --dim D --particles N` for every N, back to back, in
 rotating order (the host drifts by up to 2x between minutes, so only ratios within a
 round are figures), on each thread count. Every N times its own prepared state (the
-bench's cache; the first run of an N prepares it: about 37,000 steps, 1 min at 2e4 and
-~45 min at 1e6 in 3D on two threads, with progress) and about the same wall time
+bench's cache; the first run of an N prepares it from a deposited packing: 18 s at 2e4
+and ~40 min at 1e6 in 3D on two threads, with progress) and about the same wall time
 (the steps are chosen per N). Printed per round: particle-steps/s, contacts per grain,
 peak memory per grain, and the cost of a particle-step (and of a resolved contact)
 relative to the smallest N; at the end the median of each ratio and its spread.
