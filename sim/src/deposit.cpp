@@ -1,6 +1,7 @@
 #include "siloflow/sim/deposit.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <climits>
 #include <cmath>
 #include <cstdint>
@@ -22,10 +23,16 @@ class Cells {
   int ix(double x) const { return std::clamp(int(std::floor((x - x0_) / c_)), 0, nx_ - 1); }
   int iy(double y) const { return std::clamp(int(std::floor((y - y0_) / c_)), 0, ny_ - 1); }
   int iz(double z) const { return int(std::clamp(std::floor(z / c_), 0.0, 1e9)); }
-  int nx() const { return nx_; }
-  int ny() const { return ny_; }
   double c() const { return c_; }
-  int top(int x, int y) const { return top_[std::size_t(y) * nx_ + x]; }  // highest occupied layer, -1: none
+  // the highest occupied layer in the columns within one cell of (x, y); -1: none
+  int top_near(double x, double y) const {
+    const int a = ix(x), b = iy(y);
+    int hi = -1;
+    for (int yy = std::max(b - 1, 0); yy <= std::min(b + 1, ny_ - 1); ++yy)
+      for (int xx = std::max(a - 1, 0); xx <= std::min(a + 1, nx_ - 1); ++xx)
+        hi = std::max(hi, top_[std::size_t(yy) * nx_ + xx]);
+    return hi;
+  }
   int layers() const { return int(head_.size() / (std::size_t(nx_) * ny_)); }
   std::int32_t head(int x, int y, int z) const {
     return z < layers() ? head_[(std::size_t(z) * ny_ + y) * nx_ + x] : -1;
@@ -149,17 +156,11 @@ Vec3 descent(const std::vector<Vec3>& n, std::vector<char>& load) {
   bool free = true;  // every contact lifts off: a free fall
   for (int i = 0; i < m; ++i) free = free && dot(g, n[std::size_t(i)]) > -1e-12;
   if (free) return g;
-  for (int mask = 1; mask < (1 << m); ++mask) {
+  for (unsigned mask = 1; mask < (1u << m); ++mask) {
+    if (std::popcount(mask) > 3) continue;  // at most three independent normals in 3D
     int idx[3], k = 0;
     for (int i = 0; i < m; ++i)
-      if (mask & (1 << i)) {
-        if (k == 3) {
-          k = 4;
-          break;
-        }
-        idx[k++] = i;
-      }
-    if (k > 3) continue;
+      if (mask & (1u << i)) idx[k++] = i;
     double a[3][3], b[3], mu[3];
     for (int i = 0; i < k; ++i) {
       b[i] = -dot(n[std::size_t(idx[i])], g);  // n_i . (sum mu_j n_j) = n_i . (t - g), t . n_i = 0
@@ -218,12 +219,7 @@ Particles deposit_silo(const SimSpec& s, std::mt19937_64& rng, const std::functi
     auto fall = [&](double from) {
       double land = r;
       std::int32_t hit = kFloor;
-      const int a = cells.ix(c.x), b = cells.iy(c.y);
-      int hi = -1;
-      for (int yy = std::max(b - 1, 0); yy <= std::min(b + 1, cells.ny() - 1); ++yy)
-        for (int xx = std::max(a - 1, 0); xx <= std::min(a + 1, cells.nx() - 1); ++xx)
-          hi = std::max(hi, cells.top(xx, yy));
-      hi = std::min(hi, cells.iz(from) + 1);
+      const int hi = std::min(cells.top_near(c.x, c.y), cells.iz(from) + 1);
       // a grain in layer z has its centre below (z + 1) c and lands others at most r + r_max above it
       for (int z = hi; z >= 0 && (z + 1) * cells.c() + r + r_max > land; --z)
         cells.near(c.x, c.y, z, z, [&](std::int32_t j) {

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <numbers>
 #include <random>
@@ -126,14 +127,22 @@ Report inspect(const SimSpec& s, const Particles& g) {
   return rep;
 }
 
-TEST(Deposit, ThreeDimensionalIsAStableVisscherBolsterliPacking) {
-  const SimSpec s = silo(3, 8.0, 6000, 0.0);
-  std::mt19937_64 rng(3);
-  const Particles g = deposit_silo(s, rng);
-  ASSERT_EQ(g.size(), 6000u);
+// Deposits s's grains (rng seeded with `seed`) into g and checks what every deposited
+// packing must be: no overlap, every grain at rest.
+Report deposited_at_rest(const SimSpec& s, std::uint64_t seed, Particles& g) {
+  std::mt19937_64 rng(seed);
+  g = deposit_silo(s, rng);
   const Report r = inspect(s, g);
   EXPECT_LT(r.worst_overlap, 1e-9);
   EXPECT_EQ(r.unstable, 0u) << "first: grain " << r.first_unstable << " at z = " << g.z[r.first_unstable];
+  return r;
+}
+
+TEST(Deposit, ThreeDimensionalIsAStableVisscherBolsterliPacking) {
+  const SimSpec s = silo(3, 8.0, 6000, 0.0);
+  Particles g;
+  const Report r = deposited_at_rest(s, 3, g);
+  ASSERT_EQ(g.size(), 6000u);
   RecordProperty("bulk_fraction", std::to_string(r.bulk_fraction));
   std::printf("bulk: packing fraction %.4f, %.3f contacts per grain\n", r.bulk_fraction, r.bulk_contacts);
   EXPECT_GT(r.bulk_fraction, 0.56);
@@ -145,12 +154,9 @@ TEST(Deposit, ThreeDimensionalIsAStableVisscherBolsterliPacking) {
 
 TEST(Deposit, TwoDimensionalPolydisperseRestsOnTwoSupports) {
   const SimSpec s = silo(2, 20.0, 1500, 0.2);
-  std::mt19937_64 rng(5);
-  const Particles g = deposit_silo(s, rng);
+  Particles g;
+  deposited_at_rest(s, 5, g);
   ASSERT_EQ(g.size(), 1500u);
-  const Report r = inspect(s, g);
-  EXPECT_LT(r.worst_overlap, 1e-9);
-  EXPECT_EQ(r.unstable, 0u) << "first: grain " << r.first_unstable << " at z = " << g.z[r.first_unstable];
   double rmin = 1, rmax = 0;
   for (std::size_t i = 0; i < g.size(); ++i) {
     ASSERT_EQ(g.y[i], 0.0);
@@ -163,11 +169,9 @@ TEST(Deposit, TwoDimensionalPolydisperseRestsOnTwoSupports) {
 
 TEST(Deposit, PolydisperseThreeDimensionalIsStableToo) {
   const SimSpec s = silo(3, 5.0, 1500, 0.3);
-  std::mt19937_64 rng(9);
-  const Particles g = deposit_silo(s, rng);
-  const Report r = inspect(s, g);
-  EXPECT_LT(r.worst_overlap, 1e-9);
-  EXPECT_EQ(r.unstable, 0u) << "first: grain " << r.first_unstable << " at z = " << g.z[r.first_unstable];
+  Particles g;
+  deposited_at_rest(s, 9, g);
+  ASSERT_EQ(g.size(), 1500u);
 }
 
 TEST(Deposit, RefusesANonSilo) {

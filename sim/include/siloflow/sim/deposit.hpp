@@ -9,18 +9,20 @@
 // stably: on the floor, or where gravity points into the cone of its supports' normals (two
 // supports in 2D, three in 3D; the side walls count). Grains placed before it do not move.
 //
-// The rolling is a projected descent: step the centre down by s, push it out of every
-// overlap (grains, floor, walls) in turn until none is left (Gauss-Seidel projections onto
-// the non-overlap set); keep the step while the centre goes down, halve s when it does not,
-// stop when s < 1e-7 d. In the limit of small s this follows the rolling path, and it stops
-// only where no small move down is possible: a stable rest.
+// The rolling is an active-set descent: it moves along the steepest way down that keeps
+// the contacts carrying load (the projection of -z onto the cone of their normals), in
+// moves of at most 0.05 d, each put back onto its contacts by Newton's minimum-norm
+// correction; a move that would overlap something is cut by bisection where it first
+// touches, and that becomes a contact; a contact the way down leaves lifts off, and with
+// none left the grain falls again. It stops where the way down is zero: -z balanced by
+// non-negative normal forces of its supports, a stable rest.
 //
 // The result: every grain at rest, touching its supports (gaps and overlaps below 1e-9 d),
 // none overlapping another, the floor or a wall. In 3D, away from the walls, floor and top,
 // the packing fraction is that of Visscher-Bolsterli packings, 0.58 (tests/sim/test_deposit
 // checks 0.56-0.60); each grain touches six others on average (three supports of its own,
-// and it supports three). Built in O(N) with a grid of cells, a few microseconds a grain:
-// it replaces the minutes to hours of a dynamic settle (bench.hpp).
+// and it supports three). Built in O(N) with a grid of cells, 20-27 microseconds a grain
+// at 1e6 grains on one core: it replaces the minutes to hours of a dynamic settle (bench.hpp).
 #include <cstdint>
 #include <functional>
 #include <random>
