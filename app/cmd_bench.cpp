@@ -49,6 +49,12 @@ Command add_bench(CLI::App& app) {
   app.add_flag("!--scalar", b->simd,
                "the scalar pair loop instead of the Hertz-Mindlin law in SIMD lanes (the same results bit for bit; "
                "for comparing the two)");
+  app.add_option(
+         "--prefetch-from", b->prefetch_from,
+         "timed run: the pair loop prefetches the rows ahead from this many grains on (0: always; a count above "
+         "--particles: never; the same results bit for bit)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--state", b->state_file,
                  "time these grains (a state file, .csv or .h5, e.g. LIGGGHTS's steady state through "
                  "bench/liggghts/dump2state.py) in the silo --particles names, instead of a prepared state")
@@ -170,6 +176,7 @@ Command add_bench(CLI::App& app) {
                      {"sort_every", b->sort_every},
                      {"shuffled", b->shuffle},
                      {"simd", b->simd},
+                     {"prefetch", b->particles >= b->prefetch_from},
                      {"contact_kernel", b->simd ? sim::contact_kernel_target() : "scalar"},
                      {"snapshot_every", b->snapshot_every},
                      // peak memory of the whole run (preparation included), and per grain

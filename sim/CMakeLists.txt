@@ -10,6 +10,7 @@ add_custom_command(
 
 add_library(siloflow_sim
   src/particles.cpp
+  src/huge_pages.cpp
   src/damping.cpp
   src/laws.cpp
   src/spec.cpp

@@ -49,6 +49,7 @@ SimSpec bench_spec(const BenchSpec& b, double youngs_modulus) {
   s.run.dt = std::max(b.dt, safe_time_step(s));
   s.run.sort_every = b.sort_every;
   s.run.simd = b.simd;
+  s.run.prefetch_from = b.prefetch_from;
   s.io.progress_seconds = 0;
   return s;
 }
@@ -354,7 +355,7 @@ KernelBenchResult run_kernel_bench(double seconds) {
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   const double loop_passes = time_passes([&] {
     for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
-    detail::pair_loop(law, p, list, dt, 0, p.size(), direct, [](std::size_t, std::size_t) {});
+    detail::pair_loop(law, p, list, dt, 0, p.size(), direct, false, [](std::size_t, std::size_t) {});
   });
   out.pair_loop_contacts_per_second = loop_passes * static_cast<double>(list.entries());
 
@@ -379,7 +380,8 @@ KernelBenchResult run_kernel_bench(double seconds) {
   auto batch = std::make_unique<ContactBatch>();
   const double simd_loop_passes = time_passes([&] {
     for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
-    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, [](std::size_t, std::size_t) {});
+    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, false,
+                              [](std::size_t, std::size_t) {});
   });
   out.simd_pair_loop_contacts_per_second = simd_loop_passes * static_cast<double>(list.entries());
   if (sink == 12345.678) out.slip_fraction += 0;  // keeps the law's results alive

@@ -24,7 +24,7 @@ constexpr std::int64_t kCheckpointVersion = 1;  // root attribute siloflow_check
 // Every per-grain array of Particles but id, as (dataset name, member).
 struct GrainArray {
   const char* name;
-  std::vector<double> Particles::*member;
+  Array<double> Particles::*member;
 };
 constexpr std::array<GrainArray, 18> kGrainArrays = {{
     {"x", &Particles::x},
@@ -129,9 +129,8 @@ Checkpoint read_checkpoint_from(hid_t file) {
   cp.spec_toml = read_text(file, "spec_toml");
   {
     const Hid g = open_group(file, "grains");
-    s.grains.id = read_array<std::int64_t>(g.get(), "id");
-    for (const auto& [name, member] : kGrainArrays)
-      s.grains.*member = read_array<double>(g.get(), name, s.grains.size());
+    read_array_into(s.grains.id, g.get(), "id");
+    for (const auto& [name, member] : kGrainArrays) read_array_into(s.grains.*member, g.get(), name, s.grains.size());
   }
   const hsize_t n = s.grains.size();
   {
@@ -142,11 +141,12 @@ Checkpoint read_checkpoint_from(hid_t file) {
   {
     const Hid g = open_group(file, "neighbor_list");
     s.list.offsets = read_array<std::uint32_t>(g.get(), "offsets");
-    s.list.partner = read_array<std::uint32_t>(g.get(), "partner");
-    s.list.xi = read_vec3s(g.get(), "xi", {s.list.partner.size()});
-    s.list.x0 = read_array<double>(g.get(), "x0", n);
-    s.list.y0 = read_array<double>(g.get(), "y0", n);
-    s.list.z0 = read_array<double>(g.get(), "z0", n);
+    read_array_into(s.list.partner, g.get(), "partner");
+    const std::vector<Vec3> xi = read_vec3s(g.get(), "xi", {s.list.partner.size()});
+    s.list.xi.assign(xi.begin(), xi.end());
+    read_array_into(s.list.x0, g.get(), "x0", n);
+    read_array_into(s.list.y0, g.get(), "y0", n);
+    read_array_into(s.list.z0, g.get(), "z0", n);
     s.list.builds = read_attribute<std::int64_t>(g.get(), "builds");
     check_list(s.list, n);
   }

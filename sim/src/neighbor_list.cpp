@@ -32,8 +32,8 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
   work_.clear();
   // keep the old list to carry the history over
   std::vector<std::uint32_t> old_offsets = std::move(offsets_);
-  std::vector<std::uint32_t> old_partner = std::move(partner_);
-  std::vector<Vec3> old_xi = std::move(xi_);
+  Array<std::uint32_t> old_partner = std::move(partner_);
+  Array<Vec3> old_xi = std::move(xi_);
   const bool carry = old_offsets.size() == n + 1;
 
   offsets_.assign(n + 1, 0);
@@ -99,8 +99,8 @@ void NeighborList::build(const Particles& p, std::span<const std::uint8_t> fresh
   {
     const auto t = static_cast<std::size_t>(thread_index()), T = static_cast<std::size_t>(team_size());
     const auto [row_lo, row_hi] = static_range(n, t, T);
-    std::vector<std::uint32_t>& partner = t == 0 ? partner_ : parts_[t].partner;
-    std::vector<Vec3>& xi = t == 0 ? xi_ : parts_[t].xi;
+    Array<std::uint32_t>& partner = t == 0 ? partner_ : parts_[t].partner;
+    Array<Vec3>& xi = t == 0 ? xi_ : parts_[t].xi;
     partner.clear();
     xi.clear();
     std::vector<std::uint32_t> found;
@@ -161,8 +161,9 @@ void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
     for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k)
       ++offsets[std::min(new_of_old[i], new_of_old[partner_[k]]) + 1];
   for (std::size_t i = 0; i < n; ++i) offsets[i + 1] += offsets[i];
-  std::vector<std::uint32_t> partner(partner_.size()), fill(offsets.begin(), offsets.end() - 1);
-  std::vector<Vec3> xi(xi_.size());
+  std::vector<std::uint32_t> fill(offsets.begin(), offsets.end() - 1);
+  Array<std::uint32_t> partner(partner_.size());
+  Array<Vec3> xi(xi_.size());
   for (std::size_t i = 0; i < n; ++i)
     for (std::uint32_t k = offsets_[i]; k < offsets_[i + 1]; ++k) {
       const std::uint32_t a = new_of_old[i], b = new_of_old[partner_[k]];
@@ -182,7 +183,7 @@ void NeighborList::permute(const std::vector<std::uint32_t>& new_of_old) {
   xi_ = std::move(xi);
   mark_held();
   for (auto* v : {&x0_, &y0_, &z0_}) {
-    std::vector<double> out(v->size());
+    Array<double> out(v->size());
     for (std::size_t i = 0; i < v->size(); ++i) out[new_of_old[i]] = (*v)[i];
     v->swap(out);
   }

@@ -47,7 +47,7 @@ void Particles::zero_forces() {
 }
 
 namespace {
-template <class T> void compact_array(std::vector<T>& v, const std::vector<std::uint8_t>& keep) {
+template <class T, class A> void compact_array(std::vector<T, A>& v, const std::vector<std::uint8_t>& keep) {
   std::size_t w = 0;
   for (std::size_t i = 0; i < v.size(); ++i)
     if (keep[i]) v[w++] = v[i];

@@ -96,6 +96,7 @@ const std::vector<SimKey>& key_rows() {
       key("run.skin_d", "d", "Verlet-list skin; the list is rebuilt when a grain moved skin/2", [](SimSpec& s) -> auto& { return s.run.skin_d; }),
       key("run.sort_every", "builds", "re-order the grains along a Morton curve every this many list builds (speed only; 0 = never)", [](SimSpec& s) -> auto& { return s.run.sort_every; }),
       key("run.simd", "-", "the Hertz-Mindlin law between grains in SIMD lanes, the widest the processor has (speed only; false: the scalar loop, whose results are the same bit for bit)", [](SimSpec& s) -> auto& { return s.run.simd; }),
+      key("run.prefetch_from", "grains", "the pair loop prefetches the lines of the rows ahead from this many grains on (speed only: where the arrays outgrow the caches; 0 = always)", [](SimSpec& s) -> auto& { return s.run.prefetch_from; }),
       key("io.init_file", "-", "initial state, CSV or HDF5 (x y z vx vy vz wx wy wz d); skips fill and settle", [](SimSpec& s) -> auto& { return s.io.init_file; }),
       key("io.init_max_overlap", "-", "refuse an io.init_file whose grains overlap a wall or each other by more than this fraction of a diameter (checked before any step)", [](SimSpec& s) -> auto& { return s.io.init_max_overlap; }),
       key("io.progress_file", "-", "also write the progress (phase, simulated time, ETA) as JSON to this file, replaced atomically at each progress line and at the end (study views read it)", [](SimSpec& s) -> auto& { return s.io.progress_file; }),
@@ -231,6 +232,7 @@ void validate(const SimSpec& s) {
   need(r.skin_d > 0.0 && r.skin_d <= 2.0, "run.skin_d", fmt(r.skin_d), "must be in (0, 2]");
   need(r.sort_every >= 0 && r.sort_every <= 1000000, "run.sort_every", std::to_string(r.sort_every),
        "must be in [0, 1000000] (0 = never)");
+  need(r.prefetch_from >= 0, "run.prefetch_from", std::to_string(r.prefetch_from), "must be >= 0 (0 = always)");
   need(s.io.state_every >= 0, "io.state_every", std::to_string(s.io.state_every), "must be >= 0");
   need(s.io.init_max_overlap >= 0.0 && s.io.init_max_overlap <= 1.0, "io.init_max_overlap", fmt(s.io.init_max_overlap),
        "must be in [0, 1] (a fraction of a diameter)");

@@ -38,9 +38,9 @@ constexpr std::array<const char*, 10> kColumns = {"x", "y", "z", "vx", "vy", "vz
 constexpr std::size_t kDiameter = 9;
 
 // The nine columns stored as they are (d is stored as 2 r).
-constexpr std::array<std::vector<double> Particles::*, 9> kKinematics = {
-    &Particles::x,  &Particles::y,  &Particles::z,  &Particles::vx, &Particles::vy,
-    &Particles::vz, &Particles::wx, &Particles::wy, &Particles::wz};
+constexpr std::array<Array<double> Particles::*, 9> kKinematics = {&Particles::x,  &Particles::y,  &Particles::z,
+                                                                   &Particles::vx, &Particles::vy, &Particles::vz,
+                                                                   &Particles::wx, &Particles::wy, &Particles::wz};
 
 using Row = std::array<double, kColumns.size()>;
 
@@ -70,7 +70,7 @@ inline Row row_of(const Particles& p, std::size_t i) {
 
 // Ids are the grains' identities: each must appear once.
 inline void check_unique_ids(const std::string& path, const Particles& p) {
-  std::vector<std::int64_t> ids = p.id;
+  std::vector<std::int64_t> ids(p.id.begin(), p.id.end());
   std::sort(ids.begin(), ids.end());
   const auto twice = std::adjacent_find(ids.begin(), ids.end());
   if (twice != ids.end()) throw std::runtime_error(path + ": id " + std::to_string(*twice) + " appears more than once");

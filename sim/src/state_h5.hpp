@@ -79,12 +79,13 @@ inline void write_dataset(hid_t loc, const char* name, const std::vector<hsize_t
           "cannot write dataset " + path_of(loc, name));
 }
 
-template <class T> void write_array(hid_t loc, const char* name, const std::vector<T>& v) {
+template <class T, class A> void write_array(hid_t loc, const char* name, const std::vector<T, A>& v) {
   write_dataset(loc, name, {v.size()}, H5Type<T>::file(), H5Type<T>::memory(), v.data());
 }
 
 // Vectors as an array of shape dims x 3 (dims: the leading dimensions).
-inline void write_vec3s(hid_t loc, const char* name, std::vector<hsize_t> dims, const std::vector<Vec3>& v) {
+template <class A>
+void write_vec3s(hid_t loc, const char* name, std::vector<hsize_t> dims, const std::vector<Vec3, A>& v) {
   std::vector<double> flat;
   flat.reserve(3 * v.size());
   for (const Vec3& a : v) flat.insert(flat.end(), {a.x, a.y, a.z});
@@ -132,6 +133,12 @@ template <class T> std::vector<T> read_array(hid_t loc, const char* name, std::o
     throw std::runtime_error("dataset " + path_of(loc, name) + " has " + std::to_string(v.size()) +
                              " values, expected " + std::to_string(*length));
   return v;
+}
+// The same into any vector (the engine's Array, huge_pages.hpp, included).
+template <class T, class A>
+void read_array_into(std::vector<T, A>& out, hid_t loc, const char* name, std::optional<std::size_t> length = {}) {
+  const std::vector<T> v = read_array<T>(loc, name, length);
+  out.assign(v.begin(), v.end());
 }
 
 // An array of shape lead x 3, as vectors.

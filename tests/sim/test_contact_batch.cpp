@@ -195,10 +195,10 @@ void expect_runs_bit_identical(int dim, int threads, bool monodisperse = false) 
     for (int k = 0; k < steps; ++k) got.step();
     const Particles& b = got.particles();
     ASSERT_EQ(b.id, a.id);
-    const std::vector<double> Particles::*arrays[] = {&Particles::x,  &Particles::y,  &Particles::z,  &Particles::vx,
-                                                      &Particles::vy, &Particles::vz, &Particles::wx, &Particles::wy,
-                                                      &Particles::wz, &Particles::fx, &Particles::fy, &Particles::fz,
-                                                      &Particles::tx, &Particles::ty, &Particles::tz};
+    const siloflow::sim::Array<double> Particles::*arrays[] = {
+        &Particles::x,  &Particles::y,  &Particles::z,  &Particles::vx, &Particles::vy,
+        &Particles::vz, &Particles::wx, &Particles::wy, &Particles::wz, &Particles::fx,
+        &Particles::fy, &Particles::fz, &Particles::tx, &Particles::ty, &Particles::tz};
     for (auto m : arrays)
       for (std::size_t i = 0; i < a.size(); ++i)
         ASSERT_TRUE(same_bits((a.*m)[i], (b.*m)[i])) << "grain " << i << ": " << (a.*m)[i] << " against " << (b.*m)[i];

@@ -177,7 +177,7 @@ TEST(Reorder, ASlidingContactIsUnchangedWhenItsGrainsSwapPlacesDuringIt) {
     resorted.step();
     const auto& a = plain.particles();
     const auto& b = resorted.particles();
-    ASSERT_EQ(a.id, std::vector<std::int64_t>({0, 1, 2})) << "sort_every = 0 keeps the order";
+    ASSERT_EQ(a.id, siloflow::sim::Array<std::int64_t>({0, 1, 2})) << "sort_every = 0 keeps the order";
     const bool now_zero_first = index_of(b, 0) < index_of(b, 1);
     const bool touching = norm(a.position(0) - a.position(1)) < 2.0 * r;
     contact_steps += touching;

@@ -74,7 +74,8 @@ std::string show(std::int64_t v) { return std::to_string(v); }
 std::string show(std::uint32_t v) { return std::to_string(v); }
 std::string show(const Vec3& v) { return "(" + show(v.x) + ", " + show(v.y) + ", " + show(v.z) + ")"; }
 
-template <class T> void expect_same(const std::vector<T>& a, const std::vector<T>& b, const std::string& what) {
+template <class T, class A>
+void expect_same(const std::vector<T, A>& a, const std::vector<T, A>& b, const std::string& what) {
   ASSERT_EQ(a.size(), b.size()) << what << ": sizes differ";
   std::size_t differing = 0, first = 0;
   for (std::size_t i = 0; i < a.size(); ++i)
@@ -85,7 +86,7 @@ template <class T> void expect_same(const std::vector<T>& a, const std::vector<T
 
 void expect_same(const Particles& a, const Particles& b, const std::string& what) {
   expect_same(a.id, b.id, what + ".id");
-  const std::pair<const char*, std::vector<double> Particles::*> arrays[] = {
+  const std::pair<const char*, Array<double> Particles::*> arrays[] = {
       {"x", &Particles::x},           {"y", &Particles::y},       {"z", &Particles::z},
       {"vx", &Particles::vx},         {"vy", &Particles::vy},     {"vz", &Particles::vz},
       {"wx", &Particles::wx},         {"wy", &Particles::wy},     {"wz", &Particles::wz},
@@ -131,7 +132,7 @@ void expect_same(const DriverState& a, const DriverState& b) {
   EXPECT_EQ(bits(a.snap_crossed_mass), bits(b.snap_crossed_mass));
 }
 
-std::size_t nonzero(const std::vector<Vec3>& v) {
+template <class A> std::size_t nonzero(const std::vector<Vec3, A>& v) {
   std::size_t n = 0;
   for (const Vec3& a : v) n += a.x != 0.0 || a.y != 0.0 || a.z != 0.0;
   return n;
@@ -221,7 +222,7 @@ TEST(StateIoCsv, ReadsTenColumnsWithoutHeader) {
              "+1.5,2,3,4,5,6,7,8,9,0.002\n");
   const Particles p = io::read_state(path, kDensity);
   ASSERT_EQ(p.size(), 2u);
-  EXPECT_EQ(p.id, (std::vector<std::int64_t>{0, 1}));
+  EXPECT_EQ(p.id, (siloflow::sim::Array<std::int64_t>{0, 1}));
   EXPECT_EQ(p.x[0], 0.5);
   EXPECT_EQ(p.z[0], 1e-3);
   EXPECT_EQ(p.vz[0], -0.2);
@@ -346,7 +347,7 @@ TEST(StateIoHdf5, IdIsOptional) {
   write_foreign_h5(path, two_grain_columns());
   const Particles p = io::read_state(path, kDensity);
   ASSERT_EQ(p.size(), 2u);
-  EXPECT_EQ(p.id, (std::vector<std::int64_t>{0, 1}));
+  EXPECT_EQ(p.id, (siloflow::sim::Array<std::int64_t>{0, 1}));
   EXPECT_EQ(p.z[1], 4.0);
   EXPECT_EQ(p.radius[1], 1e-3);
 }

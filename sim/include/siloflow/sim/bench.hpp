@@ -60,10 +60,11 @@ struct BenchSpec {
   std::int64_t steps = 20000;
   int threads = 1;
   double dt = 5e-7;
-  double warmup_time = 0.002;  // [s] of discharge at full stiffness before timing
-  int sort_every = 10;         // run.sort_every of the timed run (0: never sorted)
-  bool shuffle = false;        // grains in random order before timing (see above)
-  bool simd = true;            // run.simd of the timed run (false: the scalar pair loop)
+  double warmup_time = 0.002;          // [s] of discharge at full stiffness before timing
+  int sort_every = 10;                 // run.sort_every of the timed run (0: never sorted)
+  bool shuffle = false;                // grains in random order before timing (see above)
+  bool simd = true;                    // run.simd of the timed run (false: the scalar pair loop)
+  std::int64_t prefetch_from = 50000;  // run.prefetch_from of the timed run (its default)
   std::uint64_t seed = 1;
   std::string cache_dir;            // empty: no cache
   std::int64_t snapshot_every = 0;  // with a sink: a snapshot every this many timed steps

@@ -24,6 +24,7 @@
 #include "siloflow/sim/contact_batch.hpp"
 #include "siloflow/sim/neighbor_list.hpp"
 #include "siloflow/sim/particles.hpp"
+#include "siloflow/sim/prefetch.hpp"
 #include "siloflow/sim/threads.hpp"
 #include "siloflow/sim/walls.hpp"
 
@@ -84,14 +85,16 @@ struct RangeSink {
 // the closing half kick) runs while the grain is in cache.
 template <class Law, class Sink, class Done>
 void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
-               const Sink& sink, Done&& done) {
+               const Sink& sink, bool prefetch, Done&& done) {
   // a local copy: the force stores (doubles) cannot alias it, so its constants stay in registers
   const Law law = law_in;
   const double *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
   const double *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
   const double *wx = p.wx.data(), *wy = p.wy.data(), *wz = p.wz.data();
   const double *rad = p.radius.data(), *mass = p.mass.data(), *inertia = p.inertia.data();
+  RowPrefetch ahead(p, list, lo, hi, prefetch);
   for (std::size_t i = lo; i < hi; ++i) {
+    ahead.ahead_of(i);
     const std::uint32_t kend = list.end(i);
     const double xi_ = x[i], yi = y[i], zi = z[i], ri = rad[i];
     for (std::uint32_t k = list.begin(i); k < kend; ++k) {
@@ -139,7 +142,7 @@ void pair_loop(const Law& law_in, const Particles& p, NeighborList& list, double
 template <class Sink, class Done>
 void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, NeighborList& list, double dt,
                        std::size_t lo, std::size_t hi, const Sink& sink, ContactBatch& b, const GrainSizes& sizes,
-                       Done&& done) {
+                       bool prefetch, Done&& done) {
   std::size_t pending = lo;  // owners from here on still wait for their done()
   auto flush = [&] {
     hertz_mindlin_batch(law, p, list.histories(), b, dt, sizes);
@@ -154,7 +157,9 @@ void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, Nei
   b.n = 0;
   std::size_t i = lo;
   std::uint32_t k = lo < hi ? list.begin(lo) : 0;
+  RowPrefetch ahead(p, list, lo, hi, prefetch);
   while (i < hi) {
+    ahead.ahead_of(i);
     i = list.gather_touching(p, i, k, hi, b, sizes);  // until the batch is full or the rows end
     flush();
     if (pending < i) done(pending, i), pending = i;  // rows before i are complete
@@ -166,10 +171,11 @@ void batched_pair_loop(const contact::HertzMindlin& law, const Particles& p, Nei
 // pair_loop otherwise (and for every other law).
 template <class Law, class Sink, class Done>
 void rows(const Law& law, const Particles& p, NeighborList& list, double dt, std::size_t lo, std::size_t hi,
-          const Sink& sink, bool simd, const GrainSizes& sizes, ForceBuffers& buffers, int t, Done&& done) {
+          const Sink& sink, bool simd, const GrainSizes& sizes, bool prefetch, ForceBuffers& buffers, int t,
+          Done&& done) {
   if constexpr (std::is_same_v<Law, contact::HertzMindlin>) {
     if (simd) {
-      batched_pair_loop(law, p, list, dt, lo, hi, sink, buffers.batch(t), sizes, done);
+      batched_pair_loop(law, p, list, dt, lo, hi, sink, buffers.batch(t), sizes, prefetch, done);
       return;
     }
   }
@@ -177,7 +183,7 @@ void rows(const Law& law, const Particles& p, NeighborList& list, double dt, std
   (void)t;
   (void)simd;
   (void)sizes;
-  pair_loop(law, p, list, dt, lo, hi, sink, done);
+  pair_loop(law, p, list, dt, lo, hi, sink, prefetch, done);
 }
 
 }  // namespace detail
@@ -223,14 +229,15 @@ void add_wall_force(const Law& law, const Walls& walls, Particles& p, std::vecto
 // without atomics.
 // `simd`: the plain Hertz-Mindlin law runs in SIMD lanes (batched_pair_loop; the same
 // results bit for bit); `sizes`: GrainSizes::of(p) when known (the kernels then skip the
-// radii and masses of a monodisperse packing), or {}.
+// radii and masses of a monodisperse packing), or {}. `prefetch`: the loop prefetches
+// the lines of the rows ahead (prefetch.hpp; no result changes).
 template <class Law, class Finish>
 void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt, ForceBuffers& buffers, int threads,
-                     Finish&& finish, bool simd = true, const GrainSizes& sizes = {}) {
+                     Finish&& finish, bool simd = true, const GrainSizes& sizes = {}, bool prefetch = false) {
   const std::size_t n = p.size();
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   if (threads <= 1) {
-    detail::rows(law, p, list, dt, 0, n, direct, simd, sizes, buffers, 0, finish);
+    detail::rows(law, p, list, dt, 0, n, direct, simd, sizes, prefetch, buffers, 0, finish);
     return;
   }
   if (buffers.foreign.size() != static_cast<std::size_t>(threads)) buffers.foreign.assign(threads, {});
@@ -255,7 +262,7 @@ void add_pair_forces(const Law& law, Particles& p, NeighborList& list, double dt
     const std::size_t lo = split(t), hi = split(t + 1);
     auto& mine = buffers.foreign[t];
     mine.clear();
-    detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, sizes, buffers, t,
+    detail::rows(law, p, list, dt, lo, hi, detail::RangeSink{direct, hi, &mine}, simd, sizes, prefetch, buffers, t,
                  [](std::size_t, std::size_t) {});
 #pragma omp barrier
     // what the threads before this one owe its grains, in thread order (deterministic)

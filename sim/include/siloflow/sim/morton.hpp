@@ -34,9 +34,9 @@ std::vector<std::uint32_t> inverse_permutation(const std::vector<std::uint32_t>&
 
 // Re-orders a per-grain array with `stride` values per grain (e.g. the wall-history
 // slots): grain old_of_new[k]'s values go to place k.
-template <class T>
-void apply_order(std::vector<T>& v, const std::vector<std::uint32_t>& old_of_new, std::size_t stride = 1) {
-  std::vector<T> out(v.size());
+template <class T, class A>
+void apply_order(std::vector<T, A>& v, const std::vector<std::uint32_t>& old_of_new, std::size_t stride = 1) {
+  std::vector<T, A> out(v.size());
   for (std::size_t k = 0; k < old_of_new.size(); ++k)
     for (std::size_t s = 0; s < stride; ++s) out[stride * k + s] = v[stride * old_of_new[k] + s];
   v.swap(out);

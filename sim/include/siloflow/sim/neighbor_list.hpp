@@ -42,6 +42,7 @@ class NeighborList {
   std::uint32_t begin(std::size_t i) const { return offsets_[i]; }
   std::uint32_t end(std::size_t i) const { return offsets_[i + 1]; }
   std::uint32_t partner(std::uint32_t k) const { return partner_[k]; }
+  const std::uint32_t* partners() const { return partner_.data(); }
   // The history of entry k. The mutable form marks it held (it may become nonzero).
   Vec3& history(std::uint32_t k) {
     held_[k] = Held::maybe;
@@ -76,16 +77,17 @@ class NeighborList {
   const std::vector<std::uint64_t>& work(const Particles& p);
   // Positions at the last build (empty before the first), for callers that test the
   // displacement inside a loop of their own (as needs_rebuild does).
-  const std::vector<double>& x0() const { return x0_; }
-  const std::vector<double>& y0() const { return y0_; }
-  const std::vector<double>& z0() const { return z0_; }
+  const Array<double>& x0() const { return x0_; }
+  const Array<double>& y0() const { return y0_; }
+  const Array<double>& z0() const { return z0_; }
   std::int64_t builds() const { return builds_; }
 
   // Raw state, for checkpoints (restart continues bit for bit).
   struct State {
-    std::vector<std::uint32_t> offsets, partner;
-    std::vector<Vec3> xi;
-    std::vector<double> x0, y0, z0;
+    std::vector<std::uint32_t> offsets;
+    Array<std::uint32_t> partner;
+    Array<Vec3> xi;
+    Array<double> x0, y0, z0;
     std::int64_t builds = 0;
   };
   State state() const;
@@ -93,22 +95,22 @@ class NeighborList {
 
  private:
   double skin_;
-  std::vector<std::uint32_t> offsets_;
-  std::vector<std::uint32_t> partner_;
-  std::vector<Vec3> xi_;
+  std::vector<std::uint32_t> offsets_;  // (Array: huge pages once large, huge_pages.hpp)
+  Array<std::uint32_t> partner_;
+  Array<Vec3> xi_;
   // held_[k]: xi_[k] may be nonzero (an enum, not a char type, so its stores do not
   // alias the doubles of the pair loop)
   enum class Held : std::uint8_t { no, maybe };
-  std::vector<Held> held_;
-  void mark_held();                   // held_ from xi_, after the histories were moved or replaced
-  std::vector<double> x0_, y0_, z0_;  // positions at the last build
-  std::vector<std::uint64_t> work_;   // work(): empty until asked after a change
+  Array<Held> held_;
+  void mark_held();                  // held_ from xi_, after the histories were moved or replaced
+  Array<double> x0_, y0_, z0_;       // positions at the last build
+  std::vector<std::uint64_t> work_;  // work(): empty until asked after a change
   std::int64_t builds_ = 0;
   // scratch reused between builds
   std::vector<std::uint32_t> cell_of_, cell_start_, sorted_;
   struct Part {  // the rows one thread built (thread 0 builds into partner_, xi_)
-    std::vector<std::uint32_t> partner;
-    std::vector<Vec3> xi;
+    Array<std::uint32_t> partner;
+    Array<Vec3> xi;
   };
   std::vector<Part> parts_;
 };

@@ -6,20 +6,22 @@
 #include <cstdint>
 #include <vector>
 
+#include "siloflow/sim/huge_pages.hpp"
 #include "siloflow/sim/vec3.hpp"
 
 namespace siloflow::sim {
 
 struct Particles {
-  std::vector<std::int64_t> id;
-  std::vector<double> x, y, z;     // centre position [m]
-  std::vector<double> vx, vy, vz;  // velocity [m/s]
-  std::vector<double> wx, wy, wz;  // angular velocity [rad/s]
-  std::vector<double> fx, fy, fz;  // force [N] (recomputed every step)
-  std::vector<double> tx, ty, tz;  // torque [N m] (recomputed every step)
-  std::vector<double> radius;      // [m]
-  std::vector<double> mass;        // [kg]
-  std::vector<double> inertia;     // moment of inertia 2/5 m r^2 [kg m^2]
+  // (Array: a std::vector on huge pages once it is large, huge_pages.hpp)
+  Array<std::int64_t> id;
+  Array<double> x, y, z;     // centre position [m]
+  Array<double> vx, vy, vz;  // velocity [m/s]
+  Array<double> wx, wy, wz;  // angular velocity [rad/s]
+  Array<double> fx, fy, fz;  // force [N] (recomputed every step)
+  Array<double> tx, ty, tz;  // torque [N m] (recomputed every step)
+  Array<double> radius;      // [m]
+  Array<double> mass;        // [kg]
+  Array<double> inertia;     // moment of inertia 2/5 m r^2 [kg m^2]
 
   std::size_t size() const { return id.size(); }
 

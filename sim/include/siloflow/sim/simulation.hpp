@@ -139,8 +139,8 @@ class Simulation {
   NeighborList list_;
   ForceBuffers buffers_;
   std::vector<Vec3> wall_xi_;
-  std::vector<double> inv_mass_, inv_inertia_;  // 1/m, 1/I, derived from p_
-  GrainSizes sizes_;                            // derived from p_ with them
+  Array<double> inv_mass_, inv_inertia_;  // 1/m, 1/I, derived from p_
+  GrainSizes sizes_;                      // derived from p_ with them
   std::vector<std::uint8_t> fresh_;
   std::vector<std::uint8_t> near_wall_;  // per grain: may touch a wall before the next build
   bool any_fresh_ = false;

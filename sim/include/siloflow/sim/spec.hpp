@@ -62,6 +62,7 @@ struct RunSpec {
   double skin_d = 0.2;  // Verlet skin / d
   int sort_every = 10;  // list builds between re-orderings of the grains along a Morton curve; 0 = never
   bool simd = true;     // the Hertz-Mindlin pair law in SIMD lanes (contact_batch.hpp); the same results bit for bit
+  std::int64_t prefetch_from = 50000;  // the pair loop prefetches rows ahead from this many grains on (prefetch.hpp)
 };
 
 struct IoSpec {
