@@ -6,9 +6,14 @@
 // Why: the pair loop gathers each entry's partner from ~15 arrays, so at 1e5 grains and
 // up (the arrays well beyond the caches) a gather of a far partner touches 15 pages of
 // 4 kB, more than the processor's translation buffers hold; with 2 MB pages the arrays
-// of 1e6 grains take ~200 entries. Measured (docs/BENCHMARKS.md, "Prefetch"): at 1e5
-// grains on one thread, with the pair loop's prefetch, 1.2e7 particle-steps/s on huge
-// pages against 1.0e7 without.
+// of 1e6 grains take ~500 entries. Measured (docs/BENCHMARKS.md, "Large N"), 3D, 1e5
+// grains, one thread, with the pair loop's prefetch: 1.15-1.25e7 particle-steps/s with
+// all of the process's memory on huge pages (glibc's GLIBC_TUNABLES=glibc.malloc.hugetlb=1)
+// against 0.96-1.06e7 without. At 1e5 the grain arrays (800 kB) stay below the 2 MB this
+// allocator starts at (rounded up to 2 MB from 512 kB on they gained nothing measurable);
+// at 1e6 every array is on huge pages, and they gain less there: 0.89, 1.01, 1.00e7
+// particle-steps/s against 0.86, 0.94, 1.03e7 with the system's huge pages switched off
+// (three interleaved pairs, +4, +7, -3 %). Most of the large-N gain is the prefetch's.
 //
 // Where the system has transparent huge pages off ("never" in
 // /sys/kernel/mm/transparent_hugepage/enabled) the advice is ignored and the memory is

@@ -8,10 +8,12 @@
 // and list) they are served by the caches. From 1e5 grains on they come from memory, and
 // the step cost 2.7x the reference's per particle: the processor's own prefetchers do
 // not follow that many streams, and a partner far along the Morton curve (|j - i| > 512
-// rows: 14 % of the entries at 1e5) misses on every one of its 15 lines. The figures
-// (docs/BENCHMARKS.md, "Prefetch") at 1e5 grains on one thread: 5.7e6 particle-steps/s
-// without, 7.5e6 with the rows' streams prefetched, 9.9e6 with the far partners' lines
-// too.
+// rows: 14 % of the entries at 1e5) misses on every one of its 15 lines. On this host a
+// random read from memory costs 160-230 ns, from the caches 9-15 ns. Measured
+// (docs/BENCHMARKS.md, "Large N"), 3D, one thread: at 1e5 grains 5.5-5.9e6 particle-steps/s
+// without, 7.3-7.7e6 with the rows' streams prefetched, 9.6-10.6e6 with the far partners'
+// lines too; at 1e6, with the huge pages (huge_pages.hpp, a few per cent of it),
+// 5.7-6.5e6 before and 1.04-1.07e7 after, against 1.9-2.2e7 for the 20,000-grain reference.
 //
 // So the loop asks for the lines ahead of their use: as it reaches row i, the list's
 // entries up to row i + 2 kRows (their partner indices are then in cache when the next
