@@ -15,8 +15,10 @@
 // lines too; at 1e6, with the huge pages (huge_pages.hpp, a few per cent of it),
 // 5.7-6.5e6 before and 1.04-1.07e7 after, against 1.9-2.2e7 for the 20,000-grain reference.
 //
-// So the loop asks for the lines ahead of their use: as it reaches row i, the list's
-// entries up to row i + 2 kRows (their partner indices are then in cache when the next
+// So the loop asks for the lines ahead of their use (kRows = 128: against 512, at 1e6 on
+// one thread +10, +20, +5 % in three interleaved pairs, at 1e5 +6, +12, +32 %; on two
+// threads +3, -5 % at 1e6, +4, +14 % at 1e5; 256 fell between): as it reaches row i, the
+// list's entries up to row i + 2 kRows (their partner indices are then in cache when the next
 // line needs them), the grains' arrays up to row i + kRows, and, for each entry of the
 // rows just prefetched whose partner lies kRows or more beyond its owner (so beyond what
 // the rows' prefetch will have covered when the entry is reached), that partner's lines.
@@ -35,7 +37,7 @@ namespace siloflow::sim {
 
 class RowPrefetch {
  public:
-  static constexpr std::size_t kRows = 512;  // rows of grain arrays ahead of the loop
+  static constexpr std::size_t kRows = 128;  // rows of grain arrays ahead of the loop
   static constexpr std::size_t kLine = 64;   // bytes
 
   // Prefetches for the rows [lo, hi) of `list` over `p`; `on` false: ahead_of does nothing.
