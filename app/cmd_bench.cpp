@@ -176,7 +176,7 @@ Command add_bench(CLI::App& app) {
                      {"sort_every", b->sort_every},
                      {"shuffled", b->shuffle},
                      {"simd", b->simd},
-                     {"prefetch", b->particles >= b->prefetch_from},
+                     {"prefetch", r.prefetch},
                      {"contact_kernel", b->simd ? sim::contact_kernel_target() : "scalar"},
                      {"snapshot_every", b->snapshot_every},
                      // peak memory of the whole run (preparation included), and per grain

@@ -270,6 +270,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   r.grains = static_cast<std::int64_t>(sim->particles().size());
   r.particle_steps_per_second = secs > 0 ? static_cast<double>(b.steps) * sim->particles().size() / secs : 0.0;
   r.grains_in_silo = sim->grains_above_aperture();
+  r.prefetch = sim->prefetches();
   r.flow_rate_grains = (sim->counters().crossed - crossed0) / (b.steps * sim->dt());
   r.list_builds = sim->neighbor_list().builds() - builds0;
   r.neighbors_per_grain =

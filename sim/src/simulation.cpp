@@ -150,7 +150,7 @@ void Simulation::compute_forces(bool zeroed, bool kick) {
               else
                 for (std::size_t i = a; i < b; ++i) half_kick(i, h, g, q2);
             },
-            spec_.run.simd, sizes_, static_cast<std::int64_t>(n) >= spec_.run.prefetch_from);
+            spec_.run.simd, sizes_, prefetches());
       },
       pair_law_);
 }

@@ -95,6 +95,7 @@ struct BenchResult {
   double H_d = 0.0, R_d = 0.0;
   std::int64_t snapshots = 0;        // snapshots streamed in the timed window
   double contacts_per_second = 0.0;  // grain-grain contacts resolved per second (contacts at the end x steps / s)
+  bool prefetch = false;             // the timed run's pair loop prefetched (Simulation::prefetches)
 };
 
 // The ceiling: the contact kernel alone, on work that sits in cache.

@@ -95,8 +95,8 @@ class NeighborList {
 
  private:
   double skin_;
-  std::vector<std::uint32_t> offsets_;  // (Array: huge pages once large, huge_pages.hpp)
-  Array<std::uint32_t> partner_;
+  std::vector<std::uint32_t> offsets_;
+  Array<std::uint32_t> partner_;  // (Array: huge pages once large, huge_pages.hpp)
   Array<Vec3> xi_;
   // held_[k]: xi_[k] may be nonzero (an enum, not a char type, so its stores do not
   // alias the doubles of the pair loop)

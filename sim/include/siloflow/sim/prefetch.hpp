@@ -63,7 +63,7 @@ class RowPrefetch {
     const std::size_t tr = std::min(hi_, i + kRows);
     if (tr >= rows_ + kStep) {
       for (const double* a : arrays_)
-        for (std::size_t r = rows_; r < tr; r += kLine / sizeof(double)) __builtin_prefetch(a + r, 1, 3);
+        for (std::size_t r = rows_; r < tr; r += kStep) __builtin_prefetch(a + r, 1, 3);
       for (std::size_t r = rows_; r < tr; ++r)
         for (std::uint32_t k = list_.begin(r); k < list_.end(r); ++k) {
           const std::uint32_t j = list_.partner(k);

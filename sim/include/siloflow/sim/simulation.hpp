@@ -86,6 +86,8 @@ class Simulation {
   double reinsertion_velocity() const { return reinsert_vz_; }
   const NeighborList& neighbor_list() const { return list_; }
   int threads() const { return threads_; }
+  // Whether the pair loop prefetches (prefetch.hpp): from run.prefetch_from grains on.
+  bool prefetches() const { return static_cast<std::int64_t>(p_.size()) >= spec_.run.prefetch_from; }
 
   // Energies [J]: translational + rotational kinetic, gravitational (m g z), and
   // the elastic energy of the normal springs (grain pairs and walls).
