@@ -47,3 +47,9 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/web/web_tests.cmake OPTIONAL)
 # The C++ sources follow .clang-format (skipped where clang-format is missing).
 add_test(NAME Format.SourcesFollowClangFormat COMMAND ${PROJECT_SOURCE_DIR}/scripts/check_format.sh)
 set_tests_properties(Format.SourcesFollowClangFormat PROPERTIES LABELS unit SKIP_RETURN_CODE 77)
+# bench/liggghts/state2data.py and in.large with real LIGGGHTS: the data file holds the
+# state's grains as LIGGGHTS reads them (skipped where LIGGGHTS is missing).
+add_test(NAME Bench.LiggghtsReadsTheStatesGrainsFromState2data
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bench/test_state2data.py $<TARGET_FILE:siloflow>
+                 ${CMAKE_CURRENT_BINARY_DIR}/state2data)
+set_tests_properties(Bench.LiggghtsReadsTheStatesGrainsFromState2data PROPERTIES LABELS integration SKIP_RETURN_CODE 77 TIMEOUT 300)

@@ -215,6 +215,7 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
     if (!cache.empty()) {
       std::filesystem::create_directories(cache.parent_path());
       io::write_checkpoint(cache.string(), Checkpoint{sim->state(), DriverState{}, to_toml(stiff)});
+      log.info("bench: steady state cached in {}", cache.string());
     }
   }
 
