@@ -22,7 +22,10 @@
 // line needs them), the grains' arrays up to row i + kRows, and, for each entry of the
 // rows just prefetched whose partner lies kRows or more beyond its owner (so beyond what
 // the rows' prefetch will have covered when the entry is reached), that partner's lines.
-// A prefetch is a hint: it changes no result.
+// A prefetch is a hint: it changes no result. With it, the far partners' lines no longer
+// cost: a throw-away build that sent 12 of each far partner's 15 lines (velocities, spins,
+// forces) to its owner's ran as fast at 1e6 (three interleaved pairs), so packing a grain's
+// data into fewer lines would not pay here.
 //
 // Below `run.prefetch_from` grains (default 50,000) it is off: where the arrays fit the
 // caches the hints only cost instructions.
