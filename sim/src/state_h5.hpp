@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -93,8 +94,10 @@ void write_vec3s(hid_t loc, const char* name, std::vector<hsize_t> dims, const s
   write_dataset(loc, name, dims, H5Type<double>::file(), H5Type<double>::memory(), flat.data());
 }
 
-// A dataset of T (any stored width; integers only into integers) with its shape.
-template <class T> std::vector<T> read_dataset(hid_t loc, const char* name, std::vector<hsize_t>& dims) {
+// A dataset of T (any stored width; integers only into integers) with its shape, into a
+// vector with allocator A (the engine's Array, huge_pages.hpp, read in place).
+template <class T, class A = std::allocator<T>>
+std::vector<T, A> read_dataset(hid_t loc, const char* name, std::vector<hsize_t>& dims) {
   if (!has_link(loc, name)) throw std::runtime_error("missing dataset " + path_of(loc, name));
   const Hid set = own(H5Dopen2(loc, name, H5P_DEFAULT), H5Dclose, "cannot open dataset " + path_of(loc, name));
   const Hid type = own(H5Dget_type(set.get()), H5Tclose, "cannot read the type of " + path_of(loc, name));
@@ -110,7 +113,7 @@ template <class T> std::vector<T> read_dataset(hid_t loc, const char* name, std:
   H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
   hsize_t count = 1;
   for (const hsize_t n : dims) count *= n;
-  std::vector<T> v(count);
+  std::vector<T, A> v(count);
   if (count > 0)
     check(H5Dread(set.get(), H5Type<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()),
           "cannot read dataset " + path_of(loc, name));
@@ -124,9 +127,10 @@ inline std::string shape_text(const std::vector<hsize_t>& dims) {
 }
 
 // A 1-D dataset; `length` when given is the required number of values.
-template <class T> std::vector<T> read_array(hid_t loc, const char* name, std::optional<std::size_t> length = {}) {
+template <class T, class A = std::allocator<T>>
+std::vector<T, A> read_array(hid_t loc, const char* name, std::optional<std::size_t> length = {}) {
   std::vector<hsize_t> dims;
-  std::vector<T> v = read_dataset<T>(loc, name, dims);
+  std::vector<T, A> v = read_dataset<T, A>(loc, name, dims);
   if (dims.size() != 1)
     throw std::runtime_error("dataset " + path_of(loc, name) + " has shape " + shape_text(dims) + ", expected 1-D");
   if (length && v.size() != *length)
@@ -137,8 +141,7 @@ template <class T> std::vector<T> read_array(hid_t loc, const char* name, std::o
 // The same into any vector (the engine's Array, huge_pages.hpp, included).
 template <class T, class A>
 void read_array_into(std::vector<T, A>& out, hid_t loc, const char* name, std::optional<std::size_t> length = {}) {
-  const std::vector<T> v = read_array<T>(loc, name, length);
-  out.assign(v.begin(), v.end());
+  out = read_array<T, A>(loc, name, length);
 }
 
 // An array of shape lead x 3, as vectors.
