@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """The cost of a particle-step against N for siloflow and for LIGGGHTS, on the same grains.
 
-    /usr/bin/python3 bench/liggghts_scale.py [--sizes 20000 100000 1000000] [--rounds 3]
+    /usr/bin/python3 bench/liggghts_scale.py [--sizes 20000 100000 1000000] [--rounds 4]
                                              [--threads 1] [--json FILE] [--siloflow BINARY]
 
 For every N, siloflow's prepared 3D bench state (its cache; `siloflow bench` prepares
@@ -10,9 +10,10 @@ one when there is none: ~40 min at 1e6) is written as a LIGGGHTS data file
 `siloflow bench --particles N` and LIGGGHTS's bare loop (bench/liggghts/in.large: the
 pair loop, the cylinder of that silo's radius, the STL plate, nve/sphere; no
 re-insertion, no diagnostics), the same number of steps, on T threads / MPI ranks. In
-each round the runs go back to back, both codes for one N, the order of the N and of
-the two codes rotating (the host drifts by 2x between minutes: only ratios within a
-round are figures). Printed per round: both codes' particle-steps/s and their ratio; at
+each round the runs go back to back, both codes for one N; the order of the N rotates
+and each N's first code alternates from round to round, so with an even number of
+rounds each code goes first equally often (the host drifts by 2x between minutes: only
+ratios within a round are figures). Printed per round: both codes' particle-steps/s and their ratio; at
 the end, per N, the median ratio and each code's cost of a particle-step relative to its
 own at the smallest N (median of the rounds, with the spread).
 
@@ -80,7 +81,7 @@ def spread(v):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20000, 100000, 1000000])
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=4, help="rounds (even: each code goes first equally often)")
     ap.add_argument("--threads", type=int, default=1, help="siloflow threads and LIGGGHTS MPI ranks")
     ap.add_argument("--json", help="write every run's figures here")
     ap.add_argument("--siloflow", default=str(ROOT / "build" / "siloflow"))
@@ -93,8 +94,8 @@ def main():
     rounds = []
     for rnd in range(a.rounds):
         got = {}
-        for q, n in enumerate(sizes[rnd % len(sizes):] + sizes[:rnd % len(sizes)]):
-            first_ours = (rnd + q) % 2 == 0
+        for n in sizes[rnd % len(sizes):] + sizes[:rnd % len(sizes)]:
+            first_ours = (rnd + sizes.index(n)) % 2 == 0  # each N alternates which code goes first
             ours = lig = cpg = None
             for which in ("siloflow", "liggghts") if first_ours else ("liggghts", "siloflow"):
                 if which == "siloflow":
