@@ -142,8 +142,7 @@ Checkpoint read_checkpoint_from(hid_t file) {
     const Hid g = open_group(file, "neighbor_list");
     s.list.offsets = read_array<std::uint32_t>(g.get(), "offsets");
     read_array_into(s.list.partner, g.get(), "partner");
-    const std::vector<Vec3> xi = read_vec3s(g.get(), "xi", {s.list.partner.size()});
-    s.list.xi.assign(xi.begin(), xi.end());
+    s.list.xi = read_vec3s<HugePageAllocator<Vec3>>(g.get(), "xi", {s.list.partner.size()});
     read_array_into(s.list.x0, g.get(), "x0", n);
     read_array_into(s.list.y0, g.get(), "y0", n);
     read_array_into(s.list.z0, g.get(), "z0", n);

@@ -144,15 +144,16 @@ void read_array_into(std::vector<T, A>& out, hid_t loc, const char* name, std::o
   out = read_array<T, A>(loc, name, length);
 }
 
-// An array of shape lead x 3, as vectors.
-inline std::vector<Vec3> read_vec3s(hid_t loc, const char* name, std::vector<hsize_t> lead) {
+// An array of shape lead x 3, as vectors (into a vector with allocator A, as read_dataset).
+template <class A = std::allocator<Vec3>>
+std::vector<Vec3, A> read_vec3s(hid_t loc, const char* name, std::vector<hsize_t> lead) {
   std::vector<hsize_t> dims;
   const std::vector<double> flat = read_dataset<double>(loc, name, dims);
   lead.push_back(3);
   if (dims != lead)
     throw std::runtime_error("dataset " + path_of(loc, name) + " has shape " + shape_text(dims) + ", expected " +
                              shape_text(lead));
-  std::vector<Vec3> v(flat.size() / 3);
+  std::vector<Vec3, A> v(flat.size() / 3);
   for (std::size_t k = 0; k < v.size(); ++k) v[k] = Vec3{flat[3 * k], flat[3 * k + 1], flat[3 * k + 2]};
   return v;
 }
