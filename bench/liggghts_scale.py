@@ -6,7 +6,8 @@
 
 For every N, siloflow's prepared 3D bench state (its cache; `siloflow bench` prepares
 one when there is none: ~40 min at 1e6) is written as a LIGGGHTS data file
-(bench/liggghts/state2data.py, cached in bench/liggghts/cache/) and both codes time it:
+(bench/liggghts/state2data.py, cached in bench/liggghts/cache/ until the state changes)
+and both codes time it:
 `siloflow bench --particles N` and LIGGGHTS's bare loop (bench/liggghts/in.large: the
 pair loop, the cylinder of that silo's radius, the STL plate, nve/sphere; no
 re-insertion, no diagnostics), the same number of steps, on T threads / MPI ranks. In
@@ -49,10 +50,14 @@ def prepare(binary, n):
     m = re.search(r"(/\S+\.h5)", r.stderr)
     if not m:
         sys.exit(f"liggghts_scale.py: `siloflow bench --particles {n}` named no cached state (is --cache off?)")
+    state = pathlib.Path(m.group(1))
     data, plate = LIG / "cache" / f"large_{n}.data", LIG / "cache" / f"plate_{n}.stl"
-    (LIG / "cache").mkdir(exist_ok=True)
-    out = run(["/usr/bin/python3", str(LIG / "state2data.py"), m.group(1), str(data), "--plate", str(plate)])
-    return out.stdout.strip().splitlines()[-1].split()  # in.large's -var settings
+    settings = LIG / "cache" / f"large_{n}.vars"  # in.large's -var settings, as state2data.py printed them
+    if not all(f.exists() and f.stat().st_mtime > state.stat().st_mtime for f in (data, plate, settings)):
+        (LIG / "cache").mkdir(exist_ok=True)
+        out = run(["/usr/bin/python3", str(LIG / "state2data.py"), str(state), str(data), "--plate", str(plate)])
+        settings.write_text(out.stdout.strip().splitlines()[-1])
+    return settings.read_text().split()
 
 
 def siloflow(binary, n, threads):
