@@ -73,6 +73,12 @@ Command add_bench(CLI::App& app) {
   auto contact_kernel = std::make_shared<bool>(false);
   app.add_flag("--contact-kernel", *contact_kernel,
                "time the contact kernel alone on work in cache (contacts per second per core: the ceiling)");
+  auto kernel_bench = std::make_shared<sim::KernelBenchSpec>();
+  app.add_option("--cluster", kernel_bench->cluster_grains,
+                 "with --contact-kernel: grains of its FCC cluster (more put the same work out of cache, "
+                 "Morton-ordered and prefetched from --prefetch-from on, as the step's)")
+      ->check(CLI::Range(static_cast<std::int64_t>(32), static_cast<std::int64_t>(10000000000)))
+      ->capture_default_str();
   auto collector_bench = std::make_shared<collector::CollectorBenchSpec>();
   auto collector_mode = std::make_shared<bool>(false);
   app.add_flag("--collector", *collector_mode,
@@ -84,7 +90,7 @@ Command add_bench(CLI::App& app) {
       ->check(CLI::Range(0, 9))
       ->capture_default_str();
   app.add_option("--kernel", collector_bench->kernel, "with --collector: box, lucy or gaussian")->capture_default_str();
-  return [b, stream_to, collector_bench, collector_mode, contact_kernel](Env& env) {
+  return [b, stream_to, collector_bench, collector_mode, contact_kernel, kernel_bench](Env& env) {
     spdlog::logger& log = env.log;
     // what this machine allows, as the sim's run.threads and particles.count (sim::validate)
     if (b->threads > sim::max_threads())
@@ -106,9 +112,13 @@ Command add_bench(CLI::App& app) {
                                     " (give a directory for prepared states, or '' for none)");
     }
     if (*contact_kernel) {
-      log.info("bench: the contact kernel alone, one thread, 3 s a part");
-      const auto r = sim::run_kernel_bench(3.0);
+      kernel_bench->prefetch_from = b->prefetch_from;
+      log.info("bench: the contact kernel alone on {} grains, one thread, {} s a part", kernel_bench->cluster_grains,
+               kernel_bench->seconds);
+      const auto r = sim::run_kernel_bench(*kernel_bench);
       nlohmann::json j{{"bench", "contact_kernel"},
+                       {"cluster_grains", r.cluster_grains},
+                       {"prefetch", r.prefetch},
                        {"law_contacts_per_second", r.law_contacts_per_second},
                        {"law_slip_fraction", r.slip_fraction},
                        {"pair_loop_contacts_per_second", r.pair_loop_contacts_per_second},

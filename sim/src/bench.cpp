@@ -20,6 +20,7 @@
 #include "siloflow/sim/driver.hpp"
 #include "siloflow/sim/forces.hpp"
 #include "siloflow/sim/init_check.hpp"
+#include "siloflow/sim/morton.hpp"
 #include "siloflow/sim/simulation.hpp"
 #include "siloflow/sim/state_io.hpp"
 
@@ -286,7 +287,12 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
 
 // Long (~80 lines) on purpose: two timed experiments that share the material, the clock
 // and the repeat-until-`seconds` loop; each is a few lines of set-up and one timed loop.
-KernelBenchResult run_kernel_bench(double seconds) {
+KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
+  if (k.cluster_grains < 32 || k.cluster_grains > max_grains())
+    throw std::invalid_argument("cluster_grains " + std::to_string(k.cluster_grains) + ": must be in [32, " +
+                                std::to_string(max_grains()) + "] (grains of the FCC cluster)");
+  if (!(k.seconds > 0.0)) throw std::invalid_argument("seconds: must be > 0 (timing per part)");
+  const double seconds = k.seconds;
   using clock = std::chrono::steady_clock;
   BenchSpec b;
   const SimSpec s = bench_spec(b, 7.2e10);
@@ -294,17 +300,25 @@ KernelBenchResult run_kernel_bench(double seconds) {
   const double d = s.particles.diameter, r = 0.5 * d, dt = b.dt;
   const double m = 2500.0 * 4.0 / 3.0 * std::numbers::pi * r * r * r;
   KernelBenchResult out;
-  auto time_passes = [&](auto&& pass) {  // passes per second, repeated until `seconds` have passed
-    pass();                              // warm the cache
+  // passes per second, repeated until `seconds` of passes have passed; `reset` before
+  // each pass is not timed
+  auto time_passes = [&](auto&& reset, auto&& pass) {
+    reset();
+    pass();  // warm the cache
     std::int64_t passes = 0;
+    double timed = 0, el = 0;
     const auto t0 = clock::now();
-    double el = 0;
     do {
-      for (int k = 0; k < 16; ++k) pass();
+      for (int r = 0; r < 16; ++r) {
+        reset();
+        const auto a = clock::now();
+        pass();
+        timed += std::chrono::duration<double>(clock::now() - a).count();
+      }
       passes += 16;
       el = std::chrono::duration<double>(clock::now() - t0).count();
-    } while (el < seconds);
-    return passes / el;
+    } while (timed < seconds && el < 4 * seconds);
+    return passes / timed;
   };
 
   // the law alone
@@ -331,15 +345,16 @@ KernelBenchResult run_kernel_bench(double seconds) {
     slips += norm(F - dot(F, geo[c].n) * geo[c].n) >= 0.999999 * law.p.mu * Fn;
   }
   out.slip_fraction = static_cast<double>(slips) / M;
-  const double law_passes = time_passes([&] {
-    std::copy(xi0.begin(), xi0.end(), xi.begin());
-    for (std::size_t c = 0; c < M; ++c) sink += law.force(geo[c], xi[c], dt).z;
-  });
+  const double law_passes = time_passes([&] { std::copy(xi0.begin(), xi0.end(), xi.begin()); },
+                                        [&] {
+                                          for (std::size_t c = 0; c < M; ++c) sink += law.force(geo[c], xi[c], dt).z;
+                                        });
   out.law_contacts_per_second = law_passes * M;
 
-  // the step's pair loop on a cluster in cache: FCC, nearest neighbours 0.999 d apart
+  // the step's pair loop on a cluster: FCC, nearest neighbours 0.999 d apart; in cache
+  // at the default 1,372 grains
   Particles p;
-  const int L = 7;
+  const int L = std::max(2, static_cast<int>(std::lround(std::cbrt(k.cluster_grains / 4.0))));
   const double a = 0.999 * d * std::sqrt(2.0);
   const Vec3 basis[4] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
   std::int64_t id = 0;
@@ -349,21 +364,27 @@ KernelBenchResult run_kernel_bench(double seconds) {
         for (const Vec3& e : basis)
           p.add(id++, Vec3{(i + e.x) * a, (j + e.y) * a, (k + e.z) * a}, Vec3{u(rng), u(rng), u(rng)} * 0.05,
                 Vec3{u(rng), u(rng), u(rng)} * 10.0, r, 2500.0);
+  p.permute(morton_order(p, d, 3));  // as the step's grains (a no-op for the default cluster's timing)
+  out.cluster_grains = static_cast<std::int64_t>(p.size());
+  out.prefetch = out.cluster_grains >= k.prefetch_from;
+  const bool prefetch = out.prefetch;
   NeighborList list(1e-4 * d);
   list.build(p);
   out.pair_loop_contacts = static_cast<std::int64_t>(list.entries());
   std::vector<Vec3> h0(list.entries());
-  for (std::size_t k = 0; k < h0.size(); ++k) h0[k] = xi0[k % M];
+  for (std::size_t e = 0; e < h0.size(); ++e) h0[e] = xi0[e % M];
+  auto reset_histories = [&] {
+    for (std::size_t e = 0; e < h0.size(); ++e) list.history(static_cast<std::uint32_t>(e)) = h0[e];
+  };
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
-  const double loop_passes = time_passes([&] {
-    for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
-    detail::pair_loop(law, p, list, dt, 0, p.size(), direct, false, [](std::size_t, std::size_t) {});
+  const double loop_passes = time_passes(reset_histories, [&] {
+    detail::pair_loop(law, p, list, dt, 0, p.size(), direct, prefetch, [](std::size_t, std::size_t) {});
   });
   out.pair_loop_contacts_per_second = loop_passes * static_cast<double>(list.entries());
 
   // the SIMD law alone over the cluster's contacts, batched once by the loop's own
   // distance tests (every entry touches); then the batched loop
-  for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
+  reset_histories();
   std::vector<std::unique_ptr<ContactBatch>> batches;
   const GrainSizes sizes = GrainSizes::of(p);  // one size, as the reference silo's: the step's kernels
   std::uint32_t entry = 0;
@@ -372,17 +393,17 @@ KernelBenchResult run_kernel_bench(double seconds) {
     row = list.gather_touching(p, row, entry, p.size(), *cb, sizes);
     if (cb->n > 0) batches.push_back(std::move(cb));
   }
-  const double simd_law_passes = time_passes([&] {
-    for (auto& cb : batches) {
-      hertz_mindlin_batch(law, p, list.histories(), *cb, dt, sizes);
-      sink += cb->fz[0];
-    }
-  });
+  const double simd_law_passes = time_passes([] {},
+                                             [&] {
+                                               for (auto& cb : batches) {
+                                                 hertz_mindlin_batch(law, p, list.histories(), *cb, dt, sizes);
+                                                 sink += cb->fz[0];
+                                               }
+                                             });
   out.simd_law_contacts_per_second = simd_law_passes * static_cast<double>(list.entries());
   auto batch = std::make_unique<ContactBatch>();
-  const double simd_loop_passes = time_passes([&] {
-    for (std::size_t k = 0; k < h0.size(); ++k) list.history(static_cast<std::uint32_t>(k)) = h0[k];
-    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, false,
+  const double simd_loop_passes = time_passes(reset_histories, [&] {
+    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, prefetch,
                               [](std::size_t, std::size_t) {});
   });
   out.simd_pair_loop_contacts_per_second = simd_loop_passes * static_cast<double>(list.entries());

@@ -98,7 +98,7 @@ struct BenchResult {
   bool prefetch = false;             // the timed run's pair loop prefetched (Simulation::prefetches)
 };
 
-// The ceiling: the contact kernel alone, on work that sits in cache.
+// The ceiling: the contact kernel alone, by default on work that sits in cache.
 //  - law: HertzMindlin::force on 4,096 made-up contacts (overlaps, normals, relative
 //    velocities and histories drawn so that about a third slip), each history reset
 //    before every pass; contacts per second is the arithmetic's own speed.
@@ -110,6 +110,18 @@ struct BenchResult {
 //    the cluster's contacts batched once (its gathers of both grains included), and
 //    detail::batched_pair_loop over the cluster.
 // One thread, the paper's material and time step, `seconds` of timing per part.
+//
+// The cluster may be made larger (KernelBenchSpec::cluster_grains, up to the silo's N)
+// to put the same work out of cache: the grains then go along the Morton curve as the
+// step's do, and the two pair loops prefetch as the step would at that N (from
+// prefetch_from grains on). The ceiling's fall with N is what the memory hierarchy
+// alone costs the kernel, against which the step's own rise with N is measured.
+// Every list history is reset before each pass, outside the timed part.
+struct KernelBenchSpec {
+  std::int64_t cluster_grains = 1372;  // FCC, 4 L^3 grains for the nearest L (L >= 2)
+  std::int64_t prefetch_from = 50000;  // as run.prefetch_from
+  double seconds = 3.0;                // of timing per part
+};
 struct KernelBenchResult {
   double law_contacts_per_second = 0.0;
   double pair_loop_contacts_per_second = 0.0;
@@ -117,8 +129,10 @@ struct KernelBenchResult {
   double simd_pair_loop_contacts_per_second = 0.0;
   std::int64_t pair_loop_contacts = 0;  // entries of the cluster's half list
   double slip_fraction = 0.0;           // of the law's made-up contacts, first pass
+  std::int64_t cluster_grains = 0;      // grains in the cluster as built
+  bool prefetch = false;                // the pair loops prefetched
 };
-KernelBenchResult run_kernel_bench(double seconds);
+KernelBenchResult run_kernel_bench(const KernelBenchSpec& k);
 
 // With `sink` and snapshot_every > 0 the timed steps also stream snapshots there
 // (the cost of streaming is part of the timing).
