@@ -123,9 +123,12 @@ Command add_bench(CLI::App& app) {
                        {"law_slip_fraction", r.slip_fraction},
                        {"pair_loop_contacts_per_second", r.pair_loop_contacts_per_second},
                        {"pair_loop_contacts", r.pair_loop_contacts},
-                       {"simd_law_contacts_per_second", r.simd_law_contacts_per_second},
+
                        {"simd_pair_loop_contacts_per_second", r.simd_pair_loop_contacts_per_second},
+                       {"touching_entries", r.touching_entries},
                        {"contact_kernel", sim::contact_kernel_target()}};
+      if (r.simd_law_contacts_per_second > 0)  // timed on the default cluster only
+        j["simd_law_contacts_per_second"] = r.simd_law_contacts_per_second;
       std::printf("%s\n", j.dump().c_str());
       return 0;
     }

@@ -18,11 +18,13 @@ With --variants every N also runs once per variant (extra bench arguments, e.g.
 "--fuse-from 0"), interleaved in the same round, and each variant's speed is given
 relative to the first at the same N.
 With --ceiling every N also times the contact kernel alone on an FCC cluster of N grains
-(`siloflow bench --contact-kernel --cluster N`: Morton-ordered and prefetched as the step
-at that N, every list entry a contact), right after the step, on one thread. Printed: the
-ceiling's contacts/s, its own cost against the smallest N (what leaving the caches costs
-the kernel alone) and the step's contacts/s per thread as a share of it; at the end the
-step's rise per contact against the ceiling's, the part of the rise that is the step's own.
+(`siloflow bench --contact-kernel --cluster N --prefetch-from 0`: Morton-ordered as the
+step's grains, every list entry a contact, prefetched at every N so that only the size
+changes from N to N), right after the step, on one thread (the variants' arguments are not
+passed to it). Printed: the ceiling's contacts/s, its own cost against the smallest N
+(what leaving the caches costs the kernel alone) and the step's contacts/s per thread as a
+share of it; at the end the step's rise per contact against the ceiling's, the part of the
+rise that is the step's own.
 """
 import argparse
 import json
@@ -45,7 +47,7 @@ def bench(binary, dim, n, threads, extra=""):
 
 
 def ceiling(binary, n):
-    cmd = [binary, "bench", "--contact-kernel", "--cluster", str(n)]
+    cmd = [binary, "bench", "--contact-kernel", "--cluster", str(n), "--prefetch-from", "0"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         sys.exit(f"scale.py: {' '.join(cmd)} failed: {(r.stdout + r.stderr).strip()[-300:]}")

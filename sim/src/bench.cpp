@@ -285,13 +285,19 @@ BenchResult run_bench(const BenchSpec& b, spdlog::logger& log, proto::Sink* sink
   return r;
 }
 
-// Long (~80 lines) on purpose: two timed experiments that share the material, the clock
+// Long (~110 lines) on purpose: two timed experiments that share the material, the clock
 // and the repeat-until-`seconds` loop; each is a few lines of set-up and one timed loop.
 KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
-  if (k.cluster_grains < 32 || k.cluster_grains > max_grains())
-    throw std::invalid_argument("cluster_grains " + std::to_string(k.cluster_grains) + ": must be in [32, " +
-                                std::to_string(max_grains()) + "] (grains of the FCC cluster)");
-  if (!(k.seconds > 0.0)) throw std::invalid_argument("seconds: must be > 0 (timing per part)");
+  // the cluster holds 4 L^3 grains for the nearest L
+  const int L = std::max(2, static_cast<int>(std::lround(std::cbrt(static_cast<double>(k.cluster_grains) / 4.0))));
+  const std::int64_t grains = 4LL * L * L * L;
+  if (k.cluster_grains < 32 || grains > max_grains())
+    throw std::invalid_argument("cluster_grains (--cluster) " + std::to_string(k.cluster_grains) +
+                                ": must be in [32, " + std::to_string(max_grains()) +
+                                "] (grains of the FCC cluster, 4 L^3 for the nearest L; the upper bound is this "
+                                "machine's memory)");
+  if (!(k.seconds > 0.0) || !std::isfinite(k.seconds))
+    throw std::invalid_argument("seconds: must be finite and > 0 (timing per part)");
   const double seconds = k.seconds;
   using clock = std::chrono::steady_clock;
   BenchSpec b;
@@ -300,25 +306,23 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
   const double d = s.particles.diameter, r = 0.5 * d, dt = b.dt;
   const double m = 2500.0 * 4.0 / 3.0 * std::numbers::pi * r * r * r;
   KernelBenchResult out;
-  // passes per second, repeated until `seconds` of passes have passed; `reset` before
-  // each pass is not timed
+  // passes per second: at least 16 passes, then until `seconds` of passes have passed (or
+  // 4 x `seconds` of wall time, resets included); `reset` before each pass is not timed,
+  // though what it writes is in cache when the pass starts
   auto time_passes = [&](auto&& reset, auto&& pass) {
     reset();
     pass();  // warm the cache
     std::int64_t passes = 0;
-    double timed = 0, el = 0;
+    double timed = 0;
     const auto t0 = clock::now();
-    do {
-      for (int r = 0; r < 16; ++r) {
-        reset();
-        const auto a = clock::now();
-        pass();
-        timed += std::chrono::duration<double>(clock::now() - a).count();
-      }
-      passes += 16;
-      el = std::chrono::duration<double>(clock::now() - t0).count();
-    } while (timed < seconds && el < 4 * seconds);
-    return passes / timed;
+    while (passes < 16 || (timed < seconds && std::chrono::duration<double>(clock::now() - t0).count() < 4 * seconds)) {
+      reset();
+      const auto a = clock::now();
+      pass();
+      timed += std::chrono::duration<double>(clock::now() - a).count();
+      ++passes;
+    }
+    return static_cast<double>(passes) / timed;
   };
 
   // the law alone
@@ -354,7 +358,6 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
   // the step's pair loop on a cluster: FCC, nearest neighbours 0.999 d apart; in cache
   // at the default 1,372 grains
   Particles p;
-  const int L = std::max(2, static_cast<int>(std::lround(std::cbrt(k.cluster_grains / 4.0))));
   const double a = 0.999 * d * std::sqrt(2.0);
   const Vec3 basis[4] = {{0, 0, 0}, {0.5, 0.5, 0}, {0.5, 0, 0.5}, {0, 0.5, 0.5}};
   std::int64_t id = 0;
@@ -364,7 +367,7 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
         for (const Vec3& e : basis)
           p.add(id++, Vec3{(i + e.x) * a, (j + e.y) * a, (k + e.z) * a}, Vec3{u(rng), u(rng), u(rng)} * 0.05,
                 Vec3{u(rng), u(rng), u(rng)} * 10.0, r, 2500.0);
-  p.permute(morton_order(p, d, 3));  // as the step's grains (a no-op for the default cluster's timing)
+  p.permute(morton_order(p, d, 3));  // as the step's grains are
   out.cluster_grains = static_cast<std::int64_t>(p.size());
   out.prefetch = out.cluster_grains >= k.prefetch_from;
   const bool prefetch = out.prefetch;
@@ -383,24 +386,29 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
   out.pair_loop_contacts_per_second = loop_passes * static_cast<double>(list.entries());
 
   // the SIMD law alone over the cluster's contacts, batched once by the loop's own
-  // distance tests (every entry touches); then the batched loop
+  // distance tests (every entry should touch: touching_entries counts them); kept only for
+  // a cluster of the default size or less, whose batches (~170 B a contact) stay in cache
   reset_histories();
   std::vector<std::unique_ptr<ContactBatch>> batches;
   const GrainSizes sizes = GrainSizes::of(p);  // one size, as the reference silo's: the step's kernels
+  const bool law_alone = out.cluster_grains <= KernelBenchSpec{}.cluster_grains;
   std::uint32_t entry = 0;
   for (std::size_t row = 0; row < p.size();) {
     auto cb = std::make_unique<ContactBatch>();
     row = list.gather_touching(p, row, entry, p.size(), *cb, sizes);
-    if (cb->n > 0) batches.push_back(std::move(cb));
+    out.touching_entries += static_cast<std::int64_t>(cb->n);
+    if (law_alone && cb->n > 0) batches.push_back(std::move(cb));
   }
-  const double simd_law_passes = time_passes([] {},
-                                             [&] {
-                                               for (auto& cb : batches) {
-                                                 hertz_mindlin_batch(law, p, list.histories(), *cb, dt, sizes);
-                                                 sink += cb->fz[0];
-                                               }
-                                             });
-  out.simd_law_contacts_per_second = simd_law_passes * static_cast<double>(list.entries());
+  if (law_alone) {
+    const double simd_law_passes = time_passes([] {},
+                                               [&] {
+                                                 for (auto& cb : batches) {
+                                                   hertz_mindlin_batch(law, p, list.histories(), *cb, dt, sizes);
+                                                   sink += cb->fz[0];
+                                                 }
+                                               });
+    out.simd_law_contacts_per_second = simd_law_passes * static_cast<double>(list.entries());
+  }
   auto batch = std::make_unique<ContactBatch>();
   const double simd_loop_passes = time_passes(reset_histories, [&] {
     detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, prefetch,

@@ -28,8 +28,10 @@ TEST(KernelBench, TheDefaultClusterHoldsEveryNearestNeighbourBondOfItsFccBlock) 
   EXPECT_EQ(r.cluster_grains, 4 * 7 * 7 * 7);
   EXPECT_EQ(r.pair_loop_contacts, fcc_bonds(7));
   EXPECT_EQ(r.pair_loop_contacts, 7098);
+  EXPECT_EQ(r.touching_entries, r.pair_loop_contacts);  // pressed together: every bond a contact
   EXPECT_FALSE(r.prefetch);
   EXPECT_GT(r.simd_pair_loop_contacts_per_second, 0.0);
+  EXPECT_GT(r.simd_law_contacts_per_second, 0.0);
   EXPECT_GT(r.pair_loop_contacts_per_second, 0.0);
 }
 
@@ -41,8 +43,10 @@ TEST(KernelBench, ALargerClusterIsTheNearestFccBlockWithAllItsBondsAndPrefetches
   const auto r = run_kernel_bench(k);
   EXPECT_EQ(r.cluster_grains, 4 * 25 * 25 * 25);
   EXPECT_EQ(r.pair_loop_contacts, fcc_bonds(25));
+  EXPECT_EQ(r.touching_entries, r.pair_loop_contacts);
   EXPECT_TRUE(r.prefetch);
   EXPECT_GT(r.simd_pair_loop_contacts_per_second, 0.0);
+  EXPECT_EQ(r.simd_law_contacts_per_second, 0.0);  // the law alone only on the default cluster
 }
 
 TEST(KernelBench, ATooSmallClusterIsRefusedNamingTheKeyAndRange) {
@@ -53,7 +57,7 @@ TEST(KernelBench, ATooSmallClusterIsRefusedNamingTheKeyAndRange) {
     FAIL() << "a 10-grain cluster was accepted";
   } catch (const std::invalid_argument& e) {
     const std::string m = e.what();
-    EXPECT_NE(m.find("cluster_grains 10"), std::string::npos) << m;
+    EXPECT_NE(m.find("cluster_grains (--cluster) 10"), std::string::npos) << m;
     EXPECT_NE(m.find("[32, "), std::string::npos) << m;
   }
 }

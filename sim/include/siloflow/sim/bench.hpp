@@ -112,11 +112,14 @@ struct BenchResult {
 // One thread, the paper's material and time step, `seconds` of timing per part.
 //
 // The cluster may be made larger (KernelBenchSpec::cluster_grains, up to the silo's N)
-// to put the same work out of cache: the grains then go along the Morton curve as the
-// step's do, and the two pair loops prefetch as the step would at that N (from
-// prefetch_from grains on). The ceiling's fall with N is what the memory hierarchy
-// alone costs the kernel, against which the step's own rise with N is measured.
-// Every list history is reset before each pass, outside the timed part.
+// to put the same work out of cache: the grains go along the Morton curve as the step's
+// do, and the two pair loops prefetch from prefetch_from grains on (the step's rule; 0:
+// at every size). At one prefetch setting for every N, the ceiling's fall with N is what
+// leaving the caches costs the batched loop alone, against which the step's own rise
+// with N is measured. The SIMD law alone is timed only on clusters of the default size
+// or less (its batches, ~170 B a contact, would otherwise stream from memory).
+// Every list history is reset before each pass, outside the timed part (what the reset
+// wrote is then in cache, which a step's pass does not have).
 struct KernelBenchSpec {
   std::int64_t cluster_grains = 1372;  // FCC, 4 L^3 grains for the nearest L (L >= 2)
   std::int64_t prefetch_from = 50000;  // as run.prefetch_from
@@ -125,11 +128,12 @@ struct KernelBenchSpec {
 struct KernelBenchResult {
   double law_contacts_per_second = 0.0;
   double pair_loop_contacts_per_second = 0.0;
-  double simd_law_contacts_per_second = 0.0;
+  double simd_law_contacts_per_second = 0.0;  // 0: not timed (a cluster above the default)
   double simd_pair_loop_contacts_per_second = 0.0;
   std::int64_t pair_loop_contacts = 0;  // entries of the cluster's half list
   double slip_fraction = 0.0;           // of the law's made-up contacts, first pass
   std::int64_t cluster_grains = 0;      // grains in the cluster as built
+  std::int64_t touching_entries = 0;    // list entries the distance tests find touching (all of them)
   bool prefetch = false;                // the pair loops prefetched
 };
 KernelBenchResult run_kernel_bench(const KernelBenchSpec& k);
