@@ -123,7 +123,6 @@ Command add_bench(CLI::App& app) {
                        {"law_slip_fraction", r.slip_fraction},
                        {"pair_loop_contacts_per_second", r.pair_loop_contacts_per_second},
                        {"pair_loop_contacts", r.pair_loop_contacts},
-
                        {"simd_pair_loop_contacts_per_second", r.simd_pair_loop_contacts_per_second},
                        {"touching_entries", r.touching_entries},
                        {"contact_kernel", sim::contact_kernel_target()}};

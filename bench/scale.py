@@ -36,22 +36,22 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
+def run_json(cmd):
+    """Runs `siloflow bench ...` and returns the JSON line it prints last."""
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"scale.py: {' '.join(cmd)} failed: {(r.stdout + r.stderr).strip()[-300:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def bench(binary, dim, n, threads, extra=""):
     steps = max(100, int(6e7 / n))  # ~4-8 s of timed steps at 1e7 particle-steps/s
     cmd = [binary, "bench", "--dim", str(dim), "--particles", str(n), "--steps", str(steps), "--threads", str(threads)]
-    cmd += extra.split()
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        sys.exit(f"scale.py: {' '.join(cmd)} failed: {(r.stdout + r.stderr).strip()[-300:]}")
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return run_json(cmd + extra.split())
 
 
 def ceiling(binary, n):
-    cmd = [binary, "bench", "--contact-kernel", "--cluster", str(n), "--prefetch-from", "0"]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        sys.exit(f"scale.py: {' '.join(cmd)} failed: {(r.stdout + r.stderr).strip()[-300:]}")
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return run_json([binary, "bench", "--contact-kernel", "--cluster", str(n), "--prefetch-from", "0"])
 
 
 def main():

@@ -45,11 +45,11 @@ def main():
     if spec_value(toml, "dim") != 3:
         sys.exit("state2data.py: only 3D silos (geometry.dim = 3) have a LIGGGHTS counterpart here")
     d = spec_value(toml, "diameter")
-    H = spec_value(toml, "silo_radius_d") * d
+    cyl = spec_value(toml, "silo_radius_d") * d  # the side wall's radius
     R = spec_value(toml, "aperture_radius_d") * d
     n = len(g["id"])
-    rho = np.full(len(g["id"]), spec_value(toml, "density"))
-    half = H + 0.6 * d
+    rho = np.full(n, spec_value(toml, "density"))
+    half = cyl + 0.6 * d
     top = float(g["z"].max()) + 2 * d
     with open(a.out, "w") as o:
         o.write(f"LIGGGHTS data file from {a.state}\n\n{n} atoms\n1 atom types\n\n")
@@ -63,12 +63,12 @@ def main():
         vel = np.column_stack([g[k] for k in ("vx", "vy", "vz", "wx", "wy", "wz")])
         for i, v in zip(ids, vel):
             o.write(f"{i} " + " ".join(f"{x:.17g}" for x in v) + "\n")
-    line = f"-var data {a.out} -var cyl {H:.9g}"
+    line = f"-var data {a.out} -var cyl {cyl:.9g}"
     if a.plate:
-        tris, _ = gen_plate.plate_triangles(R, H + 0.5 * d, 48)
+        tris, _ = gen_plate.plate_triangles(R, cyl + 0.5 * d, 48)
         gen_plate.write_stl(a.plate, tris)
         line += f" -var plate {a.plate}"
-    print(f"{n} grains, cylinder radius {H:.6g} m, aperture {R:.6g} m, top {top:.6g} m")
+    print(f"{n} grains, cylinder radius {cyl:.6g} m, aperture {R:.6g} m, top {top:.6g} m")
     print(line)
 
 

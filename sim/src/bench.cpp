@@ -370,7 +370,6 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
   p.permute(morton_order(p, d, 3));  // as the step's grains are
   out.cluster_grains = static_cast<std::int64_t>(p.size());
   out.prefetch = out.cluster_grains >= k.prefetch_from;
-  const bool prefetch = out.prefetch;
   NeighborList list(1e-4 * d);
   list.build(p);
   out.pair_loop_contacts = static_cast<std::int64_t>(list.entries());
@@ -381,7 +380,7 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
   };
   const detail::DirectSink direct{p.fx.data(), p.fy.data(), p.fz.data(), p.tx.data(), p.ty.data(), p.tz.data()};
   const double loop_passes = time_passes(reset_histories, [&] {
-    detail::pair_loop(law, p, list, dt, 0, p.size(), direct, prefetch, [](std::size_t, std::size_t) {});
+    detail::pair_loop(law, p, list, dt, 0, p.size(), direct, out.prefetch, [](std::size_t, std::size_t) {});
   });
   out.pair_loop_contacts_per_second = loop_passes * static_cast<double>(list.entries());
 
@@ -393,11 +392,15 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
   const GrainSizes sizes = GrainSizes::of(p);  // one size, as the reference silo's: the step's kernels
   const bool law_alone = out.cluster_grains <= KernelBenchSpec{}.cluster_grains;
   std::uint32_t entry = 0;
+  auto batch = std::make_unique<ContactBatch>();  // kept, or emptied for the next rows
   for (std::size_t row = 0; row < p.size();) {
-    auto cb = std::make_unique<ContactBatch>();
-    row = list.gather_touching(p, row, entry, p.size(), *cb, sizes);
-    out.touching_entries += static_cast<std::int64_t>(cb->n);
-    if (law_alone && cb->n > 0) batches.push_back(std::move(cb));
+    batch->n = 0;  // gather_touching appends
+    row = list.gather_touching(p, row, entry, p.size(), *batch, sizes);
+    out.touching_entries += static_cast<std::int64_t>(batch->n);
+    if (law_alone && batch->n > 0) {
+      batches.push_back(std::move(batch));
+      batch = std::make_unique<ContactBatch>();
+    }
   }
   if (law_alone) {
     const double simd_law_passes = time_passes([] {},
@@ -409,9 +412,8 @@ KernelBenchResult run_kernel_bench(const KernelBenchSpec& k) {
                                                });
     out.simd_law_contacts_per_second = simd_law_passes * static_cast<double>(list.entries());
   }
-  auto batch = std::make_unique<ContactBatch>();
   const double simd_loop_passes = time_passes(reset_histories, [&] {
-    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, prefetch,
+    detail::batched_pair_loop(law, p, list, dt, 0, p.size(), direct, *batch, sizes, out.prefetch,
                               [](std::size_t, std::size_t) {});
   });
   out.simd_pair_loop_contacts_per_second = simd_loop_passes * static_cast<double>(list.entries());

@@ -10,8 +10,9 @@
 // grains, one thread, with the pair loop's prefetch: 1.15-1.25e7 particle-steps/s with
 // all of the process's memory on huge pages (glibc's GLIBC_TUNABLES=glibc.malloc.hugetlb=1)
 // against 0.96-1.06e7 without, before this allocator; with it in place the tunable adds
-// nothing (1.12, 1.08, 1.04e7 against 1.19, 1.07, 1.07e7, three pairs, 2026-12-21 night). At 1e5 the grain arrays (800
-// kB) stay below the 2 MB this allocator starts at (rounded up to 2 MB from 512 kB on they gained nothing measurable);
+// nothing (1.12, 1.08, 1.04e7 against 1.19, 1.07, 1.07e7, three pairs, 2026-12-21 night).
+// At 1e5 the grain arrays (800 kB) stay below the 2 MB this allocator starts at (rounded
+// up to 2 MB from 512 kB on, they gained nothing measurable);
 // at 1e6 every array is on huge pages, and they gain less there: 0.89, 1.01, 1.00e7
 // particle-steps/s against 0.86, 0.94, 1.03e7 with the system's huge pages switched off
 // (three interleaved pairs, +4, +7, -3 %). Most of the large-N gain is the prefetch's.
